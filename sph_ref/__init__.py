@@ -1,0 +1,9 @@
+"""sph_ref: the readable NumPy reference of the 2D delta-SPH solver (Marrone et al.).
+
+Every equation of the paper lives here once, vectorised NumPy, with its number in
+the docstring. ``sph_fast`` replaces the hot functions with numba twins.
+"""
+from . import kernel, neighbors, operators, scheme, state  # noqa: F401
+
+__all__ = ["kernel", "neighbors", "operators", "scheme", "state"]
+__version__ = "0.1.0"

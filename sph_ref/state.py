@@ -1,0 +1,80 @@
+"""Particle containers shared by both backends.
+
+``Fluid`` holds the evolved fields of the fluid particles. ``Boundary`` holds
+the fixed boundary particles of DESIGN.md section 3 (built by
+:mod:`sph_ref.boundary`) and the fields they receive at every stage by
+mirroring (``u, rho, p, grad_rho``).
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field, replace
+
+import numpy as np
+
+
+@dataclass
+class Fluid:
+    """Fluid particles: positions x (N,2), velocities u (N,2), density rho (N,), mass m (N,)."""
+
+    x: np.ndarray
+    u: np.ndarray
+    rho: np.ndarray
+    m: np.ndarray
+
+    @property
+    def V(self) -> np.ndarray:
+        """Volumes V_i = m_i / rho_i (DESIGN.md section 3 notation)."""
+        return self.m / self.rho
+
+    @property
+    def n(self) -> int:
+        return len(self.m)
+
+    def copy(self) -> "Fluid":
+        return Fluid(self.x.copy(), self.u.copy(), self.rho.copy(), self.m.copy())
+
+
+def _empty2():
+    return np.zeros((0, 2))
+
+
+def _empty1():
+    return np.zeros(0)
+
+
+@dataclass
+class Boundary:
+    """Fixed boundary particles (four layers outside the fluid, DESIGN.md section 3).
+
+    Geometry (fixed): x (M,2), V (M,) = ds^2, normal (M,2) out of the fluid,
+    node (M,2) interpolation node 2 r_s - r_b inside the fluid, d (M,) distance
+    of the particle from the wall, slip (M,) True for free slip, u_wall (M,2).
+    Mirrored fields (each stage): u, rho, p, grad_rho.
+    """
+
+    x: np.ndarray = field(default_factory=_empty2)
+    V: np.ndarray = field(default_factory=_empty1)
+    normal: np.ndarray = field(default_factory=_empty2)
+    node: np.ndarray = field(default_factory=_empty2)
+    d: np.ndarray = field(default_factory=_empty1)
+    slip: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=bool))
+    u_wall: np.ndarray = field(default_factory=_empty2)
+    u: np.ndarray = field(default_factory=_empty2)
+    rho: np.ndarray = field(default_factory=_empty1)
+    p: np.ndarray = field(default_factory=_empty1)
+    grad_rho: np.ndarray = field(default_factory=_empty2)
+
+    @property
+    def n(self) -> int:
+        return len(self.V)
+
+    def with_fields(self, u, rho, p, grad_rho) -> "Boundary":
+        return replace(self, u=u, rho=rho, p=p, grad_rho=grad_rho)
+
+
+@dataclass
+class Particles:
+    """What ``Scene.particles()`` returns: the fluid and the boundary particles."""
+
+    fluid: Fluid
+    boundary: Boundary
