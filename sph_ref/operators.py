@@ -153,3 +153,19 @@ def density_gradient(x, rho, V, h: float, kind: str = "mls", boundary=None):
         P = pairs(x, h, y=xs)
         return renorm_gradient(P, rho, rs, Vs, h, len(x))
     raise ValueError(f"density gradient kind must be 'mls' or 'renorm', got {kind!r}")
+
+
+def matrix_M(x, V, h: float, boundary=None):
+    """Eq. 6 (un-inverted) at fluid particles x from fluid (and boundary (xb, Vb)) sources."""
+    x = np.asarray(x, float)
+    xs, Vs = _sources(x, np.asarray(V, float), boundary)
+    return renorm_matrix(pairs(x, h, y=xs), Vs, h, len(x))
+
+
+def mls_interpolate(points, x, f, V, h: float):
+    """MLS value and gradient of the field f (sources x, volumes V) at arbitrary points.
+
+    See :func:`mls_fit`; returns (value, grad, fallback mask).
+    """
+    points = np.asarray(points, float).reshape(-1, 2)
+    return mls_fit(pairs(points, h, y=x), f, np.asarray(V, float), h, len(points))
