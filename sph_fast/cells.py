@@ -1,0 +1,266 @@
+"""Cell-linked list by counting sort (DESIGN.md section 2, issue 3 item 1).
+
+The plane is cut into square cells of side ``cell >= 3h`` (the support of
+eq. 1), so every source within 3h of a point lies in the 3 x 3 block of cells
+around the point's cell. Sources are bucketed by a counting sort (two O(N)
+passes, no comparisons), cells are numbered row-major ``c = cy * ncx + cx``,
+and because the sort is stable the sources of one cell appear in increasing
+original index. Three cells side by side in a row are contiguous in the sorted
+order, so a neighbour visit is three index ranges (one per row), not nine.
+
+API (all numba ``@njit(cache=True)``; arguments are arrays and scalars only, so
+other njit code can pass them around):
+
+``build(x_src, h) -> (order, cell_start, origin, ncx, ncy, inv_cell)``
+    ``x_src`` (Ns,2) float64. ``order`` (Ns,) int64: source indices sorted by
+    cell; the sources of cell c are ``order[cell_start[c]:cell_start[c+1]]``.
+    ``cell_start`` (ncx*ncy+1,) int64; ``origin`` (2,) float64 lower-left
+    corner; ``inv_cell`` = 1/cell. The cell side is 3h(1 + 1e-9) (the margin
+    keeps round-off in the cell index from ever losing a pair at exactly 3h),
+    enlarged only when the bounding box would need more than 4 Ns + 4096 cells
+    (a particle thrown far away): larger cells stay correct, just slower.
+    Non-finite positions go to cell 0 and never match a distance test.
+
+``row_ranges(px, py, cell_start, origin, ncx, ncy, inv_cell) -> (cy0, cy1, cx0, cx1)``
+    The block of cells that can hold sources within 3h of an arbitrary point
+    (px, py), clipped to the grid; empty (cy0 > cy1) for a point far outside.
+    Targets may be any set: fluid, boundary particles, nodes, probes.
+
+``support_bounds(h) -> (R, R2lo, R2hi)`` and ``in_support(r2, R, R2lo, R2hi)``
+    The exact cut of :func:`sph_ref.neighbors.pairs`: keep a pair iff
+    ``sqrt(r2) <= R`` with ``R = 3.0 * h`` and ``r2 = dx*dx + dy*dy`` of
+    ``target - source``. The square root is only taken inside the thin band
+    R2lo < r2 <= R2hi, so the cut is bitwise that of sph_ref at the cost of a
+    multiply-compare.
+
+``pair_count(...)`` / ``pair_list(x_tgt, x_src, h, same)``: the directed pair list
+    (i, j) sorted by i then j, same content as ``sph_ref.neighbors.pairs`` (used
+    by tests and by code that wants an explicit list).
+
+Usage from other njit code (the loop pattern every sph_fast gather uses)::
+
+    from numba import njit, prange
+    from sph_fast import cells
+
+    @njit(cache=True, parallel=True)
+    def shepard(points, x, V, h):
+        order, cell_start, origin, ncx, ncy, inv_cell = cells.build(x, h)
+        R, R2lo, R2hi = cells.support_bounds(h)
+        out = np.zeros(points.shape[0])
+        for i in prange(points.shape[0]):          # gather: i writes only out[i]
+            px, py = points[i, 0], points[i, 1]
+            cy0, cy1, cx0, cx1 = cells.row_ranges(px, py, cell_start, origin,
+                                                  ncx, ncy, inv_cell)
+            acc = 0.0
+            for cy in range(cy0, cy1 + 1):
+                row = cy * ncx
+                for k in range(cell_start[row + cx0], cell_start[row + cx1 + 1]):
+                    j = order[k]
+                    dx = px - x[j, 0]
+                    dy = py - x[j, 1]
+                    r2 = dx * dx + dy * dy
+                    if not cells.in_support(r2, R, R2lo, R2hi):
+                        continue
+                    acc += ...  # kernel of r2, V[j], ...
+            out[i] = acc
+        return out
+
+For a same-set sum (targets are the sources) skip ``j == i`` where the
+reference has no self pair. The order in which sources are visited (by cell,
+then by index) differs from sph_ref's (by index), so sums agree to round-off,
+not bitwise; it does not depend on the number of threads.
+"""
+from __future__ import annotations
+
+import numpy as np
+from numba import njit, prange
+
+from sph_ref.kernel import SUPPORT
+
+#: relative margin added to the cell side 3h (see module docstring)
+CELL_MARGIN = 1e-9
+
+
+@njit(cache=True)
+def build(x_src, h):
+    """Counting-sort cell list of the sources x_src (Ns,2), cell side >= 3h (issue 3 item 1).
+
+    Returns (order, cell_start, origin, ncx, ncy, inv_cell); see the module docstring.
+    """
+    n = x_src.shape[0]
+    xmin = np.inf
+    ymin = np.inf
+    xmax = -np.inf
+    ymax = -np.inf
+    for i in range(n):
+        a = x_src[i, 0]
+        b = x_src[i, 1]
+        if np.isfinite(a) and np.isfinite(b):
+            if a < xmin:
+                xmin = a
+            if a > xmax:
+                xmax = a
+            if b < ymin:
+                ymin = b
+            if b > ymax:
+                ymax = b
+    origin = np.zeros(2)
+    if xmin > xmax:  # no finite source at all
+        xmin = 0.0
+        xmax = 0.0
+        ymin = 0.0
+        ymax = 0.0
+    origin[0] = xmin
+    origin[1] = ymin
+    cell = SUPPORT * h * (1.0 + CELL_MARGIN)
+    wx = xmax - xmin
+    wy = ymax - ymin
+    max_cells = 4.0 * n + 4096.0
+    if (wx / cell + 1.0) * (wy / cell + 1.0) > max_cells:
+        # grow the cell until the grid fits: (wx/c + 1)(wy/c + 1) <= max_cells
+        lo = cell
+        hi = max(wx, wy) + cell
+        for _ in range(200):
+            mid = 0.5 * (lo + hi)
+            if (wx / mid + 1.0) * (wy / mid + 1.0) > max_cells:
+                lo = mid
+            else:
+                hi = mid
+        cell = hi
+    inv_cell = 1.0 / cell
+    ncx = np.int64(wx * inv_cell) + 1
+    ncy = np.int64(wy * inv_cell) + 1
+    nc = ncx * ncy
+
+    cid = np.empty(n, dtype=np.int64)
+    counts = np.zeros(nc + 1, dtype=np.int64)
+    for i in range(n):
+        fx = (x_src[i, 0] - xmin) * inv_cell
+        fy = (x_src[i, 1] - ymin) * inv_cell
+        c = 0
+        if fx >= 0.0 and fy >= 0.0:  # False for NaN; finite sources are >= 0
+            cx = min(np.int64(fx), ncx - 1)
+            cy = min(np.int64(fy), ncy - 1)
+            c = cy * ncx + cx
+        cid[i] = c
+        counts[c + 1] += 1
+    cell_start = np.empty(nc + 1, dtype=np.int64)
+    cell_start[0] = 0
+    for c in range(nc):
+        cell_start[c + 1] = cell_start[c] + counts[c + 1]
+    fill = cell_start[:-1].copy()
+    order = np.empty(n, dtype=np.int64)
+    for i in range(n):  # stable: within a cell, increasing source index
+        c = cid[i]
+        order[fill[c]] = i
+        fill[c] += 1
+    return order, cell_start, origin, ncx, ncy, inv_cell
+
+
+@njit(cache=True, inline="always")
+def row_ranges(px, py, cell_start, origin, ncx, ncy, inv_cell):
+    """Cells (rows cy0..cy1, columns cx0..cx1) that can hold sources within 3h of (px, py).
+
+    Sources of row cy are ``order[cell_start[cy*ncx+cx0] : cell_start[cy*ncx+cx1+1]]``.
+    Empty (cy0 > cy1) for a point more than one cell outside the grid or non-finite.
+    """
+    fx = (px - origin[0]) * inv_cell
+    fy = (py - origin[1]) * inv_cell
+    if not (fx > -1.0 and fx < ncx + 1.0 and fy > -1.0 and fy < ncy + 1.0):
+        return np.int64(0), np.int64(-1), np.int64(0), np.int64(-1)
+    cx = np.int64(np.floor(fx))
+    cy = np.int64(np.floor(fy))
+    cx0 = max(cx - 1, 0)
+    cx1 = min(cx + 1, ncx - 1)
+    cy0 = max(cy - 1, 0)
+    cy1 = min(cy + 1, ncy - 1)
+    if cx0 > cx1:
+        return np.int64(0), np.int64(-1), np.int64(0), np.int64(-1)
+    return cy0, cy1, cx0, cx1
+
+
+@njit(cache=True, inline="always")
+def support_bounds(h):
+    """(R, R2lo, R2hi) for :func:`in_support`: R = 3h, the support of eq. 1."""
+    R = SUPPORT * h
+    return R, (R * (1.0 - 1e-12)) ** 2, (R * (1.0 + 1e-12)) ** 2
+
+
+@njit(cache=True, inline="always")
+def in_support(r2, R, R2lo, R2hi):
+    """sqrt(r2) <= R exactly as sph_ref.neighbors.pairs cuts (eq. 1 support), sqrt only near R."""
+    if r2 <= R2lo:
+        return True
+    if r2 > R2hi:
+        return False
+    return np.sqrt(r2) <= R
+
+
+@njit(cache=True, parallel=True)
+def pair_count(x_tgt, x_src, h, same, order, cell_start, origin, ncx, ncy, inv_cell):
+    """Number of sources within 3h of each target (self excluded when ``same``)."""
+    R, R2lo, R2hi = support_bounds(h)
+    nt = x_tgt.shape[0]
+    cnt = np.zeros(nt, dtype=np.int64)
+    for i in prange(nt):
+        px = x_tgt[i, 0]
+        py = x_tgt[i, 1]
+        cy0, cy1, cx0, cx1 = row_ranges(px, py, cell_start, origin, ncx, ncy, inv_cell)
+        c = 0
+        for cy in range(cy0, cy1 + 1):
+            row = cy * ncx
+            for k in range(cell_start[row + cx0], cell_start[row + cx1 + 1]):
+                j = order[k]
+                if same and j == i:
+                    continue
+                dx = px - x_src[j, 0]
+                dy = py - x_src[j, 1]
+                if in_support(dx * dx + dy * dy, R, R2lo, R2hi):
+                    c += 1
+        cnt[i] = c
+    return cnt
+
+
+@njit(cache=True, parallel=True)
+def _pair_fill(x_tgt, x_src, h, same, order, cell_start, origin, ncx, ncy, inv_cell, start):
+    R, R2lo, R2hi = support_bounds(h)
+    nt = x_tgt.shape[0]
+    pi = np.empty(start[nt], dtype=np.int64)
+    pj = np.empty(start[nt], dtype=np.int64)
+    for i in prange(nt):
+        px = x_tgt[i, 0]
+        py = x_tgt[i, 1]
+        cy0, cy1, cx0, cx1 = row_ranges(px, py, cell_start, origin, ncx, ncy, inv_cell)
+        p = start[i]
+        for cy in range(cy0, cy1 + 1):
+            row = cy * ncx
+            for k in range(cell_start[row + cx0], cell_start[row + cx1 + 1]):
+                j = order[k]
+                if same and j == i:
+                    continue
+                dx = px - x_src[j, 0]
+                dy = py - x_src[j, 1]
+                if in_support(dx * dx + dy * dy, R, R2lo, R2hi):
+                    pi[p] = i
+                    pj[p] = j
+                    p += 1
+        pj[start[i]:p].sort()  # sph_ref order: by i, then j
+    return pi, pj
+
+
+def pair_list(x_tgt, x_src, h, same=False):
+    """Directed pairs (i, j), |x_tgt[i] - x_src[j]| <= 3h, sorted by i then j.
+
+    The content of ``sph_ref.neighbors.pairs(x_tgt, h, y=x_src)`` (``same=False``)
+    or ``pairs(x, h)`` (``same=True``, x_tgt is x_src, self pairs left out).
+    Python wrapper (allocates); njit code uses :func:`build` and the loop pattern.
+    """
+    x_tgt = np.ascontiguousarray(x_tgt, dtype=np.float64).reshape(-1, 2)
+    x_src = x_tgt if same else np.ascontiguousarray(x_src, dtype=np.float64).reshape(-1, 2)
+    h = float(h)
+    same = bool(same)
+    cl = build(x_src, h)
+    cnt = pair_count(x_tgt, x_src, h, same, *cl)
+    start = np.zeros(len(cnt) + 1, dtype=np.int64)
+    np.cumsum(cnt, out=start[1:])
+    return _pair_fill(x_tgt, x_src, h, same, *cl, start)
