@@ -1,0 +1,73 @@
+"""Numba twin of :mod:`sph_ref.kernel`: the Gaussian kernel of eq. 1.
+
+    W(r) = [exp(-(r/h)^2) - C0] / [pi h^2 (1 - C1)]   for r <= 3h, else 0
+
+The public functions ``W(r, h)`` and ``grad_W(r_ij, h)`` have the signatures of
+sph_ref's. Inside other njit code the pair loops call :func:`wf`, which returns
+W and W'(r)/r from one exp(-(r/h)^2), evaluated from |r|^2 without a sqrt.
+"""
+from __future__ import annotations
+
+import numpy as np
+from numba import njit
+
+from sph_ref.kernel import C0, C1, SUPPORT
+
+
+@njit(cache=True, inline="always")
+def norm(h):
+    """Normalisation 1 / (pi h^2 (1 - C1)) of eq. 1."""
+    return 1.0 / (np.pi * h * h * (1.0 - C1))
+
+
+@njit(cache=True, inline="always")
+def wf(r2, inv_h2, nrm):
+    """Eq. 1 at |r|^2 = r2 inside the support: (W, W'(r)/r, e) with e = exp(-r2/h^2).
+
+    W = (e - C0) nrm and W'/r = -2 e nrm / h^2 (so grad_i W_ij = (W'/r) r_ij).
+    The caller has already cut r <= 3h (sph_fast.cells.in_support).
+    """
+    e = np.exp(-r2 * inv_h2)
+    return (e - C0) * nrm, -2.0 * e * inv_h2 * nrm, e
+
+
+@njit(cache=True)
+def _W_flat(r, h):
+    out = np.empty(r.shape[0])
+    nrm = norm(h)
+    R = SUPPORT * h
+    for k in range(r.shape[0]):
+        q = r[k] / h
+        out[k] = (np.exp(-(q * q)) - C0) * nrm if r[k] <= R else 0.0
+    return out
+
+
+@njit(cache=True)
+def _gradW_flat(rij, h):
+    out = np.empty_like(rij)
+    nrm = norm(h)
+    R = SUPPORT * h
+    for k in range(rij.shape[0]):
+        a = rij[k, 0]
+        b = rij[k, 1]
+        r = np.sqrt(a * a + b * b)
+        f = 0.0
+        if r <= R:
+            q = r / h
+            f = -2.0 * np.exp(-(q * q)) / (h * h) * nrm
+        out[k, 0] = f * a
+        out[k, 1] = f * b
+    return out
+
+
+def W(r, h: float):
+    """Kernel value W(r) of eq. 1 for an array of distances r >= 0 (any shape)."""
+    r = np.asarray(r, dtype=float)
+    return _W_flat(np.ascontiguousarray(r.reshape(-1)), float(h)).reshape(r.shape)
+
+
+def grad_W(r_ij, h: float):
+    """Gradient grad_i W_ij = W'(r) r_ij / r of eq. 1 for (...,2) vectors r_ij = r_i - r_j."""
+    r_ij = np.asarray(r_ij, dtype=float)
+    flat = np.ascontiguousarray(r_ij.reshape(-1, 2))
+    return _gradW_flat(flat, float(h)).reshape(r_ij.shape)

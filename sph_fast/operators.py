@@ -1,0 +1,350 @@
+"""Numba twins of :mod:`sph_ref.operators` (eq. 1, eq. 3, eq. 6, MLS).
+
+Same signatures and fallbacks as sph_ref (thresholds DET_M_MIN, DET_MLS_MIN are
+imported from there). Every loop is a ``prange`` gather over targets built on
+:mod:`sph_fast.cells`: target i accumulates in private scalars and writes only
+its own outputs, so results do not depend on the number of threads.
+
+The njit building blocks :func:`sym3_adjugate` (the MLS 3x3 solve) and
+:func:`guarded_inverse2` (B = M^-1 of eq. 6) are shared with sph_fast.scheme
+and may be used by the other sph_fast modules.
+"""
+from __future__ import annotations
+
+import numpy as np
+from numba import njit, prange
+
+from sph_ref.operators import DET_M_MIN, DET_MLS_MIN
+
+from . import cells
+from .kernel import norm, wf
+
+KIND_MLS = 0
+KIND_RENORM = 1
+
+
+@njit(cache=True, inline="always")
+def sym3_adjugate(a00, a01, a02, a11, a12, a22):
+    """Adjugate (i00, i01, i02, i11, i12, i22) and det of a symmetric 3x3 matrix.
+
+    A^-1 = adj / det; used for the MLS normal equations (sph_ref.operators.mls_fit).
+    """
+    i00 = a11 * a22 - a12 * a12
+    i01 = a02 * a12 - a01 * a22
+    i02 = a01 * a12 - a02 * a11
+    i11 = a00 * a22 - a02 * a02
+    i12 = a01 * a02 - a00 * a12
+    i22 = a00 * a11 - a01 * a01
+    det = a00 * i00 + a01 * i01 + a02 * i02
+    return i00, i01, i02, i11, i12, i22, det
+
+
+@njit(cache=True, inline="always")
+def guarded_inverse2(a, b, c, d):
+    """B = M^-1 of eq. 6 for M = [[a, b], [c, d]]; B = I where det <= DET_M_MIN.
+
+    Returns (B00, B01, B10, B11, bad), as sph_ref.operators.guarded_inverse.
+    """
+    det = a * d - b * c
+    if det > DET_M_MIN:
+        return d / det, -b / det, -c / det, a / det, False
+    return 1.0, 0.0, 0.0, 1.0, True
+
+
+def _f2(a):
+    return np.ascontiguousarray(np.asarray(a, dtype=np.float64).reshape(-1, 2))
+
+
+def _f1(a):
+    return np.ascontiguousarray(np.asarray(a, dtype=np.float64).reshape(-1))
+
+
+# ---------------------------------------------------------------------------
+# eq. 1: Shepard sum
+# ---------------------------------------------------------------------------
+
+@njit(cache=True, parallel=True)
+def _sum_W(points, x, V, h):
+    order, cell_start, origin, ncx, ncy, inv_cell = cells.build(x, h)
+    R, R2lo, R2hi = cells.support_bounds(h)
+    nrm = norm(h)
+    inv_h2 = 1.0 / (h * h)
+    nt = points.shape[0]
+    out = np.zeros(nt)
+    for i in prange(nt):
+        px = points[i, 0]
+        py = points[i, 1]
+        cy0, cy1, cx0, cx1 = cells.row_ranges(px, py, cell_start, origin, ncx, ncy, inv_cell)
+        acc = 0.0
+        for cy in range(cy0, cy1 + 1):
+            row = cy * ncx
+            for k in range(cell_start[row + cx0], cell_start[row + cx1 + 1]):
+                j = order[k]
+                dx = px - x[j, 0]
+                dy = py - x[j, 1]
+                r2 = dx * dx + dy * dy
+                if not cells.in_support(r2, R, R2lo, R2hi):
+                    continue
+                w, f, e = wf(r2, inv_h2, nrm)
+                acc += w * V[j]
+        out[i] = acc
+    return out
+
+
+def sum_W(points, x, V, h: float):
+    """Eq. 1 with f = 1: sum_j W(points - x_j) V_j, the kernel's discrete unity."""
+    return _sum_W(_f2(points), _f2(x), _f1(V), float(h))
+
+
+# ---------------------------------------------------------------------------
+# eq. 6: renormalisation matrix
+# ---------------------------------------------------------------------------
+
+@njit(cache=True, parallel=True)
+def _matrix_M(xt, xs, Vs, h):
+    order, cell_start, origin, ncx, ncy, inv_cell = cells.build(xs, h)
+    R, R2lo, R2hi = cells.support_bounds(h)
+    nrm = norm(h)
+    inv_h2 = 1.0 / (h * h)
+    nt = xt.shape[0]
+    M = np.zeros((nt, 2, 2))
+    for i in prange(nt):
+        px = xt[i, 0]
+        py = xt[i, 1]
+        cy0, cy1, cx0, cx1 = cells.row_ranges(px, py, cell_start, origin, ncx, ncy, inv_cell)
+        m00 = 0.0
+        m01 = 0.0
+        m10 = 0.0
+        m11 = 0.0
+        for cy in range(cy0, cy1 + 1):
+            row = cy * ncx
+            for k in range(cell_start[row + cx0], cell_start[row + cx1 + 1]):
+                j = order[k]
+                dx = px - xs[j, 0]
+                dy = py - xs[j, 1]
+                r2 = dx * dx + dy * dy
+                if not cells.in_support(r2, R, R2lo, R2hi):
+                    continue
+                w, f, e = wf(r2, inv_h2, nrm)
+                gx = f * dx * Vs[j]
+                gy = f * dy * Vs[j]
+                # grad_i W_ij (x) (r_j - r_i) V_j, r_j - r_i = -r_ij
+                m00 -= gx * dx
+                m01 -= gx * dy
+                m10 -= gy * dx
+                m11 -= gy * dy
+        M[i, 0, 0] = m00
+        M[i, 0, 1] = m01
+        M[i, 1, 0] = m10
+        M[i, 1, 1] = m11
+    return M
+
+
+def _sources(x, V, extra):
+    if extra is None:
+        return x, V
+    return np.vstack([x, _f2(extra[0])]), np.concatenate([V, _f1(extra[1])])
+
+
+def matrix_M(x, V, h: float, boundary=None):
+    """Eq. 6 (un-inverted) at fluid particles x from fluid (and boundary (xb, Vb)) sources."""
+    x = _f2(x)
+    xs, Vs = _sources(x, _f1(V), boundary)
+    return _matrix_M(x, np.ascontiguousarray(xs), np.ascontiguousarray(Vs), float(h))
+
+
+# ---------------------------------------------------------------------------
+# MLS fit (ref. [14]) and the density gradients of psi (eq. 5)
+# ---------------------------------------------------------------------------
+
+@njit(cache=True, parallel=True)
+def _mls(points, xs, F, Vs, h):
+    """Linear MLS fit of every column of F (Ns,k) at points: sph_ref.operators.mls_fit."""
+    order, cell_start, origin, ncx, ncy, inv_cell = cells.build(xs, h)
+    R, R2lo, R2hi = cells.support_bounds(h)
+    nrm = norm(h)
+    inv_h = 1.0 / h
+    inv_h2 = inv_h * inv_h
+    nt = points.shape[0]
+    nk = F.shape[1]
+    value = np.zeros((nt, nk))
+    grad = np.zeros((nt, nk, 2))
+    bad = np.zeros(nt, dtype=np.bool_)
+    rhs = np.zeros((nt, 3, nk))  # per-target accumulators (row i owned by target i)
+    for i in prange(nt):
+        px = points[i, 0]
+        py = points[i, 1]
+        cy0, cy1, cx0, cx1 = cells.row_ranges(px, py, cell_start, origin, ncx, ncy, inv_cell)
+        a00 = 0.0
+        a01 = 0.0
+        a02 = 0.0
+        a11 = 0.0
+        a12 = 0.0
+        a22 = 0.0
+        for cy in range(cy0, cy1 + 1):
+            row = cy * ncx
+            for k in range(cell_start[row + cx0], cell_start[row + cx1 + 1]):
+                j = order[k]
+                dx = px - xs[j, 0]
+                dy = py - xs[j, 1]
+                r2 = dx * dx + dy * dy
+                if not cells.in_support(r2, R, R2lo, R2hi):
+                    continue
+                w, f, e = wf(r2, inv_h2, nrm)
+                w *= Vs[j]
+                bx = -dx * inv_h
+                by = -dy * inv_h
+                a00 += w
+                a01 += w * bx
+                a02 += w * by
+                a11 += w * bx * bx
+                a12 += w * bx * by
+                a22 += w * by * by
+                for c in range(nk):
+                    fj = F[j, c]
+                    rhs[i, 0, c] += w * fj
+                    rhs[i, 1, c] += w * bx * fj
+                    rhs[i, 2, c] += w * by * fj
+        i00, i01, i02, i11, i12, i22, det = sym3_adjugate(a00, a01, a02, a11, a12, a22)
+        if det > DET_MLS_MIN:
+            for c in range(nk):
+                r0 = rhs[i, 0, c]
+                r1 = rhs[i, 1, c]
+                r2_ = rhs[i, 2, c]
+                value[i, c] = (i00 * r0 + i01 * r1 + i02 * r2_) / det
+                grad[i, c, 0] = (i01 * r0 + i11 * r1 + i12 * r2_) / det * inv_h
+                grad[i, c, 1] = (i02 * r0 + i12 * r1 + i22 * r2_) / det * inv_h
+        else:  # Shepard, zero gradient; no source at all: 0
+            bad[i] = True
+            if a00 > 0.0:
+                for c in range(nk):
+                    value[i, c] = rhs[i, 0, c] / a00
+    return value, grad, bad
+
+
+def mls_interpolate(points, x, f, V, h: float):
+    """MLS value and gradient of the field f (sources x, volumes V) at arbitrary points.
+
+    Twin of sph_ref.operators.mls_interpolate; f may be (Ns,) or (Ns,k).
+    Returns (value, grad, fallback mask).
+    """
+    f = np.asarray(f, dtype=np.float64)
+    scalar = f.ndim == 1
+    F = np.ascontiguousarray(f[:, None] if scalar else f.reshape(len(f), -1))
+    value, grad, bad = _mls(_f2(points), _f2(x), F, _f1(V), float(h))
+    if scalar:
+        return value[:, 0], grad[:, 0, :], bad
+    return value.reshape((len(value),) + f.shape[1:]), grad.reshape((len(value),) + f.shape[1:] + (2,)), bad
+
+
+@njit(cache=True, inline="always")
+def density_gradient_at(px, py, rho_i, xs, rs, Vs, order, cell_start, origin, ncx, ncy,
+                        inv_cell, h, kind):
+    """<grad rho> at one target from the sources (xs, rs, Vs) through a cell list.
+
+    kind 0 (MLS, self pair included): the MLS gradient, eq. 3 where det A <= DET_MLS_MIN;
+    kind 1 (renormalised eq. 3 with eq. 6, B = I where det M <= DET_M_MIN).
+    Twin of sph_ref.operators.density_gradient. Returns (gx, gy, fallback).
+    """
+    R, R2lo, R2hi = cells.support_bounds(h)
+    nrm = norm(h)
+    inv_h = 1.0 / h
+    inv_h2 = inv_h * inv_h
+    cy0, cy1, cx0, cx1 = cells.row_ranges(px, py, cell_start, origin, ncx, ncy, inv_cell)
+    a00 = 0.0
+    a01 = 0.0
+    a02 = 0.0
+    a11 = 0.0
+    a12 = 0.0
+    a22 = 0.0
+    r0 = 0.0
+    r1 = 0.0
+    r2_ = 0.0
+    g0 = 0.0  # eq. 3: sum (rho_j - rho_i) grad_i W_ij V_j
+    g1 = 0.0
+    m00 = 0.0
+    m01 = 0.0
+    m10 = 0.0
+    m11 = 0.0
+    for cy in range(cy0, cy1 + 1):
+        row = cy * ncx
+        for k in range(cell_start[row + cx0], cell_start[row + cx1 + 1]):
+            j = order[k]
+            dx = px - xs[j, 0]
+            dy = py - xs[j, 1]
+            r2 = dx * dx + dy * dy
+            if not cells.in_support(r2, R, R2lo, R2hi):
+                continue
+            w, f, e = wf(r2, inv_h2, nrm)
+            v = Vs[j]
+            fv = f * v
+            drho = rs[j] - rho_i
+            gx = fv * dx
+            gy = fv * dy
+            g0 += drho * gx
+            g1 += drho * gy
+            if kind == KIND_MLS:
+                w *= v
+                bx = -dx * inv_h
+                by = -dy * inv_h
+                wf_ = w * rs[j]
+                a00 += w
+                a01 += w * bx
+                a02 += w * by
+                a11 += w * bx * bx
+                a12 += w * bx * by
+                a22 += w * by * by
+                r0 += wf_
+                r1 += wf_ * bx
+                r2_ += wf_ * by
+            else:
+                m00 -= gx * dx
+                m01 -= gx * dy
+                m10 -= gy * dx
+                m11 -= gy * dy
+    if kind == KIND_MLS:
+        i00, i01, i02, i11, i12, i22, det = sym3_adjugate(a00, a01, a02, a11, a12, a22)
+        if det > DET_MLS_MIN:
+            return ((i01 * r0 + i11 * r1 + i12 * r2_) / det * inv_h,
+                    (i02 * r0 + i12 * r1 + i22 * r2_) / det * inv_h, False)
+        return g0, g1, True
+    b00, b01, b10, b11, bad = guarded_inverse2(m00, m01, m10, m11)
+    return b00 * g0 + b01 * g1, b10 * g0 + b11 * g1, bad
+
+
+@njit(cache=True, parallel=True)
+def _density_gradient(xt, rho_t, xs, rs, Vs, h, kind):
+    order, cell_start, origin, ncx, ncy, inv_cell = cells.build(xs, h)
+    nt = xt.shape[0]
+    g = np.zeros((nt, 2))
+    bad = np.zeros(nt, dtype=np.bool_)
+    for i in prange(nt):
+        gx, gy, b = density_gradient_at(xt[i, 0], xt[i, 1], rho_t[i], xs, rs, Vs, order,
+                                        cell_start, origin, ncx, ncy, inv_cell, h, kind)
+        g[i, 0] = gx
+        g[i, 1] = gy
+        bad[i] = b
+    return g, bad
+
+
+def grad_kind_code(kind: str) -> int:
+    """Map the Physics.grad_kind string to the integer the njit code takes."""
+    if kind == "mls":
+        return KIND_MLS
+    if kind == "renorm":
+        return KIND_RENORM
+    raise ValueError(f"density gradient kind must be 'mls' or 'renorm', got {kind!r}")
+
+
+def density_gradient(x, rho, V, h: float, kind: str = "mls", boundary=None):
+    """Density gradient used inside psi_ij of eq. 5 (twin of sph_ref.operators.density_gradient).
+
+    ``boundary``: None or (xb, Vb, rhob). Returns (grad (N,2), fallback mask).
+    """
+    code = grad_kind_code(kind)
+    x = _f2(x)
+    rho = _f1(rho)
+    xs, Vs = _sources(x, _f1(V), boundary)
+    rs = rho if boundary is None else np.concatenate([rho, _f1(boundary[2])])
+    return _density_gradient(x, rho, np.ascontiguousarray(xs), np.ascontiguousarray(rs),
+                             np.ascontiguousarray(Vs), float(h), code)
