@@ -153,6 +153,9 @@ def detect(x, V, h: float, boundary=None) -> Detection:
     x = np.asarray(x, dtype=float).reshape(-1, 2)
     V = np.asarray(V, dtype=float).reshape(-1)
     n = len(x)
+    if n == 0:
+        e2, e1 = np.zeros((0, 2)), np.zeros(0, dtype=bool)
+        return Detection(np.zeros(0), e2, e1, e1.copy(), e2.copy(), e1.copy())
     if boundary is not None and len(boundary[0]):
         xs = np.vstack([x, np.asarray(boundary[0], float).reshape(-1, 2)])
         Vs = np.concatenate([V, np.asarray(boundary[1], float).reshape(-1)])
