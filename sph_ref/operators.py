@@ -28,9 +28,11 @@ DET_MLS_MIN = 1e-3
 def gather(P: Pairs, term, n: int):
     """Sum ``term`` (one row per pair) into its target i: out_i = sum_j term_ij."""
     term = np.asarray(term, dtype=float)
-    out = np.zeros((n,) + term.shape[1:])
-    np.add.at(out, P.i, term)
-    return out
+    flat = term.reshape(len(term), -1)
+    # np.bincount is the fast vectorised form of np.add.at(out, P.i, term)
+    out = np.stack([np.bincount(P.i, weights=flat[:, k], minlength=n) for k in range(flat.shape[1])],
+                   axis=1) if flat.shape[1] else np.zeros((n, 0))
+    return out.reshape((n,) + term.shape[1:])
 
 
 def interpolate(P: Pairs, f_src, V_src, h: float, n: int):
@@ -83,13 +85,15 @@ def renorm_gradient(P: Pairs, f_tgt, f_src, V_src, h: float, n: int):
     return np.einsum("nab,nb->na", B, g), bad
 
 
-def mls_fit(P: Pairs, f_src, V_src, h: float, n: int, x_tgt=None):
+def mls_fit(P: Pairs, f_src, V_src, h: float, n: int, self_f=None, self_V=None):
     """Linear MLS fit at each target (the paper's <.>^MLS, ref. [14]).
 
     Weighted least squares with weights w_ij = W_ij V_j and the h-scaled basis
     b_j = [1, (x_j - x_i)/h, (y_j - y_i)/h]: solve A_i c_i = sum_j w_ij b_j f_j
     with A_i = sum_j w_ij b_j b_j^T. Then f(x_i) ~ c_i[0] and grad f ~ c_i[1:]/h;
-    both are exact for linear f. Where det A_i <= DET_MLS_MIN the fit falls back
+    both are exact for linear f. ``self_f, self_V`` (n,) add the self term
+    j = i (weight W(0) V_i, basis [1, 0, 0]) when P comes from the same-set
+    search, which leaves self pairs out. Where det A_i <= DET_MLS_MIN the fit falls back
     to Shepard, sum w f / sum w, with a zero gradient; with no sources at all
     the value is 0. ``f_src`` may be (Ns,) or (Ns,k).
 
@@ -102,6 +106,11 @@ def mls_fit(P: Pairs, f_src, V_src, h: float, n: int, x_tgt=None):
     b = np.column_stack([np.ones(len(P)), -P.rij / h])          # (Np,3)
     A = gather(P, w[:, None, None] * b[:, :, None] * b[:, None, :], n)  # (n,3,3)
     rhs = gather(P, (w[:, None] * b)[:, :, None] * F[P.j][:, None, :], n)  # (n,3,k)
+    if self_V is not None:
+        w0 = W(0.0, h) * np.asarray(self_V, float)
+        sf = np.asarray(self_f, float).reshape(n, -1)
+        A[:, 0, 0] += w0
+        rhs[:, 0, :] += w0[:, None] * sf
     det = np.linalg.det(A) if n else np.zeros(0)
     bad = ~(det > DET_MLS_MIN)
     A_safe = np.where(bad[:, None, None], np.eye(3), A)
@@ -130,6 +139,21 @@ def sum_W(points, x, V, h: float):
     """Eq. 1 with f = 1: sum_j W(points - x_j) V_j, the kernel's discrete unity."""
     P = pairs(points, h, y=x)
     return interpolate(P, np.ones(len(x)), np.asarray(V, float), h, len(points))
+
+
+def density_gradient_pairs(P: Pairs, rho_src, V_src, h: float, n: int, kind: str = "mls"):
+    """Density gradient inside psi_ij of eq. 5 from a same-set pair list (targets: the
+    first n sources). MLS (paper) with eq. 3 fallback, or renormalised eq. 3 with B = I
+    fallback. Returns (grad (n,2), fallback mask (n,))."""
+    rho_t, V_t = rho_src[:n], V_src[:n]
+    if kind == "mls":
+        _, g, bad = mls_fit(P, rho_src, V_src, h, n, self_f=rho_t, self_V=V_t)
+        if bad.any():  # fallback: plain eq. 3, still zero for constants
+            g[bad] = gradient(P, rho_t, rho_src, V_src, h, n)[bad]
+        return g, bad
+    if kind == "renorm":
+        return renorm_gradient(P, rho_t, rho_src, V_src, h, n)
+    raise ValueError(f"density gradient kind must be 'mls' or 'renorm', got {kind!r}")
 
 
 def density_gradient(x, rho, V, h: float, kind: str = "mls", boundary=None):

@@ -161,8 +161,7 @@ def rhs(x, u, rho, m, phys: Physics, boundary=None):
     P = fluid_pairs(x, phys.h, None if boundary is None else boundary.x)
     grad = mask = None
     if phys.xi != 0.0:
-        bsrc = None if boundary is None else (boundary.x, boundary.V, boundary.rho)
-        g, bad = operators.density_gradient(x, rho, V, phys.h, phys.grad_kind, bsrc)
+        g, bad = operators.density_gradient_pairs(P, rs, Vs, phys.h, n, phys.grad_kind)
         info["grad_fallback"] = int(bad.sum())
         grad = g if boundary is None else np.vstack([g, boundary.grad_rho])
         if boundary is not None and not phys.delta_boundary:

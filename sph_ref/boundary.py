@@ -1,0 +1,351 @@
+"""Fixed boundary particles, interpolation nodes, mirroring and probes
+(paper section 4; DESIGN.md section 3 "Solid boundary" and "Probes").
+
+**Construction** (:func:`build`). For every smooth arc of every profile, four
+offset curves at ``delta_k = (k + 1/2) ds`` (k = 0..3) outside the fluid,
+``c(s) = r(s) + delta_k n(s)``, each re-sampled every ds by its *own* arc
+length: n = round(l/ds) particles at the midpoints of n equal pieces of the
+offset length l, volume ``V = ds * l / n`` (= ds^2 when l is a multiple of ds;
+the offset length at mid-depth times the layer thickness is the exact area of
+the layer strip for straight and circular arcs, so the total volume is exact).
+
+Corners (see :mod:`sph_ref.geometry` for the convex/concave convention):
+
+* convex (fluid angle > 180 deg: the obstacle's back edge, the knife edge): the
+  offset layers of the two arcs overlap inside the solid wedge. A layer point
+  is kept only where the arc it comes from is (one of) its nearest arcs, i.e.
+  where its distance to the whole profile is still delta_k; each layer is cut
+  exactly (bisection) where that stops being true, on the wedge's bisector,
+  and re-sampled between its cuts. The same rule also trims a layer that would
+  run into another part of the profile (thin bodies).
+* concave (fluid angle < 180 deg: tank corners, the toe): the layers end on
+  the normals through the vertex and leave a wedge of angle ``phi`` (the
+  turning angle) uncovered. It is filled: for phi = 90 deg with the 4 x 4 lattice
+  continuing both walls' layers (volume ds^2 sin(phi)); otherwise with four
+  rings ``k ds <= r <= (k+1) ds`` about the vertex, each cut into
+  round(phi (k+1/2)) equal sectors, one particle at each sector's centroid
+  with the sector's exact area as volume.
+
+Smooth joins (floor -> fillet -> wall) lie inside one arc: its offset curves are
+continuous there and re-sampled as a whole, so there is no gap or overlap.
+
+**Interpolation nodes.** Each boundary particle b gets the mirror image
+``node = 2 r_s - r_b`` of its nearest point r_s on the body (flat wall: the plain
+mirror; corner fill: the point reflection through the vertex). ``d = |r_b - r_s|``
+and ``normal = (r_b - r_s)/d``. Two refinements keep every node in the fluid:
+
+* acute fluid wedge (fluid angle alpha < 90 deg, the 45 deg toe of the
+  undercut face): the point reflection of the fill wedge (angle 180 - alpha)
+  is wider than the fluid wedge (alpha). Fill nodes are instead mapped by the
+  point reflection compressed in angle by alpha / (180 - alpha) about the fluid
+  bisector (for alpha = 90 deg this *is* the point reflection);
+* any node that still lands on the solid side (e.g. the mirror of a floor
+  particle next to the toe lands in the obstacle) is pulled back along its ray
+  from r_s to the last point in the fluid (bisection).
+
+Mirroring therefore uses ``r_b - node`` where the paper writes ``2 d n`` (they are
+equal wherever the node is the plain mirror image):
+``p_b = p~ + rho~ (g - a_wall).(r_b - node)``, exact for hydrostatics.
+"""
+from __future__ import annotations
+
+import numpy as np
+
+from . import geometry as geo
+from .neighbors import pairs
+from .operators import mls_fit
+from .scheme import Physics, eos
+from .state import Boundary
+
+#: number of layers of boundary particles (support 3h ~ 4 dx with h = 1.33 dx)
+NLAYERS = 4
+#: dense samples per ds used to measure offset lengths and find the cuts
+DENSE = 8
+
+
+# ---------------------------------------------------------------------------
+# construction
+# ---------------------------------------------------------------------------
+
+def _kept(prof, arc, s, delta, tol):
+    """Layer points c(s) of ``arc`` at depth delta whose distance to the whole profile is delta."""
+    c = arc.point(s) + delta * arc.normal(s)
+    _, _, _, d = prof._nearest(c)
+    return d >= delta - tol
+
+
+def _runs(mask):
+    """(start, end) index pairs of the maximal runs of True in a 1D mask (end inclusive)."""
+    m = np.concatenate([[False], mask, [False]]).astype(np.int8)
+    dm = np.diff(m)
+    return list(zip(np.flatnonzero(dm == 1), np.flatnonzero(dm == -1) - 1))
+
+
+def _cut(prof, arc, s_in, s_out, delta, tol, iters=50):
+    """Bisection between a kept s_in and a dropped s_out (arrays): the cut position."""
+    a, b = np.array(s_in, float), np.array(s_out, float)
+    for _ in range(iters):
+        mid = 0.5 * (a + b)
+        k = _kept(prof, arc, mid, delta, tol)
+        a = np.where(k, mid, a)
+        b = np.where(k, b, mid)
+    return a
+
+
+def _layer(prof, arc, delta, ds):
+    """Boundary particles of one layer of one arc: (x (n,2), V (n,))."""
+    L = arc.length
+    tol = 1e-9 * ds
+    m = max(17, int(np.ceil(L / ds * DENSE)) + 1)
+    s = np.linspace(0.0, L, m)
+    keep = _kept(prof, arc, s, delta, tol)
+    xs, Vs = [], []
+    for i0, i1 in _runs(keep):
+        sa = s[i0] if i0 == 0 else float(_cut(prof, arc, [s[i0]], [s[i0 - 1]], delta, tol)[0])
+        sb = s[i1] if i1 == m - 1 else float(_cut(prof, arc, [s[i1]], [s[i1 + 1]], delta, tol)[0])
+        if sb <= sa:
+            continue
+        k = max(9, int(np.ceil((sb - sa) / ds * DENSE)) + 1)
+        ss = np.linspace(sa, sb, k)
+        c = arc.point(ss) + delta * arc.normal(ss)
+        ell = np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(c, axis=0).T))])
+        ltot = ell[-1]
+        if ltot < 1e-9 * ds:
+            continue
+        n = max(1, int(round(ltot / ds)))
+        target = (np.arange(n) + 0.5) * ltot / n
+        st = np.interp(target, ell, ss)
+        xs.append(arc.point(st) + delta * arc.normal(st))
+        Vs.append(np.full(n, ds * ltot / n))
+    if not xs:
+        return np.zeros((0, 2)), np.zeros(0)
+    return np.vstack(xs), np.concatenate(Vs)
+
+
+def _fill(corner, ds):
+    """Particles filling the gap of a concave corner: (x (n,2), V (n,), ring (n,))."""
+    v, n1, n2, beta = corner.vertex, corner.n_in, corner.n_out, corner.phi
+    if abs(beta - np.pi / 2) < np.radians(geo.SMOOTH_DEG):
+        i, j = np.meshgrid(np.arange(NLAYERS) + 0.5, np.arange(NLAYERS) + 0.5, indexing="ij")
+        x = v + ds * (i.reshape(-1, 1) * n1 + j.reshape(-1, 1) * n2)
+        ring = np.maximum(i, j).reshape(-1).astype(np.int64)
+        return x, np.full(len(x), ds * ds * abs(np.sin(beta))), ring
+    a0 = np.arctan2(n1[1], n1[0])
+    xs, Vs, rings = [], [], []
+    for k in range(NLAYERS):
+        r1, r2 = k * ds, (k + 1) * ds
+        nk = max(1, int(round(beta * (k + 0.5))))
+        dlt = beta / nk
+        rc = (2.0 / 3.0) * (r2**3 - r1**3) / (r2**2 - r1**2) * np.sin(dlt / 2) / (dlt / 2)
+        th = a0 + (np.arange(nk) + 0.5) * dlt
+        xs.append(v + rc * np.column_stack([np.cos(th), np.sin(th)]))
+        Vs.append(np.full(nk, 0.5 * dlt * (r2**2 - r1**2)))
+        rings.append(np.full(nk, k))
+    return np.vstack(xs), np.concatenate(Vs), np.concatenate(rings)
+
+
+def _fill_nodes(corner, xb):
+    """Interpolation nodes of a corner's fill particles (point reflection, compressed
+    in angle into an acute fluid wedge)."""
+    v = corner.vertex
+    beta, alpha = corner.phi, corner.alpha
+    rel = xb - v
+    if alpha >= np.pi / 2 - 1e-9:
+        return v - rel
+    r = np.hypot(*rel.T)
+    th = np.arctan2(rel[:, 1], rel[:, 0])
+    a0 = np.arctan2(corner.n_in[1], corner.n_in[0])
+    tg = a0 + beta / 2
+    dth = geo._wrap(th - tg)
+    tn = tg + np.pi + dth * (alpha / beta)
+    return v + r[:, None] * np.column_stack([np.cos(tn), np.sin(tn)])
+
+
+def _pull_into_fluid(rs, node, profiles, iters=50):
+    """Nodes on the solid side move back along the ray r_s -> node to the fluid's edge."""
+    bad = geo.inside_solid(node, profiles)
+    if not bad.any():
+        return node
+    node = node.copy()
+    a = rs[bad]
+    dvec = node[bad] - a
+    lo, hi = np.zeros(len(a)), np.ones(len(a))
+    for _ in range(iters):
+        mid = 0.5 * (lo + hi)
+        sol = geo.inside_solid(a + mid[:, None] * dvec, profiles)
+        hi = np.where(sol, mid, hi)
+        lo = np.where(sol, lo, mid)
+    node[bad] = a + lo[:, None] * dvec
+    return node
+
+
+def build(profiles, ds: float, return_info: bool = False):
+    """Boundary particles of DESIGN section 3 for a list of profiles (paper section 4).
+
+    Returns a :class:`sph_ref.state.Boundary` with x, V, normal, node, d, slip
+    (True = free slip) and u_wall; with ``return_info`` also a dict of per-particle
+    arrays ``body`` (profile index), ``arc`` (arc index, -1 for corner fill),
+    ``layer`` (0..3, ring index for fill) and ``corner`` (corner index or -1).
+    """
+    profiles = list(profiles)
+    X, V, RS, D, N, NODE, SLIP, UW = [], [], [], [], [], [], [], []
+    info = {k: [] for k in ("body", "arc", "layer", "corner")}
+    for ib, prof in enumerate(profiles):
+        parts = []
+        for ia, arc in enumerate(prof.arcs):
+            for k in range(NLAYERS):
+                x, v = _layer(prof, arc, (k + 0.5) * ds, ds)
+                parts.append((x, v, ia, k, -1))
+        for ic, c in enumerate(prof.corners):
+            if c.concave:
+                x, v, ring = _fill(c, ds)
+                parts.append((x, v, -1, ring, ic))
+        for x, v, ia, k, ic in parts:
+            if len(x) == 0:
+                continue
+            rs, d, n = prof.closest(x)
+            if ic >= 0:
+                c = prof.corners[ic]
+                rs = np.broadcast_to(c.vertex, x.shape).copy()
+                d = np.hypot(*(x - rs).T)
+                n = (x - rs) / d[:, None]
+                node = _fill_nodes(c, x)
+            else:
+                node = 2.0 * rs - x
+            X.append(x), V.append(v), RS.append(rs), D.append(d), N.append(n), NODE.append(node)
+            SLIP.append(np.full(len(x), prof.slip))
+            UW.append(np.tile(np.asarray(prof.u_wall, float), (len(x), 1)))
+            info["body"].append(np.full(len(x), ib))
+            info["arc"].append(np.full(len(x), ia))
+            info["layer"].append(np.broadcast_to(k, (len(x),)).copy())
+            info["corner"].append(np.full(len(x), ic))
+    if not X:
+        b = Boundary()
+        return (b, {k: np.zeros(0, int) for k in info}) if return_info else b
+    cat = np.concatenate
+    x, rs = np.vstack(X), np.vstack(RS)
+    node = _pull_into_fluid(rs, np.vstack(NODE), profiles)
+    M = len(x)
+    bnd = Boundary(x=x, V=cat(V), normal=np.vstack(N), node=node, d=cat(D),
+                   slip=cat(SLIP).astype(bool), u_wall=np.vstack(UW),
+                   u=np.zeros((M, 2)), rho=np.zeros(M), p=np.zeros(M), grad_rho=np.zeros((M, 2)))
+    if return_info:
+        return bnd, {k: cat(vv).astype(np.int64) for k, vv in info.items()}
+    return bnd
+
+
+# ---------------------------------------------------------------------------
+# mirroring and probes
+# ---------------------------------------------------------------------------
+
+def mirror(bnd: Boundary, x, u, rho, m, phys: Physics, info: dict | None = None) -> Boundary:
+    """Mirroring of DESIGN section 3 "Each stage" (paper section 4): boundary fields from FLUID.
+
+    At each node: linear MLS (:func:`sph_ref.operators.mls_fit`) of p, rho, u
+    from the fluid particles (volumes m/rho), Shepard where the moment matrix is
+    ill-conditioned; no fluid at all (dry): p = 0, rho = rho0, u = u_wall.
+    Then (a_wall = 0, fixed walls)
+
+        p_b   = p~ + rho~ (g - a_wall).(r_b - node)      (= p~ + 2 d rho~ (g - a_wall).n)
+        rho_b = rho0 + p_b / c0^2                        (EOS, eq. 4)
+        u_b   = u~ - 2 ((u~ - u_wall).n) n               free slip
+        u_b   = 2 u_wall - u~                            no slip
+        grad_rho_b = MLS gradient of rho at the node (zero where Shepard/dry)
+
+    ``info`` (optional dict) receives the counts ``mls_fallback`` and ``dry``.
+    """
+    x, u, rho, m = (np.asarray(a, float) for a in (x, u, rho, m))
+    M = bnd.n
+    if M == 0:
+        return bnd.with_fields(np.zeros((0, 2)), np.zeros(0), np.zeros(0), np.zeros((0, 2)))
+    h, c0, rho0 = phys.h, phys.c0, phys.rho0
+    V = m / rho
+    P = pairs(bnd.node, h, y=x)
+    F = np.column_stack([eos(rho, c0, rho0), rho, u])
+    val, grad, bad = mls_fit(P, F, V, h, M)
+    dry = np.bincount(P.i, minlength=M) == 0
+    p_t, rho_t, u_t = val[:, 0], val[:, 1], val[:, 2:4]
+    g = np.asarray(phys.g, float)
+    p_b = p_t + rho_t * ((bnd.x - bnd.node) @ g)
+    n = bnd.normal
+    un = np.einsum("pk,pk->p", u_t - bnd.u_wall, n)
+    u_free = u_t - 2.0 * un[:, None] * n
+    u_noslip = 2.0 * bnd.u_wall - u_t
+    u_b = np.where(bnd.slip[:, None], u_free, u_noslip)
+    p_b = np.where(dry, 0.0, p_b)
+    u_b = np.where(dry[:, None], bnd.u_wall, u_b)
+    rho_b = rho0 + p_b / (c0 * c0)
+    gr = np.where(dry[:, None], 0.0, grad[:, 1, :])
+    if info is not None:
+        info["mls_fallback"] = int((bad & ~dry).sum())
+        info["dry"] = int(dry.sum())
+    return bnd.with_fields(u_b, rho_b, p_b, gr)
+
+
+def probe(points, x, rho, m, phys: Physics):
+    """Probe pressure (DESIGN section 3 "Probes"): linear MLS of the fluid pressure
+    p = c0^2 (rho - rho0) (eq. 4) at wall points, Shepard fallback, 0 when dry."""
+    points = np.asarray(points, float).reshape(-1, 2)
+    rho, m = np.asarray(rho, float), np.asarray(m, float)
+    P = pairs(points, phys.h, y=np.asarray(x, float))
+    val, _, _ = mls_fit(P, eos(rho, phys.c0, phys.rho0), m / rho, phys.h, len(points))
+    return np.nan_to_num(val, nan=0.0, posinf=0.0, neginf=0.0)
+
+
+# ---------------------------------------------------------------------------
+# diagnostics: kernel coverage (issue 5 item 3)
+# ---------------------------------------------------------------------------
+
+def _G(r, h):
+    """int_0^r W(q) q dq for eq. 1: norm (h^2/2 (1 - exp(-r^2/h^2)) - C0 r^2 / 2)."""
+    from .kernel import C0, norm
+    return norm(h) * (0.5 * h * h * (1.0 - np.exp(-(r / h) ** 2)) - 0.5 * C0 * r * r)
+
+
+def solid_kernel_integral(points, is_solid, h: float, n_theta: int = 360, n_r: int = 64,
+                          iters: int = 40, chunk: int = 64):
+    """Reference quadrature of int W(|x - y|) dy over the solid part of the support of x.
+
+    ``is_solid``: a vectorised indicator (P,2) -> bool (P,). The support is cut
+    into ``n_theta`` rays (midpoint rule in angle); along each ray the indicator
+    is sampled at ``n_r + 1`` radii, every change of state is located by
+    bisection, and the radial integral of W r over the solid intervals is exact
+    (the closed form ``_G``). One crossing per radial sample interval is assumed.
+    """
+    from .kernel import SUPPORT
+    pts = np.asarray(points, float).reshape(-1, 2)
+    R = SUPPORT * h
+    th = (np.arange(n_theta) + 0.5) * 2 * np.pi / n_theta
+    e = np.column_stack([np.cos(th), np.sin(th)])
+    r = np.linspace(0.0, R, n_r + 1)
+    out = np.zeros(len(pts))
+    Gr = _G(r, h)
+    for c0 in range(0, len(pts), chunk):
+        x = pts[c0:c0 + chunk]
+        P = len(x)
+        y = x[:, None, None, :] + r[None, None, :, None] * e[None, :, None, :]
+        s = is_solid(y.reshape(-1, 2)).reshape(P, n_theta, n_r + 1)
+        sa, sb = s[..., :-1], s[..., 1:]
+        tot = np.where(sa & sb, Gr[1:] - Gr[:-1], 0.0)
+        cp, ct, ck = np.nonzero(sa != sb)
+        if len(cp):
+            lo, hi = r[ck], r[ck + 1]
+            st0 = s[cp, ct, ck]
+            base, dirn = x[cp], e[ct]
+            for _ in range(iters):
+                mid = 0.5 * (lo + hi)
+                sm = is_solid(base + mid[:, None] * dirn)
+                same = sm == st0
+                lo = np.where(same, mid, lo)
+                hi = np.where(same, hi, mid)
+            cr = 0.5 * (lo + hi)
+            Gc = _G(cr, h)
+            tot[cp, ct, ck] = np.where(st0, Gc - Gr[ck], Gr[ck + 1] - Gc)
+        out[c0:c0 + chunk] = tot.sum(axis=(1, 2)) * (2 * np.pi / n_theta)
+    return out
+
+
+def coverage(points, bnd: Boundary, h: float):
+    """Sum_b W(|x - x_b|) V_b at points (eq. 1 with f = 1 over boundary particles only)."""
+    from .operators import sum_W
+    return sum_W(points, bnd.x, bnd.V, h)

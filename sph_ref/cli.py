@@ -1,0 +1,124 @@
+"""The ``sph`` command (DESIGN.md section 6).
+
+    sph run SCENE [--H-dx N] [--backend ref|fast] [--t-end T] [--out DIR]
+                  [--set KEY=VALUE ...] [--resume DIR] [--threads N] [--max-steps N]
+    sph list
+    sph bench [...]          (sph_fast.bench)
+    sph study SCENE [...]    (sph_ref.study)
+
+Exit status: 0 success; 2 bad scene or argument (one line: what and where);
+3 the run became unstable (step, time, reason, last good checkpoint kept).
+"""
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+EXIT_OK, EXIT_BAD_INPUT, EXIT_UNSTABLE = 0, 2, 3
+
+
+class _Parser(argparse.ArgumentParser):
+    """argparse that reports a bad argument in one line and exits with status 2."""
+
+    def error(self, message):
+        self.exit(EXIT_BAD_INPUT, f"sph: error: {message}\n")
+
+
+def _fail(msg: str) -> int:
+    print(f"sph: error: {msg}", file=sys.stderr)
+    return EXIT_BAD_INPUT
+
+
+def _overrides(pairs: list[str]) -> dict:
+    out = {}
+    for item in pairs or []:
+        key, eq, value = item.partition("=")
+        if not eq or "." not in key:
+            raise ValueError(f"--set {item!r}: expected SECTION.KEY=VALUE, e.g. physics.c0=40")
+        out[key.strip()] = value.strip()
+    return out
+
+
+def cmd_run(a) -> int:
+    from . import run, scene
+
+    try:
+        sc = scene.load(a.scene, H_dx=a.H_dx, overrides=_overrides(a.set))
+    except (scene.SceneError, ValueError) as e:
+        return _fail(str(e))
+    if a.H_dx is not None and a.H_dx <= 0:
+        return _fail(f"--H-dx {a.H_dx}: must be > 0")
+    if a.t_end is not None and a.t_end < 0:
+        return _fail(f"--t-end {a.t_end}: must be >= 0 (s)")
+    if a.resume is not None:
+        if not (Path(a.resume) / "checkpoint.npz").exists():
+            return _fail(f"--resume {a.resume}: no checkpoint.npz there")
+    out = a.resume or a.out or f"results/{sc.name}-Hdx{sc.H_dx:g}-{a.backend}"
+    print(f"sph: {sc.name}, H/dx = {sc.H_dx:g}, backend {a.backend}, output {out}", file=sys.stderr)
+    try:
+        res = run.simulate(sc, backend=a.backend, t_end=a.t_end, max_steps=a.max_steps,
+                           out=None if a.resume else out, resume=a.resume,
+                           progress=not a.quiet, threads=a.threads)
+    except run.Unstable as e:
+        print(f"sph: {e}", file=sys.stderr)
+        return EXIT_UNSTABLE
+    print(f"sph: done: {res.steps} steps to t = {res.t:.6g} s in {res.wall_s:.1f} s; output in {res.out}",
+          file=sys.stderr)
+    return EXIT_OK
+
+
+def cmd_list(a) -> int:
+    from . import scene
+
+    for name in scene.builtin_names():
+        try:
+            sc = scene.load(name)
+            desc = sc.data["scene"]["description"]
+        except scene.SceneError as e:
+            desc = f"(invalid: {e})"
+        print(f"{name:22s} {desc}")
+    return EXIT_OK
+
+
+def cmd_bench(rest: list[str]) -> int:
+    from sph_fast import bench
+
+    return int(bench.main(rest) or 0)
+
+
+def cmd_study(rest: list[str]) -> int:
+    from . import study
+
+    return int(study.main(rest) or 0)
+
+
+def main(argv=None) -> int:
+    argv = sys.argv[1:] if argv is None else list(argv)
+    if argv and argv[0] == "bench":
+        return cmd_bench(argv[1:])
+    if argv and argv[0] == "study":
+        return cmd_study(argv[1:])
+    p = _Parser(prog="sph", description="2D delta-SPH with enhanced solid boundaries")
+    sub = p.add_subparsers(dest="verb", required=True, parser_class=_Parser)
+    r = sub.add_parser("run", help="run a scene")
+    r.add_argument("scene", help="built-in scene name (see `sph list`) or a TOML file")
+    r.add_argument("--H-dx", dest="H_dx", type=float, default=None, help="resolution H/dx")
+    r.add_argument("--backend", choices=["ref", "fast"], default="fast")
+    r.add_argument("--t-end", dest="t_end", type=float, default=None, help="end time (s)")
+    r.add_argument("--out", default=None, help="output folder")
+    r.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
+                   help="override a scene key, e.g. physics.c0=40")
+    r.add_argument("--resume", default=None, metavar="DIR", help="continue the run in DIR")
+    r.add_argument("--threads", type=int, default=None, help="numba threads (fast backend)")
+    r.add_argument("--max-steps", dest="max_steps", type=int, default=None)
+    r.add_argument("--quiet", action="store_true", help="no progress bar")
+    sub.add_parser("list", help="list the built-in scenes")
+    sub.add_parser("bench", help="benchmark ref against fast (see sph bench --help)")
+    sub.add_parser("study", help="speed/accuracy sweeps (see sph study --help)")
+    a = p.parse_args(argv)
+    return {"run": cmd_run, "list": cmd_list}[a.verb](a)
+
+
+if __name__ == "__main__":
+    sys.exit(main())

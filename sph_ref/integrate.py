@@ -1,0 +1,55 @@
+"""Time integration: the time-step rule and classical 4th-order Runge-Kutta.
+
+The paper does not say how it integrates; the same group uses RK4
+(DESIGN.md section 3). The evolved state is (x, u, rho); masses are constant.
+
+    dt = CFL * min( h / (c0 + |u|max),  0.25 * sqrt(h / |a|max) )
+
+The first bound is the acoustic (CFL) condition, the second the body-force /
+acceleration condition. The largest stable CFL is measured in book chapter 04.
+"""
+from __future__ import annotations
+
+from typing import Callable
+
+import numpy as np
+
+from .state import Fluid
+
+#: f(fluid, t) -> (drho, du, dx): the right-hand side of eq. 5 at a stage
+Derivative = Callable[[Fluid, float], tuple]
+
+
+def time_step(h: float, c0: float, u, a, cfl: float) -> float:
+    """DESIGN.md section 3: dt = CFL min(h/(c0 + |u|max), 0.25 sqrt(h/|a|max))."""
+    umax = float(np.sqrt(np.max(np.einsum("nk,nk->n", u, u)))) if len(u) else 0.0
+    amax = float(np.sqrt(np.max(np.einsum("nk,nk->n", a, a)))) if len(a) else 0.0
+    dt = h / (c0 + umax)
+    if amax > 0.0:
+        dt = min(dt, 0.25 * np.sqrt(h / amax))
+    return cfl * dt
+
+
+def _advance(f: Fluid, k, c: float) -> Fluid:
+    """f + c * k for the state (x, u, rho); k = (drho, du, dx)."""
+    drho, du, dx = k
+    return Fluid(f.x + c * dx, f.u + c * du, f.rho + c * drho, f.m)
+
+
+def rk4_step(f: Fluid, t: float, dt: float, deriv: Derivative, k1=None) -> Fluid:
+    """One classical RK4 step for dy/dt = deriv(y, t), y = (x, u, rho).
+
+    y_{n+1} = y_n + dt/6 (k1 + 2 k2 + 2 k3 + k4). ``k1`` may be passed in when
+    the caller already evaluated it (it is needed for the time-step rule).
+    """
+    k1 = deriv(f, t) if k1 is None else k1
+    k2 = deriv(_advance(f, k1, 0.5 * dt), t + 0.5 * dt)
+    k3 = deriv(_advance(f, k2, 0.5 * dt), t + 0.5 * dt)
+    k4 = deriv(_advance(f, k3, dt), t + dt)
+    w = dt / 6.0
+    out = f.copy()
+    for k, c in ((k1, w), (k2, 2 * w), (k3, 2 * w), (k4, w)):
+        out.rho += c * k[0]
+        out.u += c * k[1]
+        out.x += c * k[2]
+    return out

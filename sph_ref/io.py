@@ -1,0 +1,142 @@
+"""Outputs (DESIGN.md section 4): snapshots (.npz, .vtu + one .pvd), probes CSV,
+checkpoints and run.json. Every file is written atomically: to a temporary file
+in the same folder, then ``os.replace``, so an interrupted run never leaves a
+half-written file where a good one was.
+"""
+from __future__ import annotations
+
+import json
+import os
+import tempfile
+from pathlib import Path
+
+import numpy as np
+
+CHECKPOINT = "checkpoint.npz"
+
+
+def atomic_write(path: Path, write) -> Path:
+    """Call ``write(fileobj)`` on a temporary file next to ``path``, then rename it onto ``path``."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    try:
+        with os.fdopen(fd, "wb") as f:
+            write(f)
+            f.flush()
+            os.fsync(f.fileno())
+        os.replace(tmp, path)
+    except BaseException:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+        raise
+    return path
+
+
+def atomic_write_path(path: Path, write) -> Path:
+    """Like :func:`atomic_write` for writers that want a file name: ``write(tmp_path)``."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=path.suffix)
+    os.close(fd)
+    try:
+        write(tmp)
+        os.replace(tmp, path)
+    except BaseException:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+        raise
+    return path
+
+
+def write_text(path: Path, text: str) -> Path:
+    return atomic_write(path, lambda f: f.write(text.encode()))
+
+
+def write_json(path: Path, obj) -> Path:
+    return write_text(path, json.dumps(obj, indent=2, default=_jsonable) + "\n")
+
+
+def _jsonable(o):
+    if isinstance(o, (np.integer,)):
+        return int(o)
+    if isinstance(o, (np.floating,)):
+        return float(o)
+    if isinstance(o, np.ndarray):
+        return o.tolist()
+    if isinstance(o, Path):
+        return str(o)
+    raise TypeError(f"not JSON serialisable: {type(o)}")
+
+
+def write_npz(path: Path, **arrays) -> Path:
+    return atomic_write(path, lambda f: np.savez_compressed(f, **arrays))
+
+
+def snapshot_name(k: int) -> str:
+    return f"snap_{k:05d}.npz"
+
+
+def write_snapshot(out: Path, k: int, **arrays) -> Path:
+    """``snap_NNNNN.npz`` with at least t, x, u, rho, p, m (DESIGN.md section 6)."""
+    return write_npz(Path(out) / snapshot_name(k), **arrays)
+
+
+def write_vtu(path: Path, x, point_data: dict) -> Path:
+    """Particles as VTK unstructured-grid vertices (ParaView), via meshio."""
+    import meshio
+
+    pts = np.column_stack([x, np.zeros(len(x))])
+    cells = [("vertex", np.arange(len(x)).reshape(-1, 1))]
+    pdata = {}
+    for k, v in point_data.items():
+        v = np.asarray(v)
+        if v.dtype == bool:
+            v = v.astype(np.int8)
+        if v.ndim == 2 and v.shape[1] == 2:
+            v = np.column_stack([v, np.zeros(len(v))])
+        pdata[k] = v
+    mesh = meshio.Mesh(pts, cells, point_data=pdata)
+    return atomic_write_path(path, lambda p: meshio.write(p, mesh, file_format="vtu"))
+
+
+def write_pvd(path: Path, entries: list[tuple[float, str]]) -> Path:
+    """One .pvd collection listing every .vtu with its time, for ParaView."""
+    rows = "\n".join(f'    <DataSet timestep="{t:.9g}" group="" part="0" file="{name}"/>'
+                     for t, name in entries)
+    text = ('<?xml version="1.0"?>\n<VTKFile type="Collection" version="0.1">\n'
+            f"  <Collection>\n{rows}\n  </Collection>\n</VTKFile>\n")
+    return write_text(path, text)
+
+
+def write_probes_csv(path: Path, names: list[str], t, t_ref: float, p, p_ref: float) -> Path:
+    """probes.csv: header ``t,t_nd,P1,P1_nd,...``; t_nd = t/t_ref, P_nd = p/p_ref."""
+    t = np.asarray(t, float)
+    p = np.asarray(p, float).reshape(len(t), len(names))
+    cols = [t, t / t_ref]
+    header = ["t", "t_nd"]
+    for k, n in enumerate(names):
+        cols += [p[:, k], p[:, k] / p_ref]
+        header += [n, f"{n}_nd"]
+    body = np.column_stack(cols) if len(t) else np.zeros((0, len(header)))
+    lines = [",".join(header)] + [",".join(f"{v:.10g}" for v in row) for row in body]
+    return write_text(path, "\n".join(lines) + "\n")
+
+
+def read_probes_csv(path: Path) -> dict[str, np.ndarray]:
+    """Columns of a probes.csv by header name."""
+    path = Path(path)
+    header = path.read_text().splitlines()[0].split(",")
+    data = np.loadtxt(path, delimiter=",", skiprows=1, ndmin=2)
+    return {h: data[:, k] if data.size else np.zeros(0) for k, h in enumerate(header)}
+
+
+def save_checkpoint(out: Path, **state) -> Path:
+    """The state needed to resume (fluid arrays, t, step, output schedule, probe history)."""
+    return write_npz(Path(out) / CHECKPOINT, **state)
+
+
+def load_checkpoint(out: Path) -> dict:
+    path = Path(out) / CHECKPOINT
+    with np.load(path, allow_pickle=False) as z:
+        return {k: z[k] for k in z.files}

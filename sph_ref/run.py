@@ -1,0 +1,328 @@
+"""The driver: assemble the stages a scene needs and run them on a backend.
+
+Per RK4 stage (DESIGN.md section 3):
+
+1. ``boundary``      mirror fluid fields onto the boundary particles (only with bodies)
+2. ``rhs``           eq. 4-5 (neighbour search, density gradient when xi > 0, all terms)
+
+Per step: ``integrate`` (the RK4 updates), ``checks`` (NaN, density range,
+domain, bodies), ``probes`` (only with probes). At output times: ``free_surface``
+(only when the scene asks for it) and ``output`` (snapshots, checkpoint).
+``run.json`` lists the seconds spent in each stage that ran, and only those.
+
+A backend is a package name, "ref" (sph_ref) or "fast" (sph_fast); its modules
+provide the same functions: ``scheme.rhs``, ``boundary.mirror``,
+``boundary.probe`` and ``free_surface.detect``.
+"""
+from __future__ import annotations
+
+import importlib
+import json
+import math
+import platform
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from . import io
+from .integrate import rk4_step, time_step
+from .scheme import eos
+from .state import Fluid
+
+BACKENDS = {"ref": "sph_ref", "fast": "sph_fast"}
+
+
+class Unstable(RuntimeError):
+    """The run became unstable: NaN, density out of range, a particle out of the
+    domain or inside a body. Carries the step, time and reason."""
+
+    def __init__(self, step: int, t: float, t_nd: float, reason: str, checkpoint=None):
+        self.step, self.t, self.t_nd, self.reason, self.checkpoint = step, t, t_nd, reason, checkpoint
+        where = f"; last good checkpoint: {checkpoint}" if checkpoint else "; no checkpoint was written"
+        super().__init__(f"unstable at step {step}, t = {t:.6g} s (t sqrt(g/H) = {t_nd:.4g}): "
+                         f"{reason}{where}")
+
+
+@dataclass
+class State:
+    """Final fluid state of a run: x, u, rho, p, m."""
+
+    x: np.ndarray
+    u: np.ndarray
+    rho: np.ndarray
+    p: np.ndarray
+    m: np.ndarray
+
+
+@dataclass
+class Result:
+    """What :func:`simulate` returns (DESIGN.md section 6)."""
+
+    state: State
+    t: float
+    steps: int
+    probes: dict = field(default_factory=dict)  # name -> (t array, p array)
+    out: Path | None = None
+    stages: dict = field(default_factory=dict)
+    wall_s: float = 0.0
+
+
+def backend(name: str):
+    """The module namespace of a backend: an object with scheme, boundary, free_surface."""
+    if name not in BACKENDS:
+        raise ValueError(f"backend must be one of {', '.join(BACKENDS)}, got {name!r}")
+    pkg = BACKENDS[name]
+
+    class _B:
+        def __getattr__(self, mod):
+            return importlib.import_module(f"{pkg}.{mod}")
+
+    return _B()
+
+
+class _Timer:
+    def __init__(self):
+        self.s: dict[str, float] = {}
+
+    def add(self, name, dt):
+        self.s[name] = self.s.get(name, 0.0) + dt
+
+
+def _versions() -> dict:
+    import numba
+    import scipy
+
+    return {"python": platform.python_version(), "numpy": np.__version__,
+            "scipy": scipy.__version__, "numba": numba.__version__}
+
+
+def output_times(scene, t_end: float) -> np.ndarray:
+    """Snapshot times: every ``[output] every`` s, the ``times_nd`` instants and t_end."""
+    o = scene.data["output"]
+    ts = [t_end]
+    if o["every"] > 0:
+        n = int(math.floor(t_end / o["every"] + 1e-9))
+        ts += [k * o["every"] for k in range(1, n + 1)]
+    ts += [tn * scene.t_ref for tn in o["times_nd"] if tn * scene.t_ref <= t_end]
+    ts = np.unique(np.round(np.asarray(ts, float), 12))
+    return ts[ts > 0]
+
+
+def simulate(scene, backend="fast", t_end=None, max_steps=None, out=None, resume=None,
+             progress=False, threads=None) -> Result:
+    """Run a scene from rest (or from the checkpoint in ``resume``) to t_end.
+
+    ``out``: output folder (None: keep everything in memory, write nothing).
+    ``resume``: an output folder holding checkpoint.npz; the run continues there.
+    Raises :class:`Unstable` when the run blows up (run.json records it).
+    """
+    wall0 = time.perf_counter()
+    name = backend
+    B = globals()["backend"](name)
+    if threads is not None and name == "fast":
+        import numba
+        numba.set_num_threads(int(threads))
+    phys = scene.physics()
+    parts = scene.particles()
+    fluid, bnd = parts.fluid, parts.boundary
+    has_bodies = bnd.n > 0
+    t_end = scene.t_end if t_end is None else float(t_end)
+    max_steps = int(scene.data["time"]["max_steps"] if max_steps is None else max_steps)
+    cfl = float(scene.data["time"]["cfl"])
+    o = scene.data["output"]
+    t_ref, H = scene.t_ref, scene.H
+    p_ref = phys.rho0 * scene.g * H if scene.g > 0 else phys.rho0 * phys.c0 ** 2
+    rho_lo = scene.data["time"]["rho_min"] * phys.rho0
+    rho_hi = scene.data["time"]["rho_max"] * phys.rho0
+    dom = scene.domain()
+    profiles = scene.profiles() if has_bodies else []
+    probe_names, probe_pts = scene.probe_points()
+    timer = _Timer()
+
+    if resume is not None:
+        out = Path(resume)
+    out = None if out is None else Path(out)
+    t, step, snap_k = 0.0, 0, 0
+    probe_t: list[float] = []
+    probe_p: list[np.ndarray] = []
+    pvd: list[tuple[float, str]] = []
+    dt_min, dt_max = math.inf, 0.0
+    if resume is not None:
+        ck = io.load_checkpoint(out)
+        fluid = Fluid(ck["x"], ck["u"], ck["rho"], ck["m"])
+        t, step, snap_k = float(ck["t"]), int(ck["step"]), int(ck["snap_k"])
+        probe_t = list(ck["probe_t"])
+        probe_p = list(ck["probe_p"].reshape(len(probe_t), len(probe_names)))
+        pvd = [(float(a), str(b)) for a, b in zip(ck["pvd_t"], ck["pvd_name"])]
+        dt_min, dt_max = float(ck["dt_min"]), float(ck["dt_max"])
+    elif out is not None:
+        out.mkdir(parents=True, exist_ok=True)
+        io.write_text(out / "scene.toml", scene.to_toml())
+
+    grad_fallback = [0]
+
+    def deriv(f: Fluid, tt: float):
+        b = None
+        if has_bodies:
+            t0 = time.perf_counter()
+            b = B.boundary.mirror(bnd, f.x, f.u, f.rho, f.m, phys)
+            timer.add("boundary", time.perf_counter() - t0)
+        t0 = time.perf_counter()
+        drho, du, dx, info = B.scheme.rhs(f.x, f.u, f.rho, f.m, phys, b)
+        timer.add("rhs", time.perf_counter() - t0)
+        grad_fallback[0] += int(info.get("grad_fallback", 0))
+        return drho, du, dx
+
+    def record_probes(f: Fluid, tt: float):
+        if not probe_names:
+            return
+        t0 = time.perf_counter()
+        probe_t.append(tt)
+        probe_p.append(np.asarray(B.boundary.probe(probe_pts, f.x, f.rho, f.m, phys), float))
+        timer.add("probes", time.perf_counter() - t0)
+
+    def write_output(f: Fluid, tt: float):
+        nonlocal snap_k
+        t0 = time.perf_counter()
+        if o["free_surface"]:
+            b = (bnd.x, bnd.V) if has_bodies else None
+            fs = B.free_surface.detect(f.x, f.V, phys.h, b)
+            timer.add("free_surface", time.perf_counter() - t0)
+            t0 = time.perf_counter()
+            extra = {"is_surface": np.asarray(fs.is_surface), "normal": np.asarray(fs.normal)}
+        else:
+            extra = {}
+        if out is not None and o["snapshots"]:
+            p = eos(f.rho, phys.c0, phys.rho0)
+            io.write_snapshot(out, snap_k, t=tt, t_nd=tt / t_ref, x=f.x, u=f.u, rho=f.rho, p=p,
+                              m=f.m, **extra)
+            if o["vtu"]:
+                vname = f"snap_{snap_k:05d}.vtu"
+                io.write_vtu(out / vname, f.x, {"u": f.u, "rho": f.rho, "p": p, **extra})
+                pvd.append((tt, vname))
+                io.write_pvd(out / "particles.pvd", pvd)
+        snap_k += 1
+        if out is not None:
+            _write_probes(out)
+            io.save_checkpoint(out, x=f.x, u=f.u, rho=f.rho, m=f.m, t=tt, step=step, snap_k=snap_k,
+                               probe_t=np.asarray(probe_t, float),
+                               probe_p=np.asarray(probe_p, float).reshape(-1),
+                               pvd_t=np.asarray([a for a, _ in pvd], float),
+                               pvd_name=np.asarray([b for _, b in pvd], dtype="U64"),
+                               dt_min=dt_min, dt_max=dt_max)
+        timer.add("output", time.perf_counter() - t0)
+
+    def _write_probes(d: Path):
+        if probe_names:
+            io.write_probes_csv(d / "probes.csv", probe_names, probe_t, t_ref,
+                                np.asarray(probe_p, float).reshape(-1, len(probe_names)), p_ref)
+
+    def run_json(status: str, reason: str = ""):
+        if out is None:
+            return
+        info = {
+            "scene": scene.name, "backend": name, "status": status, "reason": reason,
+            "steps": step, "t": t, "t_nd": t / t_ref, "t_end": t_end,
+            "wall_s": time.perf_counter() - wall0,
+            "particles": {"fluid": int(fluid.n), "boundary": int(bnd.n)},
+            "stages": {k: round(v, 6) for k, v in timer.s.items()},
+            "H": H, "H_dx": scene.H_dx, "dx": scene.dx, "h": phys.h, "c0": phys.c0, "cfl": cfl,
+            "dt_min": dt_min if step else None, "dt_max": dt_max if step else None,
+            "grad_fallback": grad_fallback[0], "snapshots": snap_k,
+            "threads": _threads(name), "versions": _versions(),
+        }
+        io.write_json(out / "run.json", info)
+
+    def check(f: Fluid) -> str:
+        t0 = time.perf_counter()
+        try:
+            if not (np.isfinite(f.x).all() and np.isfinite(f.u).all() and np.isfinite(f.rho).all()):
+                return "NaN or infinity in the particle state"
+            lo, hi = f.rho.min(), f.rho.max()
+            if lo < rho_lo or hi > rho_hi:
+                return (f"density {lo / phys.rho0:.4g}..{hi / phys.rho0:.4g} rho0 left the allowed range "
+                        f"[{rho_lo / phys.rho0:g}, {rho_hi / phys.rho0:g}] rho0 ([time] rho_min/rho_max)")
+            outside = ((f.x[:, 0] < dom[0, 0]) | (f.x[:, 0] > dom[0, 1]) |
+                       (f.x[:, 1] < dom[1, 0]) | (f.x[:, 1] > dom[1, 1]))
+            if outside.any():
+                k = int(np.argmax(outside))
+                return f"particle {k} left the domain at ({f.x[k, 0]:.4g}, {f.x[k, 1]:.4g}) m"
+            if profiles:
+                from . import geometry
+                inside = geometry.inside_solid(f.x, profiles)
+                if inside.any():
+                    k = int(np.argmax(inside))
+                    return f"particle {k} entered a body at ({f.x[k, 0]:.4g}, {f.x[k, 1]:.4g}) m"
+            return ""
+        finally:
+            timer.add("checks", time.perf_counter() - t0)
+
+    times = output_times(scene, t_end)
+    next_k = int(np.searchsorted(times, t + 1e-12 * max(1.0, t_end)))
+    if resume is None:
+        record_probes(fluid, 0.0)
+        write_output(fluid, 0.0)
+    last_probe = t
+    bar = None
+    if progress:
+        from tqdm import tqdm
+        bar = tqdm(total=round(t_end / t_ref, 4), initial=round(t / t_ref, 4), unit="t*",
+                   bar_format="{l_bar}{bar}| {n:.3f}/{total:.3f} t* [{elapsed}<{remaining}{postfix}]")
+    while t < t_end * (1 - 1e-12) and step < max_steps:
+        k1 = deriv(fluid, t)
+        t0 = time.perf_counter()
+        dt = time_step(phys.h, phys.c0, fluid.u, k1[1], cfl)
+        target = times[next_k] if next_k < len(times) else t_end
+        if t + dt > target:
+            dt = target - t
+        timer.add("integrate", time.perf_counter() - t0)
+        new = rk4_step(fluid, t, dt, deriv, k1)
+        reason = check(new)
+        if reason:
+            if bar:
+                bar.close()
+            run_json("unstable", reason)
+            ck = (out / io.CHECKPOINT) if out is not None and (out / io.CHECKPOINT).exists() else None
+            raise Unstable(step + 1, t + dt, (t + dt) / t_ref, reason, ck)
+        fluid, t, step = new, t + dt, step + 1
+        dt_min, dt_max = min(dt_min, dt), max(dt_max, dt)
+        if o["probe_every"] <= 0 or t - last_probe >= o["probe_every"] * (1 - 1e-9):
+            record_probes(fluid, t)
+            last_probe = t
+        if next_k < len(times) and t >= times[next_k] * (1 - 1e-12):
+            write_output(fluid, t)
+            next_k += 1
+        if bar:
+            bar.n = round(t / t_ref, 4)
+            bar.set_postfix_str(f"step {step}, {step / (time.perf_counter() - wall0):.1f} steps/s",
+                                refresh=False)
+            bar.update(0)
+    if bar:
+        bar.close()
+    if out is not None and next_k < len(times):
+        write_output(fluid, t)  # stopped by max_steps: keep the final state too
+    if out is not None and o["figures"]:
+        t0 = time.perf_counter()
+        from . import figures
+        figures.run_figures(out, scene)
+        timer.add("figures", time.perf_counter() - t0)
+    run_json("ok")
+    probes = {}
+    if probe_names:
+        P = np.asarray(probe_p, float).reshape(-1, len(probe_names))
+        probes = {n: (np.asarray(probe_t, float), P[:, k]) for k, n in enumerate(probe_names)}
+    state = State(fluid.x, fluid.u, fluid.rho, eos(fluid.rho, phys.c0, phys.rho0), fluid.m)
+    return Result(state, t, step, probes, out, dict(timer.s), time.perf_counter() - wall0)
+
+
+def _threads(name: str) -> int:
+    if name != "fast":
+        return 1
+    import numba
+    return int(numba.get_num_threads())
+
+
+def read_run_json(out) -> dict:
+    return json.loads((Path(out) / "run.json").read_text())

@@ -1,0 +1,396 @@
+"""Scenes: what a run contains, read from a TOML file (DESIGN.md sections 5-6).
+
+A scene states its physics, and the driver assembles only the stages it needs:
+no boundary stage without ``[[bodies]]``, no density-gradient pass when
+``xi = 0``, free-surface detection only with ``[output] free_surface = true``.
+
+Lengths in a scene file are in units of the reference length ``[scene] H``
+(metres); speeds, times and accelerations are SI. Every key is checked against
+:data:`SCHEMA`; a bad value raises :class:`SceneError` whose message is one line
+naming the file, the key and the allowed range (the CLI prints it and exits 2).
+
+Sections and keys (see the commented built-in scenes in ``sph_ref/scenes/``):
+
+``[scene]``    name, description, H (m), H_dx (default resolution H/dx)
+``[domain]``   x, y: the box (units of H) that every particle must stay in
+``[[fluid]]``  blocks: shape = "rectangle" (x, y ranges) or "disc" (center,
+               radius); velocity = [ux, uy] or "elliptic" (with A0, 1/s);
+               pressure = "zero", "hydrostatic" (with surface, units of H)
+               or "elliptic"
+``[physics]``  c0 (m/s), h_dx, alpha, xi, chi, epsilon, L (units of H),
+               rho0 (kg/m^3), g (m/s^2, pointing to -y), grad_kind
+               ("mls" | "renorm"), delta_boundary (bool)
+``[time]``     cfl, t_end (s), rho_min / rho_max (of rho0: the allowed range
+               before a run is declared unstable), max_steps
+``[output]``   every (s), free_surface (bool), snapshots (bool),
+               figures (bool), vtu (bool), times_nd (extra snapshot times in
+               t sqrt(g/H)), probe_every (s, 0 = every step)
+``[[bodies]]`` body profiles (format: :mod:`sph_ref.geometry`)
+``[[probes]]`` name, at = [x, y] (units of H): a point on a wall
+"""
+from __future__ import annotations
+
+import copy
+import math
+import tomllib
+from dataclasses import dataclass, field
+from importlib import resources
+from pathlib import Path
+
+import numpy as np
+
+from .scheme import Physics, eos_inverse
+from .state import Boundary, Fluid, Particles
+
+
+class SceneError(ValueError):
+    """A bad scene file, key or value. ``str(err)`` is one line: file, key, allowed range."""
+
+
+# key -> (type, lower bound, upper bound, default, unit/meaning). Bounds are
+# inclusive; None means unbounded. A default of REQUIRED must be given.
+REQUIRED = object()
+_NUM = (int, float)
+SCHEMA: dict[str, dict[str, tuple]] = {
+    "scene": {
+        "name": (str, None, None, REQUIRED, "scene name"),
+        "description": (str, None, None, "", "one line"),
+        "H": (_NUM, 1e-6, 1e6, REQUIRED, "reference length in m"),
+        "H_dx": (_NUM, 2, 2000, 20, "resolution H/dx"),
+    },
+    "domain": {
+        "x": (list, None, None, REQUIRED, "[xmin, xmax] in units of H"),
+        "y": (list, None, None, REQUIRED, "[ymin, ymax] in units of H"),
+    },
+    "physics": {
+        "c0": (_NUM, 1e-6, 1e7, REQUIRED, "sound speed in m/s"),
+        "h_dx": (_NUM, 0.5, 4.0, 1.33, "h/dx"),
+        "alpha": (_NUM, 0.0, 10.0, 0.01, "artificial viscosity"),
+        "xi": (_NUM, 0.0, 10.0, 0.1, "delta-term coefficient"),
+        "chi": (_NUM, 0.0, 10.0, 0.1, "anti-clumping coefficient"),
+        "epsilon": (_NUM, 0.0, 1.0, 0.25, "XSPH coefficient"),
+        "L": (_NUM, 1e-6, 1e6, 1.0, "anti-clumping length in units of H"),
+        "rho0": (_NUM, 1e-6, 1e6, 1000.0, "reference density in kg/m^3"),
+        "g": (_NUM, 0.0, 1e4, 9.81, "gravity in m/s^2 (towards -y)"),
+        "grad_kind": (str, None, None, "mls", "'mls' or 'renorm'"),
+        "delta_boundary": (bool, None, None, True, "true or false"),
+    },
+    "time": {
+        "cfl": (_NUM, 1e-4, 4.0, 1.0, "CFL factor"),
+        "t_end": (_NUM, 0.0, 1e6, REQUIRED, "end time in s"),
+        "rho_min": (_NUM, 0.0, 1.0, 0.8, "lowest density / rho0 before a run is unstable"),
+        "rho_max": (_NUM, 1.0, 100.0, 1.2, "highest density / rho0 before a run is unstable"),
+        "max_steps": (int, 1, 10**9, 10**8, "step limit"),
+    },
+    "output": {
+        "every": (_NUM, 0.0, 1e6, 0.0, "snapshot interval in s (0: only at the end)"),
+        "free_surface": (bool, None, None, False, "true or false"),
+        "snapshots": (bool, None, None, True, "true or false"),
+        "figures": (bool, None, None, True, "true or false"),
+        "vtu": (bool, None, None, True, "true or false"),
+        "times_nd": (list, None, None, [], "list of t sqrt(g/H)"),
+        "probe_every": (_NUM, 0.0, 1e6, 0.0, "probe interval in s (0: every step)"),
+    },
+}
+FLUID_SHAPES = ("rectangle", "disc")
+PRESSURES = ("zero", "hydrostatic", "elliptic")
+
+
+def builtin_dir() -> Path:
+    """Folder of the built-in scene files."""
+    return Path(str(resources.files("sph_ref.scenes")))
+
+
+def builtin_names() -> list[str]:
+    return sorted(p.stem for p in builtin_dir().glob("*.toml"))
+
+
+def _parse_value(text: str):
+    """A --set value: a TOML literal (number, bool, list, quoted string) or a bare string."""
+    try:
+        return tomllib.loads(f"v = {text}")["v"]
+    except tomllib.TOMLDecodeError:
+        return text
+
+
+@dataclass
+class Scene:
+    """A validated scene. Lengths H, dx, h in metres."""
+
+    data: dict
+    path: Path
+    H_dx: float
+    name: str = field(init=False)
+
+    def __post_init__(self):
+        self.name = self.data["scene"]["name"]
+
+    # -- sizes ------------------------------------------------------------
+    @property
+    def H(self) -> float:
+        return float(self.data["scene"]["H"])
+
+    @property
+    def dx(self) -> float:
+        return self.H / self.H_dx
+
+    @property
+    def h(self) -> float:
+        return float(self.data["physics"]["h_dx"]) * self.dx
+
+    @property
+    def g(self) -> float:
+        return float(self.data["physics"]["g"])
+
+    @property
+    def t_ref(self) -> float:
+        """Time unit sqrt(H/g) of t sqrt(g/H); 1 s when there is no gravity."""
+        return math.sqrt(self.H / self.g) if self.g > 0 else 1.0
+
+    @property
+    def t_end(self) -> float:
+        return float(self.data["time"]["t_end"])
+
+    @property
+    def bodies(self) -> list:
+        return self.data.get("bodies", [])
+
+    @property
+    def probes(self) -> list[dict]:
+        return self.data.get("probes", [])
+
+    def probe_points(self) -> tuple[list[str], np.ndarray]:
+        names = [p["name"] for p in self.probes]
+        pts = np.array([p["at"] for p in self.probes], float).reshape(-1, 2) * self.H
+        return names, pts
+
+    def physics(self) -> Physics:
+        """The coefficients of eq. 4-5 for this scene (lengths in m)."""
+        ph = self.data["physics"]
+        return Physics(
+            h=self.h, c0=float(ph["c0"]), rho0=float(ph["rho0"]),
+            alpha=float(ph["alpha"]), xi=float(ph["xi"]), chi=float(ph["chi"]),
+            epsilon=float(ph["epsilon"]), L=float(ph["L"]) * self.H,
+            g=(0.0, -float(ph["g"])), grad_kind=ph["grad_kind"],
+            delta_boundary=bool(ph["delta_boundary"]),
+        )
+
+    def domain(self) -> np.ndarray:
+        """[[xmin, xmax], [ymin, ymax]] in metres."""
+        d = self.data["domain"]
+        return np.array([d["x"], d["y"]], float) * self.H
+
+    # -- particles --------------------------------------------------------
+    def profiles(self) -> list:
+        """Body profiles (sph_ref.geometry.Profile) of the [[bodies]] tables."""
+        if not self.bodies:
+            return []
+        from . import geometry
+        return [geometry.profile_from_spec(b, self.H) for b in self.bodies]
+
+    def particles(self) -> Particles:
+        """Initial fluid particles on a square lattice of spacing dx, and boundary particles."""
+        fluid = _fill(self)
+        if self.bodies:
+            from . import boundary
+            bnd = boundary.build(self.profiles(), self.dx)
+        else:
+            bnd = Boundary()
+        return Particles(fluid, bnd)
+
+    def to_toml(self) -> str:
+        """The resolved scene (with defaults and overrides) as TOML text."""
+        return dumps_toml(self.data)
+
+
+def _lattice(lo, hi, dx):
+    n = int(round((hi - lo) / dx))
+    return lo + (np.arange(n) + 0.5) * dx
+
+
+def _fill(scene: Scene) -> Fluid:
+    """Fill the [[fluid]] blocks on a cell-centred square lattice; set u, rho, m = rho dx^2."""
+    H, dx = scene.H, scene.dx
+    ph = scene.data["physics"]
+    c0, rho0, g = float(ph["c0"]), float(ph["rho0"]), float(ph["g"])
+    xs, us, ps = [], [], []
+    for blk in scene.data["fluid"]:
+        if blk["shape"] == "rectangle":
+            gx = _lattice(blk["x"][0] * H, blk["x"][1] * H, dx)
+            gy = _lattice(blk["y"][0] * H, blk["y"][1] * H, dx)
+            X, Y = np.meshgrid(gx, gy)
+            x = np.column_stack([X.ravel(), Y.ravel()])
+        else:  # disc: a lattice symmetric about the centre, points strictly inside
+            c, R = np.asarray(blk["center"], float) * H, float(blk["radius"]) * H
+            k = int(np.ceil(R / dx)) + 1
+            g1 = (np.arange(-k, k) + 0.5) * dx
+            X, Y = np.meshgrid(g1, g1)
+            x = np.column_stack([X.ravel(), Y.ravel()])
+            x = x[np.einsum("nk,nk->n", x, x) < R * R] + c
+        vel = blk.get("velocity", [0.0, 0.0])
+        if vel == "elliptic":  # u = (-A0 x, A0 y) about the block centre (DESIGN section 5)
+            A0 = float(blk["A0"])
+            c = np.asarray(blk.get("center", [0.0, 0.0]), float) * H
+            u = np.column_stack([-A0 * (x[:, 0] - c[0]), A0 * (x[:, 1] - c[1])])
+        else:
+            u = np.tile(np.asarray(vel, float), (len(x), 1))
+        kind = blk.get("pressure", "zero")
+        if kind == "hydrostatic":
+            surf = float(blk.get("surface", blk.get("y", [0, 0])[1])) * H
+            p = rho0 * g * (surf - x[:, 1])
+        elif kind == "elliptic":  # p = rho0 A0^2 (R^2 - r^2)/2 balances the initial flow
+            A0, R = float(blk["A0"]), float(blk["radius"]) * H
+            c = np.asarray(blk.get("center", [0.0, 0.0]), float) * H
+            p = 0.5 * rho0 * A0 * A0 * (R * R - np.einsum("nk,nk->n", x - c, x - c))
+        else:
+            p = np.zeros(len(x))
+        xs.append(x), us.append(u), ps.append(p)
+    x, u, p = np.vstack(xs), np.vstack(us), np.concatenate(ps)
+    rho = eos_inverse(p, c0, rho0)
+    return Fluid(x, u, rho, rho * dx * dx)
+
+
+# ---------------------------------------------------------------------------
+# loading and validation
+# ---------------------------------------------------------------------------
+
+def resolve_path(name_or_path) -> Path:
+    p = Path(name_or_path)
+    if p.suffix == ".toml" or p.exists():
+        if not p.exists():
+            raise SceneError(f"{p}: no such scene file")
+        return p
+    cand = builtin_dir() / f"{name_or_path}.toml"
+    if not cand.exists():
+        raise SceneError(f"{name_or_path}: unknown scene; built-in scenes are {', '.join(builtin_names())}")
+    return cand
+
+
+def load(name_or_path, H_dx=None, overrides: dict | None = None) -> Scene:
+    """Load a built-in scene by name or a TOML file by path, validate it, return a Scene.
+
+    ``H_dx`` overrides the resolution; ``overrides`` maps "section.key" to a
+    value (strings are parsed as TOML literals, as ``sph run --set`` does).
+    """
+    path = resolve_path(name_or_path)
+    try:
+        data = tomllib.loads(path.read_text())
+    except tomllib.TOMLDecodeError as e:
+        raise SceneError(f"{path}: not valid TOML: {e}") from None
+    for key, value in (overrides or {}).items():
+        sec, _, k = key.partition(".")
+        if not k or sec not in SCHEMA:
+            raise SceneError(f"{path}: --set {key}: expected SECTION.KEY with SECTION one of "
+                             f"{', '.join(SCHEMA)}")
+        data.setdefault(sec, {})[k] = _parse_value(value) if isinstance(value, str) else value
+    if H_dx is not None:
+        data.setdefault("scene", {})["H_dx"] = H_dx
+    data = validate(data, path)
+    return Scene(data, path, float(data["scene"]["H_dx"]))
+
+
+def _check_range(path, sec, key, val, typ, lo, hi, what):
+    where = f"{path}: [{sec}] {key} = {val!r}"
+    if typ is bool:
+        if not isinstance(val, bool):
+            raise SceneError(f"{where}: must be {what}")
+        return
+    if typ is _NUM or typ is int:
+        ok = (isinstance(val, int) if typ is int else isinstance(val, _NUM)) and not isinstance(val, bool)
+        if not ok or not math.isfinite(val):
+            raise SceneError(f"{where}: must be a number ({what})")
+        if (lo is not None and val < lo) or (hi is not None and val > hi):
+            raise SceneError(f"{where}: out of range, allowed {lo} <= {key} <= {hi} ({what})")
+        return
+    if not isinstance(val, typ):
+        raise SceneError(f"{where}: must be {typ.__name__} ({what})")
+
+
+def validate(data: dict, path) -> dict:
+    """Check every key against SCHEMA, fill defaults; raise SceneError (one line) on the first problem."""
+    data = copy.deepcopy(data)
+    for sec in data:
+        if sec not in SCHEMA and sec not in ("fluid", "bodies", "probes"):
+            raise SceneError(f"{path}: unknown section [{sec}]; allowed: "
+                             f"{', '.join(list(SCHEMA) + ['fluid', 'bodies', 'probes'])}")
+    for sec, keys in SCHEMA.items():
+        table = data.setdefault(sec, {})
+        if not isinstance(table, dict):
+            raise SceneError(f"{path}: [{sec}] must be a table")
+        for k in table:
+            if k not in keys:
+                raise SceneError(f"{path}: [{sec}] {k}: unknown key; allowed: {', '.join(keys)}")
+        for k, (typ, lo, hi, default, what) in keys.items():
+            if k not in table:
+                if default is REQUIRED:
+                    raise SceneError(f"{path}: [{sec}] {k}: missing ({what})")
+                table[k] = copy.deepcopy(default)
+            _check_range(path, sec, k, table[k], typ, lo, hi, what)
+    ph, tm = data["physics"], data["time"]
+    if ph["grad_kind"] not in ("mls", "renorm"):
+        raise SceneError(f"{path}: [physics] grad_kind = {ph['grad_kind']!r}: allowed 'mls' or 'renorm'")
+    for k in ("x", "y"):
+        v = data["domain"][k]
+        if not (len(v) == 2 and all(isinstance(a, _NUM) for a in v) and v[0] < v[1]):
+            raise SceneError(f"{path}: [domain] {k} = {v!r}: must be [min, max] with min < max")
+    if tm["rho_min"] >= tm["rho_max"]:
+        raise SceneError(f"{path}: [time] rho_min = {tm['rho_min']}: must be below rho_max = {tm['rho_max']}")
+    if not all(isinstance(a, _NUM) and a >= 0 for a in data["output"]["times_nd"]):
+        raise SceneError(f"{path}: [output] times_nd: must be a list of numbers >= 0")
+    fl = data.get("fluid")
+    if not isinstance(fl, list) or not fl:
+        raise SceneError(f"{path}: [[fluid]]: at least one fluid block is required")
+    for n, blk in enumerate(fl):
+        where = f"{path}: [[fluid]] #{n + 1}"
+        shape = blk.get("shape")
+        if shape not in FLUID_SHAPES:
+            raise SceneError(f"{where} shape = {shape!r}: allowed {', '.join(FLUID_SHAPES)}")
+        if shape == "rectangle":
+            for k in ("x", "y"):
+                v = blk.get(k)
+                if not (isinstance(v, list) and len(v) == 2 and v[0] < v[1]):
+                    raise SceneError(f"{where} {k} = {v!r}: must be [min, max] with min < max (units of H)")
+        else:
+            r = blk.get("radius")
+            if not isinstance(r, _NUM) or r <= 0:
+                raise SceneError(f"{where} radius = {r!r}: must be a number > 0 (units of H)")
+        if blk.get("pressure", "zero") not in PRESSURES:
+            raise SceneError(f"{where} pressure = {blk.get('pressure')!r}: allowed {', '.join(PRESSURES)}")
+        vel = blk.get("velocity", [0.0, 0.0])
+        if vel == "elliptic" or blk.get("pressure") == "elliptic":
+            if not isinstance(blk.get("A0"), _NUM):
+                raise SceneError(f"{where} A0: missing, required by the elliptic field (1/s)")
+        elif not (isinstance(vel, list) and len(vel) == 2):
+            raise SceneError(f"{where} velocity = {vel!r}: must be [ux, uy] (m/s) or 'elliptic'")
+    for n, pr in enumerate(data.get("probes", [])):
+        at = pr.get("at")
+        if "name" not in pr or not (isinstance(at, list) and len(at) == 2):
+            raise SceneError(f"{path}: [[probes]] #{n + 1}: needs name and at = [x, y] (units of H)")
+    return data
+
+
+def dumps_toml(data: dict) -> str:
+    """A small TOML writer for resolved scenes (tables, arrays of tables, scalars, lists)."""
+    def val(v):
+        if isinstance(v, bool):
+            return "true" if v else "false"
+        if isinstance(v, str):
+            return '"' + v.replace("\\", "\\\\").replace('"', '\\"') + '"'
+        if isinstance(v, (list, tuple)):
+            return "[" + ", ".join(val(a) for a in v) + "]"
+        if isinstance(v, dict):
+            return "{" + ", ".join(f"{k} = {val(a)}" for k, a in v.items()) + "}"
+        return repr(v)
+
+    out = []
+    for sec, table in data.items():
+        if isinstance(table, list):
+            for item in table:
+                out.append(f"[[{sec}]]")
+                out += [f"{k} = {val(v)}" for k, v in item.items()]
+                out.append("")
+        else:
+            out.append(f"[{sec}]")
+            out += [f"{k} = {val(v)}" for k, v in table.items()]
+            out.append("")
+    return "\n".join(out)

@@ -1,0 +1,81 @@
+"""Scene loading and validation: one clear line naming file, key and allowed range."""
+import pytest
+
+from sph_ref import scene
+
+
+def _write(tmp_path, text):
+    p = tmp_path / "s.toml"
+    p.write_text(text)
+    return p
+
+
+BASE = """
+[scene]
+name = "t"
+H = 1.0
+[domain]
+x = [0.0, 2.0]
+y = [0.0, 2.0]
+[[fluid]]
+shape = "rectangle"
+x = [0.0, 1.0]
+y = [0.0, 1.0]
+[physics]
+c0 = 20.0
+[time]
+t_end = 0.1
+"""
+
+
+def test_builtin_scenes_load():
+    for name in scene.builtin_names():
+        sc = scene.load(name, H_dx=10)
+        assert sc.dx == pytest.approx(sc.H / 10)
+        assert sc.h == pytest.approx(sc.data["physics"]["h_dx"] * sc.dx)
+        assert sc.particles().fluid.n > 0
+
+
+def test_defaults_filled(tmp_path):
+    sc = scene.load(_write(tmp_path, BASE), H_dx=10)
+    assert sc.data["physics"]["alpha"] == 0.01 and sc.data["physics"]["xi"] == 0.1
+    f = sc.particles().fluid
+    assert f.n == 100 and abs(f.V.mean() - sc.dx ** 2) < 1e-15
+
+
+@pytest.mark.parametrize("change, words", [
+    (("[physics]\nc0 = 20.0", "[physics]\nc0 = -3.0"), ["[physics] c0", "out of range", "allowed"]),
+    (("[physics]\nc0 = 20.0", "[physics]\nc0 = 20.0\nalpah = 1"), ["[physics] alpah", "unknown key"]),
+    (("[time]\nt_end = 0.1", "[time]\nt_end = 0.1\ncfl = 9"), ["[time] cfl", "4.0"]),
+    (("shape = \"rectangle\"", "shape = \"hexagon\""), ["[[fluid]]", "shape", "rectangle"]),
+    (("[time]\nt_end = 0.1", "[time]"), ["[time] t_end", "missing"]),
+    (("x = [0.0, 2.0]", "x = [2.0, 0.0]"), ["[domain] x", "min < max"]),
+])
+def test_bad_values_name_file_key_and_range(tmp_path, change, words):
+    p = _write(tmp_path, BASE.replace(*change))
+    with pytest.raises(scene.SceneError) as e:
+        scene.load(p)
+    msg = str(e.value)
+    assert "\n" not in msg and str(p) in msg
+    for w in words:
+        assert w in msg, (w, msg)
+
+
+def test_overrides_parse_toml_literals(tmp_path):
+    sc = scene.load(_write(tmp_path, BASE), overrides={"physics.c0": "40", "physics.grad_kind": "renorm"})
+    assert sc.physics().c0 == 40.0 and sc.physics().grad_kind == "renorm"
+    with pytest.raises(scene.SceneError, match="grad_kind"):
+        scene.load(_write(tmp_path, BASE), overrides={"physics.grad_kind": "spline"})
+
+
+def test_unknown_scene_name():
+    with pytest.raises(scene.SceneError, match="unknown scene"):
+        scene.load("no-such-scene")
+
+
+def test_resolved_scene_round_trips(tmp_path):
+    sc = scene.load(_write(tmp_path, BASE), H_dx=12)
+    p2 = tmp_path / "again.toml"
+    p2.write_text(sc.to_toml())
+    sc2 = scene.load(p2)
+    assert sc2.data == sc.data

@@ -1,0 +1,113 @@
+"""Eq. 4-5: conservation, the anti-clumping sign, invariances, the 1/r^2 guard."""
+import dataclasses
+
+import numpy as np
+from hypothesis import given, example, strategies as st
+
+from sph_ref import kernel, scheme
+from helpers import lattice, random_fields
+
+PH = scheme.Physics(h=1.33, c0=20.0, L=10.0)
+
+
+def _config(seed, jitter=0.3, n=10):
+    x = lattice(n, n, 1.0, jitter, seed)
+    u, rho, m = random_fields(len(x), seed)
+    return x, u, rho, m
+
+
+def _scale(m, du):
+    # round-off bound: the sums add O(N * neighbours) terms of size |m du|
+    return 1e-12 * np.abs(m[:, None] * du).sum() + 1e-300
+
+
+@given(st.integers(0, 10**6), st.floats(0.0, 0.45), st.sampled_from(["mls", "renorm"]))
+def test_linear_and_angular_momentum_conserved(seed, jitter, kind):
+    # without walls and body force every force is pairwise antisymmetric and central
+    x, u, rho, m = _config(seed, jitter)
+    ph = dataclasses.replace(PH, grad_kind=kind)
+    _, du, _, _ = scheme.rhs(x, u, rho, m, ph)
+    F = m[:, None] * du
+    assert np.abs(F.sum(0)).max() < _scale(m, du)
+    torque = (x[:, 0] * F[:, 1] - x[:, 1] * F[:, 0]).sum()
+    assert abs(torque) < _scale(m, du) * np.abs(x).max() * 10
+
+
+@given(st.integers(0, 10**6), st.floats(0.0, 0.45), st.sampled_from(["mls", "renorm"]))
+def test_diffusive_term_conserves_mass(seed, jitter, kind):
+    # psi_ij is symmetric in (i, j) and grad W antisymmetric: sum_i V_i D_i = 0
+    x, u, rho, m = _config(seed, jitter)
+    ph = dataclasses.replace(PH, grad_kind=kind)
+    d_on = scheme.rhs(x, u, rho, m, ph)[0]
+    d_off = scheme.rhs(x, u, rho, m, dataclasses.replace(ph, xi=0.0))[0]
+    VD = (m / rho) * (d_on - d_off)
+    assert abs(VD.sum()) < 1e-12 * np.abs(VD).sum() * 10
+
+
+@given(st.floats(0.05, 1.2))
+def test_two_particles_pushed_together_separate(r):
+    # two particles at rest at reference density: only the anti-clumping term acts; it must
+    # push them apart (DESIGN section 3), and with pressure too when compressed
+    x = np.array([[0.0, 0.0], [r, 0.0]])
+    u = np.zeros((2, 2))
+    for rho in (1000.0, 1010.0):
+        rr = np.full(2, rho)
+        _, du, _, _ = scheme.rhs(x, u, rr, rr.copy(), PH)
+        assert du[0, 0] < 0 < du[1, 0]
+
+
+def test_printed_plus_sign_of_F_would_attract():
+    # The paper prints "+ chi h rho0 c0^2/L sum F_ij grad_i W_ij V_j". F > 0 and grad_i W_ij
+    # points from i to j, so that sign accelerates i TOWARDS j: attraction. We evaluate the
+    # printed expression directly from the kernel to show it.
+    h, r = 1.0, 0.4
+    rij = np.array([[-r, 0.0]])                    # particle j at +r from i
+    F = scheme.F_clump(np.array([r]), h)[0]
+    printed = +PH.chi * h * 1000 * PH.c0 ** 2 / PH.L * F * kernel.grad_W(rij, h)[0]
+    assert F > 0 and printed[0] > 0                # +x: towards j, attraction
+    # and the implemented term (minus sign) pushes i away from j
+    x = np.array([[0.0, 0.0], [r, 0.0]])
+    ph = dataclasses.replace(PH, h=h, alpha=0, xi=0, epsilon=0)
+    _, du, _, _ = scheme.rhs(x, np.zeros((2, 2)), np.full(2, 1000.0), np.full(2, 1000.0), ph)
+    assert du[0, 0] < 0
+
+
+def test_coincident_particles_give_finite_derivatives():
+    # the guard |r|^2 + 0.01 h^2 keeps psi, pi and F finite at r = 0 (F(0) = 1/0.01 = 100)
+    x = np.array([[0.0, 0.0], [0.0, 0.0], [0.5, 0.0]])
+    u = np.array([[1.0, 0.0], [-1.0, 0.0], [0.0, 0.0]])
+    rho = np.array([1000.0, 1005.0, 1000.0])
+    out = scheme.rhs(x, u, rho, rho.copy(), PH)
+    assert all(np.isfinite(a).all() for a in out[:3])
+    assert np.isclose(scheme.F_clump(np.array([0.0]), 1.0)[0], 1.0 / scheme.GUARD)
+
+
+@given(st.integers(0, 10**6))
+def test_permutation_invariance(seed):
+    x, u, rho, m = _config(seed)
+    perm = np.random.default_rng(seed).permutation(len(x))
+    a = scheme.rhs(x, u, rho, m, PH)
+    b = scheme.rhs(x[perm], u[perm], rho[perm], m[perm], PH)
+    for k in range(3):
+        assert np.allclose(b[k], a[k][perm], rtol=1e-10, atol=1e-10 * np.abs(a[k]).max())
+
+
+@given(st.integers(0, 10**6), st.floats(-1e3, 1e3), st.floats(-1e3, 1e3))
+def test_translation_invariance(seed, sx, sy):
+    # shifting every position changes rounding of r_ij only: relative 1e-9 of the terms
+    x, u, rho, m = _config(seed)
+    a = scheme.rhs(x, u, rho, m, PH)
+    b = scheme.rhs(x + [sx, sy], u, rho, m, PH)
+    for k in range(3):
+        assert np.allclose(b[k], a[k], rtol=1e-8, atol=1e-8 * np.abs(a[k]).max())
+
+
+def test_zero_coefficients_skip_terms():
+    # with alpha = xi = chi = epsilon = 0 only pressure and gravity remain: the plain
+    # eq. 4 scheme (continuity, pressure gradient, Dr/Dt = u)
+    x, u, rho, m = _config(3)
+    ph = dataclasses.replace(PH, alpha=0, xi=0, chi=0, epsilon=0, g=(0.0, -9.81))
+    drho, du, dx, _ = scheme.rhs(x, u, rho, m, ph)
+    assert np.array_equal(dx, u)
+    full = scheme.rhs(x, u, rho, m, dataclasses.replace(PH, g=(0.0, -9.81)))
+    assert not np.allclose(full[1], du)
