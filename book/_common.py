@@ -1,0 +1,84 @@
+"""Small helpers shared by the book chapters (not part of the solver).
+
+* ``FAST``: True when ``SPH_BOOK_FAST=1`` (what the tests and ``python book/build.py``
+  without ``--full`` set). Chapters then use small resolutions and short runs so that
+  each executes in well under a minute on two cores.
+* ``pick(fast, full)``: the fast-mode or the full-mode value of a parameter.
+* ``savefig(fig, name)``: writes ``book/_build/figures/NAME.png`` and shows the figure
+  inline when the chapter runs as a notebook (it is closed either way).
+* ``lattice(...)``: the cell-centred square lattice (optionally jittered) that the
+  chapters use as a particle set, built the same way as the scene fills.
+* ``interior(x, lo, hi, margin)``: mask of the points at least ``margin`` inside a box.
+"""
+from __future__ import annotations
+
+import os
+import sys
+from pathlib import Path
+
+import numpy as np
+
+BOOK = Path(__file__).resolve().parent
+ROOT = BOOK.parent
+FIGURES = BOOK / "_build" / "figures"
+FAST = os.environ.get("SPH_BOOK_FAST") == "1"
+
+if str(ROOT) not in sys.path:  # chapters run from anywhere import the project
+    sys.path.insert(0, str(ROOT))
+
+
+def pick(fast, full):
+    """The value for the current mode: ``fast`` when SPH_BOOK_FAST=1, else ``full``."""
+    return fast if FAST else full
+
+
+def in_notebook() -> bool:
+    """True inside an IPython kernel (a notebook executed by book/build.py)."""
+    try:
+        from IPython import get_ipython
+    except ImportError:
+        return False
+    ip = get_ipython()
+    return ip is not None and ip.__class__.__name__ == "ZMQInteractiveShell"
+
+
+def savefig(fig, name: str, dpi: int = 110) -> Path:
+    """Save ``fig`` as book/_build/figures/NAME.png; display it inline in notebooks; close it."""
+    import matplotlib.pyplot as plt
+
+    FIGURES.mkdir(parents=True, exist_ok=True)
+    path = FIGURES / f"{name}.png"
+    fig.savefig(path, dpi=dpi, bbox_inches="tight")
+    if in_notebook():
+        from IPython.display import display
+
+        display(fig)
+    plt.close(fig)
+    return path
+
+
+def lattice(nx: int, ny: int, dx: float = 1.0, jitter: float = 0.0, seed: int = 0, origin=(0.0, 0.0)):
+    """nx*ny cell-centred lattice points of spacing dx, each moved by up to jitter*dx (uniform)."""
+    gx = origin[0] + (np.arange(nx) + 0.5) * dx
+    gy = origin[1] + (np.arange(ny) + 0.5) * dx
+    X, Y = np.meshgrid(gx, gy)
+    x = np.column_stack([X.ravel(), Y.ravel()])
+    if jitter:
+        x = x + np.random.default_rng(seed).uniform(-jitter, jitter, x.shape) * dx
+    return x
+
+
+def interior(x, lo, hi, margin):
+    """Points of x at least ``margin`` inside the box [lo, hi] (each a pair (x, y))."""
+    x = np.asarray(x, float)
+    lo, hi = np.asarray(lo, float), np.asarray(hi, float)
+    return np.all((x >= lo + margin) & (x <= hi - margin), axis=1)
+
+
+def table(rows, header) -> str:
+    """A small fixed-width text table (printed by chapters, so it shows in the HTML too)."""
+    cols = [header] + [[f"{v:.4g}" if isinstance(v, float) else str(v) for v in r] for r in rows]
+    w = [max(len(c[k]) for c in cols) for k in range(len(header))]
+    lines = ["  ".join(c[k].rjust(w[k]) for k in range(len(header))) for c in cols]
+    lines.insert(1, "  ".join("-" * n for n in w))
+    return "\n".join(lines)

@@ -1,0 +1,157 @@
+"""Build the book: execute every chapter and render it to HTML (issue 7, item 4).
+
+    python book/build.py [--full] [--only NN [NN ...]] [--timeout S] [--src DIR] [--out DIR]
+
+Each ``book/NN_name.py`` (jupytext percent format) is converted to a notebook,
+executed with nbclient in a kernel running this interpreter (so the project's
+.venv), with the chapter's folder as working directory, and rendered with
+nbconvert to ``book/_build/html/NN_name.html`` (figures embedded as PNG). The
+executed notebooks are kept in ``book/_build/notebooks/``. ``index.html`` links
+every chapter with its title (the first ``# `` heading), its status and run time.
+
+Without ``--full`` the chapters run in fast mode (``SPH_BOOK_FAST=1``: small
+resolutions, short runs). A chapter that raises is still rendered (up to the
+failing cell, with the traceback) and marked "failed" in the index; the build
+then exits with status 1 and names the failed chapters.
+"""
+from __future__ import annotations
+
+import argparse
+import html
+import json
+import os
+import re
+import sys
+import time
+from pathlib import Path
+
+BOOK = Path(__file__).resolve().parent
+CHAPTER_RE = re.compile(r"^(\d\d)_[A-Za-z0-9_]+\.py$")
+
+
+def chapters(src: Path, only=None) -> list[Path]:
+    """The chapter files NN_name.py of ``src`` in order (only the numbers in ``only``, if given)."""
+    found = sorted(p for p in src.iterdir() if CHAPTER_RE.match(p.name))
+    if only:
+        want = {f"{int(n):02d}" for n in only}
+        found = [p for p in found if p.name[:2] in want]
+    return found
+
+
+def title_of(path: Path) -> str:
+    """The chapter's title: the text of its first markdown heading ``# ...``."""
+    for line in path.read_text(encoding="utf-8").splitlines():
+        m = re.match(r"^#\s+#\s+(.+?)\s*$", line)  # '# # Title' inside a markdown cell
+        if m:
+            return m.group(1)
+    return path.stem
+
+
+def run_chapter(path: Path, html_dir: Path, nb_dir: Path, timeout: int) -> tuple[bool, float, str]:
+    """Execute one chapter as a notebook and render it. Returns (ok, seconds, error text)."""
+    import jupytext
+    import nbformat
+    from nbclient import NotebookClient
+    from nbclient.exceptions import CellExecutionError, CellTimeoutError, DeadKernelError
+    from nbconvert import HTMLExporter
+
+    nb = jupytext.read(path)
+    nb.metadata["kernelspec"] = {"name": "python3", "display_name": "Python 3", "language": "python"}
+    # "python3" resolves to this interpreter: jupyter_client replaces a kernel argv
+    # "python" by sys.executable, so the kernel sees the project's .venv.
+    client = NotebookClient(nb, timeout=timeout, kernel_name="python3", allow_errors=False,
+                            resources={"metadata": {"path": str(path.parent)}})
+    t0 = time.perf_counter()
+    err = ""
+    try:
+        client.execute()
+    except (CellExecutionError, CellTimeoutError, DeadKernelError) as e:
+        err = str(e)
+    except Exception as e:  # kernel failed to start, etc.: still report the chapter
+        err = f"{type(e).__name__}: {e}"
+    dt = time.perf_counter() - t0
+    nbformat.write(nb, nb_dir / f"{path.stem}.ipynb")
+    exporter = HTMLExporter(template_name="lab")
+    body, _ = exporter.from_notebook_node(nb, resources={"metadata": {"name": title_of(path)}})
+    (html_dir / f"{path.stem}.html").write_text(body, encoding="utf-8")
+    return not err, dt, err
+
+
+def write_index(html_dir: Path, src: Path, status: dict, fast: bool) -> Path:
+    """index.html: every chapter of ``src`` with its title, linked when its HTML exists."""
+    rows = []
+    for p in chapters(src):
+        page = html_dir / f"{p.stem}.html"
+        title = html.escape(title_of(p))
+        link = f'<a href="{page.name}">{title}</a>' if page.exists() else title
+        st = status.get(p.stem)
+        if st is None:
+            note = "built earlier" if page.exists() else "not built"
+        else:
+            note = ("ok" if st["ok"] else '<b style="color:#b00">failed</b>') + f", {st['seconds']:.1f} s"
+        rows.append(f"<tr><td>{p.name[:2]}</td><td>{link}</td><td>{note}</td></tr>")
+    mode = "fast mode (SPH_BOOK_FAST=1: small resolutions)" if fast else "full mode"
+    doc = f"""<!DOCTYPE html>
+<html><head><meta charset="utf-8"><title>A literate 2D delta-SPH solver</title>
+<style>body{{font-family:sans-serif;max-width:50em;margin:2em auto}}
+td{{padding:0.2em 0.8em}} tr:nth-child(even){{background:#f4f4f4}}</style></head>
+<body><h1>A literate 2D &delta;-SPH solver &mdash; the book</h1>
+<p>Each chapter imports the solver (<code>sph_ref</code>, <code>sph_fast</code>) and
+was executed to produce its numbers and figures. Last build: {html.escape(mode)},
+{time.strftime('%Y-%m-%d %H:%M UTC', time.gmtime())}.</p>
+<table><tr><th>#</th><th>chapter</th><th>last run</th></tr>
+{chr(10).join(rows)}
+</table></body></html>
+"""
+    path = html_dir / "index.html"
+    path.write_text(doc, encoding="utf-8")
+    return path
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description="Execute the book's chapters and render them to HTML.")
+    ap.add_argument("--full", action="store_true", help="full resolutions (default: fast mode)")
+    ap.add_argument("--only", nargs="+", metavar="NN", help="build only these chapter numbers")
+    ap.add_argument("--timeout", type=int, default=3600, help="seconds allowed per cell")
+    ap.add_argument("--src", type=Path, default=BOOK, help="folder of the chapters (default: book/)")
+    ap.add_argument("--out", type=Path, default=None, help="output folder (default: SRC/_build)")
+    a = ap.parse_args(argv)
+    src = a.src.resolve()
+    out = (a.out or src / "_build").resolve()
+    html_dir, nb_dir = out / "html", out / "notebooks"
+    html_dir.mkdir(parents=True, exist_ok=True)
+    nb_dir.mkdir(parents=True, exist_ok=True)
+    todo = chapters(src, a.only)
+    if not todo:
+        print(f"no chapters matched in {src}", file=sys.stderr)
+        return 2
+    # the kernel inherits this environment: fast-mode flag, and no Agg backend
+    # (the inline backend lets figures show in the notebook)
+    if a.full:
+        os.environ.pop("SPH_BOOK_FAST", None)
+    else:
+        os.environ["SPH_BOOK_FAST"] = "1"
+    os.environ.pop("MPLBACKEND", None)
+    status_file = out / "status.json"
+    status = json.loads(status_file.read_text()) if status_file.exists() else {}
+    failed = []
+    for p in todo:
+        print(f"[book] {p.name} ...", end=" ", flush=True)
+        ok, dt, err = run_chapter(p, html_dir, nb_dir, a.timeout)
+        status[p.stem] = {"ok": ok, "seconds": round(dt, 2), "full": bool(a.full)}
+        print(f"{'ok' if ok else 'FAILED'} ({dt:.1f} s)", flush=True)
+        if not ok:
+            failed.append(p.name)
+            tail = "\n".join(err.strip().splitlines()[-15:])
+            print(f"[book] {p.name} failed:\n{tail}", file=sys.stderr)
+    status_file.write_text(json.dumps(status, indent=1))
+    index = write_index(html_dir, src, status, not a.full)
+    print(f"[book] index: {index}")
+    if failed:
+        print(f"[book] failed chapters: {', '.join(failed)}", file=sys.stderr)
+        return 1
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

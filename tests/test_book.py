@@ -1,0 +1,88 @@
+"""The book executes: every chapter book/NN_*.py runs as a plain script in fast mode.
+
+Each chapter is run in its own subprocess from the repository root with
+SPH_BOOK_FAST=1 (small resolutions) and MPLBACKEND=Agg, and must exit with
+status 0 within 300 s. Chapters assert their own key claims (e.g. a measured
+error below a bound), so a chapter whose numbers go wrong fails here too.
+
+One more test builds a two-chapter toy book with book/build.py (nbclient +
+nbconvert) and checks the machinery: HTML with an embedded figure, an index
+linking both chapters by title, and exit status 1 naming the failing one.
+"""
+from __future__ import annotations
+
+import os
+import re
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+BOOK = ROOT / "book"
+CHAPTERS = sorted(p for p in BOOK.glob("[0-9][0-9]_*.py"))
+TIMEOUT_S = 300
+
+
+def _env():
+    env = dict(os.environ, SPH_BOOK_FAST="1", MPLBACKEND="Agg")
+    env["PYTHONPATH"] = os.pathsep.join([str(ROOT)] + [p for p in [env.get("PYTHONPATH")] if p])
+    return env
+
+
+def test_chapters_found():
+    # the brief's chapters 00-04 at least; a renamed or lost chapter must not pass silently
+    nums = {p.name[:2] for p in CHAPTERS}
+    assert {"00", "01", "02", "03", "04"} <= nums, sorted(nums)
+
+
+@pytest.mark.parametrize("chapter", CHAPTERS, ids=[p.stem for p in CHAPTERS])
+def test_chapter_runs(chapter):
+    try:
+        r = subprocess.run([sys.executable, str(chapter)], cwd=ROOT, env=_env(),
+                           capture_output=True, text=True, timeout=TIMEOUT_S)
+    except subprocess.TimeoutExpired:
+        pytest.fail(f"{chapter.name} did not finish in {TIMEOUT_S} s (fast mode)")
+    assert r.returncode == 0, f"{chapter.name} exited {r.returncode}:\n{r.stderr[-4000:]}"
+
+
+TOY_OK = '''# %% [markdown]
+# # A toy chapter
+# It draws one figure.
+
+# %%
+import matplotlib.pyplot as plt
+from _common import FAST, savefig
+assert FAST
+fig, ax = plt.subplots()
+ax.plot([0, 1], [0, 1])
+savefig(fig, "toy_line")
+'''
+
+TOY_BAD = '''# %% [markdown]
+# # A broken chapter
+
+# %%
+raise RuntimeError("this chapter is broken on purpose")
+'''
+
+
+def test_build_machinery(tmp_path):
+    src = tmp_path / "book"
+    src.mkdir()
+    (src / "_common.py").write_text((BOOK / "_common.py").read_text())
+    (src / "00_toy.py").write_text(TOY_OK)
+    (src / "01_broken.py").write_text(TOY_BAD)
+    out = tmp_path / "build"
+    r = subprocess.run([sys.executable, str(BOOK / "build.py"), "--src", str(src), "--out", str(out)],
+                       cwd=ROOT, env=dict(os.environ), capture_output=True, text=True, timeout=TIMEOUT_S)
+    assert r.returncode == 1, r.stdout + r.stderr
+    assert "01_broken.py" in r.stderr and "00_toy.py" not in r.stderr.split("failed chapters:")[-1]
+    page = (out / "html" / "00_toy.html").read_text()
+    assert re.search(r'<img[^>]+src="data:image/png;base64,', page), "figure not embedded"
+    assert "this chapter is broken on purpose" in (out / "html" / "01_broken.html").read_text()
+    index = (out / "html" / "index.html").read_text()
+    assert '<a href="00_toy.html">A toy chapter</a>' in index
+    assert '<a href="01_broken.html">A broken chapter</a>' in index
+    assert "failed" in index
