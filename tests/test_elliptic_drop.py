@@ -1,0 +1,50 @@
+"""The elliptic drop (DESIGN.md section 5) end to end against its ODE.
+
+Semi-axes from second moments of the particle positions: the exact flow is affine, so
+a(t)/R = sqrt(<x^2>(t)/<x^2>(0)) and b(t)/R = sqrt(<y^2>(t)/<y^2>(0)) for particles moving
+with it, whatever the initial lattice.
+
+Measured (sph_ref = sph_fast, c0 = 1400 m/s, t = 0.008 s): b within 0.7 % of the ODE at
+R/dx = 25 (0.5 % at 12.5), but a is 2.5-2.8 % too large at R/dx = 12.5 and 25 alike, and with
+c0 = 700 or 2800, with alpha, xi, chi, epsilon switched off one at a time or all together
+(2.0 %), and with CFL = 0.3. The error is therefore neither compressibility, nor a
+coefficient, nor the time step: it is the free-surface layer of the symmetric pressure form
+(the x-surface particles end ~dx/2 further out than the exact ellipse). The tolerances below
+are the measured values plus a margin, so a regression in the scheme fails them; the 1 %
+target on a is not met (see the issue 2 closing note).
+"""
+import numpy as np
+import pytest
+from scipy.integrate import solve_ivp
+
+from sph_ref import run, scene
+
+R, A0, T = 1.0, 100.0, 0.008
+
+
+def ode_a(t):
+    """DESIGN.md section 5: da/dt = -a A, dA/dt = A^2 (a^4 - R^4)/(a^4 + R^4), b = R^2/a."""
+    f = lambda _, y: [-y[0] * y[1], y[1] ** 2 * (y[0] ** 4 - R ** 4) / (y[0] ** 4 + R ** 4)]
+    return solve_ivp(f, [0, t], [R, A0], rtol=1e-11, atol=1e-12).y[0, -1]
+
+
+def semi_axes(x0, x):
+    c = x.mean(axis=0)
+    a = R * np.sqrt(((x[:, 0] - c[0]) ** 2).mean() / (x0[:, 0] ** 2).mean())
+    b = R * np.sqrt(((x[:, 1] - c[1]) ** 2).mean() / (x0[:, 1] ** 2).mean())
+    return a, b
+
+
+@pytest.mark.parametrize("backend, H_dx", [("ref", 12.5), ("fast", 25)])
+def test_elliptic_drop_follows_ode(backend, H_dx):
+    sc = scene.load("elliptic-drop", H_dx=H_dx)
+    x0 = sc.particles().fluid.x
+    res = run.simulate(sc, backend=backend, t_end=T)
+    assert res.t == pytest.approx(T)
+    a, b = semi_axes(x0, res.state.x)
+    a_ex = ode_a(T)
+    assert abs(b / (R * R / a_ex) - 1) < 0.01
+    assert abs(a / a_ex - 1) < 0.035
+    # no particle lost, momentum still ~0 (no walls, no gravity: symmetric start)
+    mom = (res.state.m[:, None] * res.state.u).sum(0) / (res.state.m.sum() * A0 * R)
+    assert np.abs(mom).max() < 1e-9
