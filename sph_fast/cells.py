@@ -14,12 +14,13 @@ other njit code can pass them around):
 ``build(x_src, h) -> (order, cell_start, origin, ncx, ncy, inv_cell)``
     ``x_src`` (Ns,2) float64. ``order`` (Ns,) int64: source indices sorted by
     cell; the sources of cell c are ``order[cell_start[c]:cell_start[c+1]]``.
-    ``cell_start`` (ncx*ncy+1,) int64; ``origin`` (2,) float64 lower-left
-    corner; ``inv_cell`` = 1/cell. The cell side is 3h(1 + 1e-9) (the margin
+    ``cell_start`` (ncx*ncy+2,) int64 (the last bucket, after the grid, holds
+    the non-finite sources and is never visited); ``origin`` (2,) float64
+    lower-left corner; ``inv_cell`` = 1/cell. The cell side is 3h(1 + 1e-9) (the margin
     keeps round-off in the cell index from ever losing a pair at exactly 3h),
     enlarged only when the bounding box would need more than 4 Ns + 4096 cells
     (a particle thrown far away): larger cells stay correct, just slower.
-    Non-finite positions go to cell 0 and never match a distance test.
+    Non-finite positions go to the extra bucket: they are nobody's neighbour.
 
 ``row_ranges(px, py, cell_start, origin, ncx, ncy, inv_cell) -> (cy0, cy1, cx0, cx1)``
     The block of cells that can hold sources within 3h of an arbitrary point
@@ -32,6 +33,10 @@ other njit code can pass them around):
     ``target - source``. The square root is only taken inside the thin band
     R2lo < r2 <= R2hi, so the cut is bitwise that of sph_ref at the cost of a
     multiply-compare.
+
+``r2_cut(h) -> T``: the same cut without a square root: the largest double T
+    with ``sqrt(T) <= 3h`` (sqrt is correctly rounded, hence monotone), so
+    ``r2 <= T`` iff ``sqrt(r2) <= 3h``. Branch-free loops use this mask.
 
 ``pair_count(...)`` / ``pair_list(x_tgt, x_src, h, same)``: the directed pair list
     (i, j) sorted by i then j, same content as ``sph_ref.neighbors.pairs`` (used
@@ -87,6 +92,17 @@ def build(x_src, h):
 
     Returns (order, cell_start, origin, ncx, ncy, inv_cell); see the module docstring.
     """
+    return build_sub(x_src, h, 1)
+
+
+@njit(cache=True)
+def build_sub(x_src, h, nsub):
+    """:func:`build` with cells of side 3h/nsub (use :func:`row_ranges_sub` with the same nsub).
+
+    nsub = 1 is the 3h cell list; a finer grid (nsub = 2, 3) visits fewer
+    candidates per pair (block (2 nsub + 1)^2 cells of side 3h/nsub), which the
+    hot loops of sph_fast.scheme use.
+    """
     n = x_src.shape[0]
     xmin = np.inf
     ymin = np.inf
@@ -112,7 +128,7 @@ def build(x_src, h):
         ymax = 0.0
     origin[0] = xmin
     origin[1] = ymin
-    cell = SUPPORT * h * (1.0 + CELL_MARGIN)
+    cell = SUPPORT * h / nsub * (1.0 + CELL_MARGIN)
     wx = xmax - xmin
     wy = ymax - ymin
     max_cells = 4.0 * n + 4096.0
@@ -133,20 +149,22 @@ def build(x_src, h):
     nc = ncx * ncy
 
     cid = np.empty(n, dtype=np.int64)
-    counts = np.zeros(nc + 1, dtype=np.int64)
+    counts = np.zeros(nc + 2, dtype=np.int64)
     for i in range(n):
-        fx = (x_src[i, 0] - xmin) * inv_cell
-        fy = (x_src[i, 1] - ymin) * inv_cell
-        c = 0
-        if fx >= 0.0 and fy >= 0.0:  # False for NaN; finite sources are >= 0
+        a = x_src[i, 0]
+        b = x_src[i, 1]
+        c = nc  # the extra bucket, never visited: non-finite positions
+        if np.isfinite(a) and np.isfinite(b):
+            fx = (a - xmin) * inv_cell
+            fy = (b - ymin) * inv_cell
             cx = min(np.int64(fx), ncx - 1)
             cy = min(np.int64(fy), ncy - 1)
             c = cy * ncx + cx
         cid[i] = c
         counts[c + 1] += 1
-    cell_start = np.empty(nc + 1, dtype=np.int64)
+    cell_start = np.empty(nc + 2, dtype=np.int64)
     cell_start[0] = 0
-    for c in range(nc):
+    for c in range(nc + 1):
         cell_start[c + 1] = cell_start[c] + counts[c + 1]
     fill = cell_start[:-1].copy()
     order = np.empty(n, dtype=np.int64)
@@ -164,16 +182,22 @@ def row_ranges(px, py, cell_start, origin, ncx, ncy, inv_cell):
     Sources of row cy are ``order[cell_start[cy*ncx+cx0] : cell_start[cy*ncx+cx1+1]]``.
     Empty (cy0 > cy1) for a point more than one cell outside the grid or non-finite.
     """
+    return row_ranges_sub(px, py, cell_start, origin, ncx, ncy, inv_cell, 1)
+
+
+@njit(cache=True, inline="always")
+def row_ranges_sub(px, py, cell_start, origin, ncx, ncy, inv_cell, nsub):
+    """:func:`row_ranges` for a grid from :func:`build_sub` (reach nsub cells each way)."""
     fx = (px - origin[0]) * inv_cell
     fy = (py - origin[1]) * inv_cell
-    if not (fx > -1.0 and fx < ncx + 1.0 and fy > -1.0 and fy < ncy + 1.0):
+    if not (fx > -nsub and fx < ncx + nsub and fy > -nsub and fy < ncy + nsub):
         return np.int64(0), np.int64(-1), np.int64(0), np.int64(-1)
     cx = np.int64(np.floor(fx))
     cy = np.int64(np.floor(fy))
-    cx0 = max(cx - 1, 0)
-    cx1 = min(cx + 1, ncx - 1)
-    cy0 = max(cy - 1, 0)
-    cy1 = min(cy + 1, ncy - 1)
+    cx0 = max(cx - nsub, 0)
+    cx1 = min(cx + nsub, ncx - 1)
+    cy0 = max(cy - nsub, 0)
+    cy1 = min(cy + nsub, ncy - 1)
     if cx0 > cx1:
         return np.int64(0), np.int64(-1), np.int64(0), np.int64(-1)
     return cy0, cy1, cx0, cx1
@@ -194,6 +218,18 @@ def in_support(r2, R, R2lo, R2hi):
     if r2 > R2hi:
         return False
     return np.sqrt(r2) <= R
+
+
+@njit(cache=True)
+def r2_cut(h):
+    """Largest T with sqrt(T) <= 3h: ``r2 <= T`` is exactly the cut of eq. 1's support."""
+    R = SUPPORT * h
+    v = R * R
+    while np.sqrt(np.nextafter(v, np.inf)) <= R:
+        v = np.nextafter(v, np.inf)
+    while np.sqrt(v) > R:
+        v = np.nextafter(v, -np.inf)
+    return v
 
 
 @njit(cache=True, parallel=True)

@@ -71,3 +71,30 @@ def grad_W(r_ij, h: float):
     r_ij = np.asarray(r_ij, dtype=float)
     flat = np.ascontiguousarray(r_ij.reshape(-1, 2))
     return _gradW_flat(flat, float(h)).reshape(r_ij.shape)
+
+
+#: fastmath flags of the hot loops: reassociation (vector partial sums) and FMA
+#: contraction; no nnan/ninf, so NaN still propagates to the driver's checks.
+FASTMATH = {"reassoc", "contract", "nsz", "arcp"}
+
+
+@njit(cache=True, inline="always", fastmath=FASTMATH)
+def exp_neg(t):
+    """exp(-t) for 0 <= t <= 10 without a libm call (vectorisable), for eq. 1 in hot loops.
+
+    exp(-t) = [exp(-t/64)]^64: Taylor polynomial of degree 10 at u = -t/64
+    (|u| <= 0.16, truncation < 1e-17), then six squarings. Relative error
+    <= 1e-14 on [0, 9] (measured against np.exp on 2e5 points; each squaring
+    doubles the relative error of the polynomial, 64 x 1.1e-16 ~ 7e-15).
+    """
+    u = t * (-1.0 / 64.0)
+    y = 1.0 + u * (1.0 + u * (1.0 / 2 + u * (1.0 / 6 + u * (1.0 / 24 + u * (
+        1.0 / 120 + u * (1.0 / 720 + u * (1.0 / 5040 + u * (1.0 / 40320 + u * (
+            1.0 / 362880 + u * (1.0 / 3628800))))))))))
+    y = y * y
+    y = y * y
+    y = y * y
+    y = y * y
+    y = y * y
+    y = y * y
+    return y

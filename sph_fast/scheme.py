@@ -17,7 +17,12 @@ How it is fast (one :func:`rhs` call = a few NumPy copies + one njit call):
   original index (each target writes only its own row);
 * every term of eq. 5 is fused in one pair loop, W and grad W share one
   exp(-r^2/h^2), and exp(-8 r^2/h^2) of F_ij is that exp to the 8th power
-  (three squarings), so a pair costs one exp;
+  (three squarings), so a pair costs one exp, itself a polynomial
+  (sph_fast.kernel.exp_neg) so that the loop vectorises;
+* the inner loops are branch-free: the support cut r <= 3h is the exact
+  mask r^2 <= T (sph_fast.cells.r2_cut) applied to V_j, and a zero
+  coefficient zeroes its term (0 * finite = 0; the density-gradient pass is
+  skipped entirely when xi = 0);
 * ``prange`` over targets with private accumulators (a gather, no atomics):
   bitwise the same result for any number of threads.
 """
@@ -29,149 +34,278 @@ from numba import njit, prange
 from sph_ref.kernel import C0
 from sph_ref.scheme import GUARD, Physics, eos  # noqa: F401  (Physics re-exported)
 
+from sph_ref.operators import DET_MLS_MIN
+
 from . import cells
-from .kernel import norm
-from .operators import density_gradient_at, grad_kind_code
+from .kernel import FASTMATH, exp_neg, norm
+from .operators import grad_kind_code, guarded_inverse2, sym3_adjugate
+
+
+#: cells of side 3h/NSUB for the hot loops: a (2 NSUB + 1)^2 block of cells,
+#: visited as 2 NSUB + 1 contiguous rows (measured: fewer wasted candidates
+#: than 3h cells, rows still long enough for the vectorised loop)
+NSUB = 2
+
+
+@njit(cache=True, fastmath=FASTMATH)
+def _eq3_gradient(xi_, yi_, rhoi, X0, X1, RH, VV, cell_start, origin, ncx, ncy, inv_cell, h,
+                  nsub):
+    """Eq. 3 at one target: sum_j (rho_j - rho_i) grad_i W_ij V_j (the MLS fallback)."""
+    T = cells.r2_cut(h)
+    inv_h2 = 1.0 / (h * h)
+    cg = -2.0 * inv_h2 * norm(h)
+    cy0, cy1, cx0, cx1 = cells.row_ranges_sub(xi_, yi_, cell_start, origin, ncx, ncy,
+                                              inv_cell, nsub)
+    g0 = 0.0
+    g1 = 0.0
+    for cy in range(cy0, cy1 + 1):
+        row = cy * ncx
+        for q in range(np.uint64(cell_start[row + cx0]), np.uint64(cell_start[row + cx1 + 1])):
+            rx = xi_ - X0[q]
+            ry = yi_ - X1[q]
+            r2 = rx * rx + ry * ry
+            e = exp_neg(min(r2 * inv_h2, 10.0))
+            fv = e * (VV[q] if r2 <= T else 0.0) * (RH[q] - rhoi)
+            g0 += fv * rx
+            g1 += fv * ry
+    return cg * g0, cg * g1
+
+
+@njit(cache=True, parallel=True, fastmath=FASTMATH)
+def _grad_pass(X0, X1, RH, VV, FL, G0, G1, BAD, cell_start, origin, ncx, ncy, inv_cell,
+               h, kind, nsub):
+    """<grad rho> of psi (eq. 5) at the fluid sources (FL[k] = 1) of the cell-sorted arrays.
+
+    Twin of sph_ref.operators.density_gradient over [fluid; boundary], self included.
+    kind 0: linear MLS (fallback eq. 3 where the h-scaled det <= DET_MLS_MIN);
+    kind 1: eq. 3 renormalised by eq. 6 (B = I where det M <= DET_M_MIN).
+    The MLS fit is done on rho_j - rho_i (the same gradient in exact arithmetic,
+    since the basis holds the constant; better conditioned for rho ~ rho0).
+    """
+    ns = X0.shape[0]
+    T = cells.r2_cut(h)
+    nrm = norm(h)
+    inv_h = 1.0 / h
+    inv_h2 = inv_h * inv_h
+    cg = -2.0 * inv_h2 * nrm          # W'(r)/r = cg exp(-r^2/h^2)
+    for k in prange(ns):
+        if FL[k] == 0:
+            continue
+        xi_ = X0[k]
+        yi_ = X1[k]
+        rhoi = RH[k]
+        cy0, cy1, cx0, cx1 = cells.row_ranges_sub(xi_, yi_, cell_start, origin, ncx, ncy,
+                                                  inv_cell, nsub)
+        a00 = 0.0
+        a01 = 0.0
+        a02 = 0.0
+        a11 = 0.0
+        a12 = 0.0
+        a22 = 0.0
+        r0 = 0.0
+        r1 = 0.0
+        r2s = 0.0
+        g0 = 0.0
+        g1 = 0.0
+        m00 = 0.0
+        m01 = 0.0
+        m11 = 0.0
+        for cy in range(cy0, cy1 + 1):
+            row = cy * ncx
+            qa = np.uint64(cell_start[row + cx0])
+            qb = np.uint64(cell_start[row + cx1 + 1])
+            if kind == 0:
+                for q in range(qa, qb):
+                    sx = X0[q] - xi_           # x_j - x_i = -r_ij
+                    sy = X1[q] - yi_
+                    r2 = sx * sx + sy * sy
+                    e = exp_neg(min(r2 * inv_h2, 10.0))
+                    v = VV[q] if r2 <= T else 0.0
+                    w = (e - C0) * v
+                    d = RH[q] - rhoi
+                    wd = w * d
+                    a00 += w
+                    a01 += w * sx
+                    a02 += w * sy
+                    a11 += w * sx * sx
+                    a12 += w * sx * sy
+                    a22 += w * sy * sy
+                    r0 += wd
+                    r1 += wd * sx
+                    r2s += wd * sy
+            else:
+                for q in range(qa, qb):
+                    sx = X0[q] - xi_
+                    sy = X1[q] - yi_
+                    r2 = sx * sx + sy * sy
+                    e = exp_neg(min(r2 * inv_h2, 10.0))
+                    fv = e * (VV[q] if r2 <= T else 0.0)
+                    d = RH[q] - rhoi
+                    g0 += fv * d * sx
+                    g1 += fv * d * sy
+                    m00 += fv * sx * sx
+                    m01 += fv * sx * sy
+                    m11 += fv * sy * sy
+        # grad_i W_ij = cg e r_ij = -cg e (x_j - x_i)
+        g0 *= -cg
+        g1 *= -cg
+        if kind == 0:
+            s1 = nrm * inv_h
+            s2 = nrm * inv_h2
+            i00, i01, i02, i11, i12, i22, det = sym3_adjugate(
+                nrm * a00, s1 * a01, s1 * a02, s2 * a11, s2 * a12, s2 * a22)
+            if det > DET_MLS_MIN:
+                R0 = nrm * r0
+                R1 = s1 * r1
+                R2 = s1 * r2s
+                G0[k] = (i01 * R0 + i11 * R1 + i12 * R2) / det * inv_h
+                G1[k] = (i02 * R0 + i12 * R1 + i22 * R2) / det * inv_h
+                BAD[k] = 0
+            else:  # fallback (rare): plain eq. 3 in a second visit
+                G0[k], G1[k] = _eq3_gradient(xi_, yi_, rhoi, X0, X1, RH, VV, cell_start, origin,
+                                             ncx, ncy, inv_cell, h, nsub)
+                BAD[k] = 1
+        else:
+            # eq. 6: M = sum grad_i W_ij (x) (r_j - r_i) V_j = cg sum e V r_ij (x) (-r_ij)
+            b00, b01, b10, b11, bad = guarded_inverse2(-cg * m00, -cg * m01, -cg * m01,
+                                                       -cg * m11)
+            G0[k] = b00 * g0 + b01 * g1
+            G1[k] = b10 * g0 + b11 * g1
+            BAD[k] = 1 if bad else 0
+
+
+@njit(cache=True, parallel=True, fastmath=FASTMATH)
+def _main_pass(X0, X1, U0, U1, RH, P, VV, G0, G1, DM, FL, order, cell_start, origin, ncx,
+               ncy, inv_cell, n, h, c0, rho0, alpha, xi, chi, eps, L, fx, fy, nsub):
+    """Every term of eq. 5 for the fluid targets, one fused pair loop (see module docstring).
+
+    Outputs are written at the original index order[k] of each fluid target.
+    """
+    ns = X0.shape[0]
+    T = cells.r2_cut(h)
+    nrm = norm(h)
+    h2 = h * h
+    inv_h2 = 1.0 / h2
+    cg = -2.0 * inv_h2 * nrm           # grad_i W_ij = cg exp(-r^2/h^2) r_ij
+    guard = GUARD * h2
+    c_delta = xi * h * c0
+    c_visc = alpha * h * c0 * rho0
+    c_clump = chi * h * rho0 * c0 * c0 / L
+    drho = np.empty(n)
+    du = np.empty((n, 2))
+    dx = np.empty((n, 2))
+    for k in prange(ns):
+        if FL[k] == 0:
+            continue
+        xi_ = X0[k]
+        yi_ = X1[k]
+        uxi = U0[k]
+        uyi = U1[k]
+        rhoi = RH[k]
+        pi_ = P[k]
+        gxi = G0[k]
+        gyi = G1[k]
+        cy0, cy1, cx0, cx1 = cells.row_ranges_sub(xi_, yi_, cell_start, origin, ncx, ncy,
+                                                  inv_cell, nsub)
+        div = 0.0
+        dsum = 0.0
+        ax = 0.0
+        ay = 0.0
+        sx = 0.0
+        sy = 0.0
+        for cy in range(cy0, cy1 + 1):
+            row = cy * ncx
+            qa = np.uint64(cell_start[row + cx0])
+            qb = np.uint64(cell_start[row + cx1 + 1])
+            # branch-free: a source outside the support gets V = 0 (exact cut r2 <= T);
+            # the self pair (r = 0, u_j = u_i) adds exact zeros to every sum
+            for q in range(qa, qb):
+                rx = xi_ - X0[q]
+                ry = yi_ - X1[q]
+                r2 = rx * rx + ry * ry
+                e = exp_neg(min(r2 * inv_h2, 10.0))
+                v = VV[q] if r2 <= T else 0.0
+                fv = e * v                               # grad W V_j = cg fv r_ij
+                dux = U0[q] - uxi
+                duy = U1[q] - uyi
+                dur = dux * rx + duy * ry                # (u_j - u_i).r_ij
+                div += dur * fv
+                ir2 = 1.0 / (r2 + guard)                 # guarded 1/|r_ij|^2
+                # psi_ij.r_ij = -2 (rho_j - rho_i) |r|^2/(|r|^2+g) - (grad_i + grad_j).r_ij
+                ps = -2.0 * (RH[q] - rhoi) * ir2 * r2 - ((gxi + G0[q]) * rx + (gyi + G1[q]) * ry)
+                dsum += ps * fv * DM[q]
+                e2 = e * e
+                e4 = e2 * e2
+                # -(p_i + p_j) + alpha h c0 rho0 pi_ij - chi h rho0 c0^2/L F_ij
+                c = fv * (-(pi_ + P[q]) - c_visc * dur * ir2 - c_clump * h2 * ir2 * (e4 * e4))
+                ax += c * rx
+                ay += c * ry
+                w = (e - C0) * v                         # W_ij V_j / nrm
+                sx += dux * w
+                sy += duy * w
+        i = order[k]
+        d = -rhoi * cg * div
+        if xi != 0.0:
+            d += c_delta * cg * dsum
+        drho[i] = d
+        du[i, 0] = cg * ax / rhoi + fx
+        du[i, 1] = cg * ay / rhoi + fy
+        if eps != 0.0:
+            dx[i, 0] = uxi + eps * nrm * sx
+            dx[i, 1] = uyi + eps * nrm * sy
+        else:
+            dx[i, 0] = uxi
+            dx[i, 1] = uyi
+    return drho, du, dx
 
 
 @njit(cache=True, parallel=True)
 def _rhs_core(xs, us, rs, ps, Vs, gb, n, h, c0, rho0, alpha, xi, chi, eps, L, fx, fy,
-              kind, delta_boundary):
+              kind, delta_boundary, nsub):
     """Eq. 5 for the n fluid targets (the first n of the sources xs...; the rest boundary).
 
     gb (Ns-n, 2): mirrored boundary density gradients (used when xi != 0).
     Returns (drho (n,), du (n,2), dx (n,2), number of density-gradient fallbacks).
     """
     ns = xs.shape[0]
-    order, cell_start, origin, ncx, ncy, inv_cell = cells.build(xs, h)
-    # sources in cell order (k = sorted position, order[k] = original index)
-    X = np.empty((ns, 2))
-    U = np.empty((ns, 2))
+    order, cell_start, origin, ncx, ncy, inv_cell = cells.build_sub(xs, h, nsub)
+    # sources in cell order, one array per component (k: sorted position)
+    X0 = np.empty(ns)
+    X1 = np.empty(ns)
+    U0 = np.empty(ns)
+    U1 = np.empty(ns)
     RH = np.empty(ns)
     P = np.empty(ns)
     VV = np.empty(ns)
+    G0 = np.zeros(ns)
+    G1 = np.zeros(ns)
+    DM = np.empty(ns)
+    FL = np.empty(ns, dtype=np.int8)
+    BAD = np.zeros(ns, dtype=np.int8)
     for k in prange(ns):
         j = order[k]
-        X[k, 0] = xs[j, 0]
-        X[k, 1] = xs[j, 1]
-        U[k, 0] = us[j, 0]
-        U[k, 1] = us[j, 1]
+        X0[k] = xs[j, 0]
+        X1[k] = xs[j, 1]
+        U0[k] = us[j, 0]
+        U1[k] = us[j, 1]
         RH[k] = rs[j]
         P[k] = ps[j]
         VV[k] = Vs[j]
-    ident = np.arange(ns)  # identity "order" over the sorted copies
-    do_delta = xi != 0.0
-    G = np.zeros((ns, 2))
-    badk = np.zeros(ns, dtype=np.int64)
-    if do_delta:
-        for k in prange(ns):
-            j = order[k]
-            if j >= n:
-                G[k, 0] = gb[j - n, 0]
-                G[k, 1] = gb[j - n, 1]
-            else:
-                gx, gy, b = density_gradient_at(X[k, 0], X[k, 1], RH[k], X, RH, VV, ident,
-                                                cell_start, origin, ncx, ncy, inv_cell, h, kind)
-                G[k, 0] = gx
-                G[k, 1] = gy
-                badk[k] = 1 if b else 0
-    R, R2lo, R2hi = cells.support_bounds(h)
-    nrm = norm(h)
-    h2 = h * h
-    inv_h2 = 1.0 / h2
-    guard = GUARD * h2
-    c_delta = xi * h * c0
-    c_visc = alpha * h * c0 * rho0
-    c_clump = chi * h * rho0 * c0 * c0 / L
-    do_visc = alpha != 0.0
-    do_clump = chi != 0.0
-    do_xsph = eps != 0.0
-    drho = np.empty(n)
-    du = np.empty((n, 2))
-    dx = np.empty((n, 2))
-    for k in prange(ns):
-        i = order[k]
-        if i >= n:
-            continue
-        xi_ = X[k, 0]
-        yi_ = X[k, 1]
-        uxi = U[k, 0]
-        uyi = U[k, 1]
-        rhoi = RH[k]
-        pi_ = P[k]
-        gxi = G[k, 0]
-        gyi = G[k, 1]
-        cy0, cy1, cx0, cx1 = cells.row_ranges(xi_, yi_, cell_start, origin, ncx, ncy, inv_cell)
-        div = 0.0
-        dsum = 0.0
-        apx = 0.0
-        apy = 0.0
-        avx = 0.0
-        avy = 0.0
-        acx = 0.0
-        acy = 0.0
-        xsx = 0.0
-        xsy = 0.0
-        for cy in range(cy0, cy1 + 1):
-            row = cy * ncx
-            for q in range(cell_start[row + cx0], cell_start[row + cx1 + 1]):
-                if q == k:
-                    continue  # no self pair (fluid-fluid pairs of sph_ref.neighbors.pairs)
-                rx = xi_ - X[q, 0]
-                ry = yi_ - X[q, 1]
-                r2 = rx * rx + ry * ry
-                if not cells.in_support(r2, R, R2lo, R2hi):
-                    continue
-                e = np.exp(-r2 * inv_h2)
-                vj = VV[q]
-                fv = -2.0 * e * inv_h2 * nrm * vj   # W'(r)/r V_j (eq. 1)
-                gwx = fv * rx                        # grad_i W_ij V_j
-                gwy = fv * ry
-                dux = U[q, 0] - uxi
-                duy = U[q, 1] - uyi
-                div += dux * gwx + duy * gwy
-                ir2 = 1.0 / (r2 + guard)
-                if do_delta and (delta_boundary or order[q] < n):
-                    s = 2.0 * (RH[q] - rhoi) * ir2
-                    psx = -s * rx - (gxi + G[q, 0])
-                    psy = -s * ry - (gyi + G[q, 1])
-                    dsum += psx * gwx + psy * gwy
-                pp = pi_ + P[q]
-                apx += pp * gwx
-                apy += pp * gwy
-                if do_visc:
-                    piv = -(dux * rx + duy * ry) * ir2
-                    avx += piv * gwx
-                    avy += piv * gwy
-                if do_clump:
-                    e2 = e * e
-                    e4 = e2 * e2
-                    F = h2 * ir2 * (e4 * e4)
-                    acx += F * gwx
-                    acy += F * gwy
-                if do_xsph:
-                    wv = (e - C0) * nrm * vj
-                    xsx += dux * wv
-                    xsy += duy * wv
-        d = -rhoi * div
-        if do_delta:
-            d += c_delta * dsum
-        drho[i] = d
-        ax = -apx / rhoi
-        ay = -apy / rhoi
-        if do_visc:
-            ax += c_visc / rhoi * avx
-            ay += c_visc / rhoi * avy
-        if do_clump:
-            ax -= c_clump / rhoi * acx
-            ay -= c_clump / rhoi * acy
-        du[i, 0] = ax + fx
-        du[i, 1] = ay + fy
-        dx[i, 0] = uxi + eps * xsx if do_xsph else uxi
-        dx[i, 1] = uyi + eps * xsy if do_xsph else uyi
+        fl = j < n
+        FL[k] = 1 if fl else 0
+        DM[k] = 1.0 if (fl or delta_boundary) else 0.0
+        if not fl and xi != 0.0:
+            G0[k] = gb[j - n, 0]
+            G1[k] = gb[j - n, 1]
+    if xi != 0.0:
+        _grad_pass(X0, X1, RH, VV, FL, G0, G1, BAD, cell_start, origin, ncx, ncy, inv_cell,
+                   h, kind, nsub)
+    drho, du, dx = _main_pass(X0, X1, U0, U1, RH, P, VV, G0, G1, DM, FL, order, cell_start,
+                              origin, ncx, ncy, inv_cell, n, h, c0, rho0, alpha, xi, chi, eps,
+                              L, fx, fy, nsub)
     nbad = 0
     for k in range(ns):
-        nbad += badk[k]
+        nbad += BAD[k]
     return drho, du, dx, nbad
 
 
@@ -207,5 +341,5 @@ def rhs(x, u, rho, m, phys: Physics, boundary=None):
     drho, du, dx, nbad = _rhs_core(
         xs, us, rs, ps, Vs, gb, n, float(phys.h), float(phys.c0), float(phys.rho0),
         float(phys.alpha), float(phys.xi), float(phys.chi), float(phys.epsilon), float(phys.L),
-        gx, gy, grad_kind_code(phys.grad_kind), bool(phys.delta_boundary))
+        gx, gy, grad_kind_code(phys.grad_kind), bool(phys.delta_boundary), NSUB)
     return drho, du, dx, {"grad_fallback": int(nbad)}
