@@ -41,8 +41,8 @@ class Unstable(RuntimeError):
     def __init__(self, step: int, t: float, t_nd: float, reason: str, checkpoint=None):
         self.step, self.t, self.t_nd, self.reason, self.checkpoint = step, t, t_nd, reason, checkpoint
         where = f"; last good checkpoint: {checkpoint}" if checkpoint else "; no checkpoint was written"
-        super().__init__(f"unstable at step {step}, t = {t:.6g} s (t sqrt(g/H) = {t_nd:.4g}): "
-                         f"{reason}{where}")
+        nd = f" (t sqrt(g/H) = {t_nd:.4g})" if t_nd is not None else ""
+        super().__init__(f"unstable at step {step}, t = {t:.6g} s{nd}: {reason}{where}")
 
 
 @dataclass
@@ -285,7 +285,7 @@ def simulate(scene, backend="fast", t_end=None, max_steps=None, out=None, resume
                 bar.close()
             run_json("unstable", reason)
             ck = (out / io.CHECKPOINT) if out is not None and (out / io.CHECKPOINT).exists() else None
-            raise Unstable(step + 1, t + dt, (t + dt) / t_ref, reason, ck)
+            raise Unstable(step + 1, t + dt, (t + dt) / t_ref if scene.g > 0 else None, reason, ck)
         fluid, t, step = new, t + dt, step + 1
         dt_min, dt_max = min(dt_min, dt), max(dt_max, dt)
         if o["probe_every"] <= 0 or t - last_probe >= o["probe_every"] * (1 - 1e-9):

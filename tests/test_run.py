@@ -1,0 +1,54 @@
+"""The driver: resume gives the same state, instability stops with exit 3 and keeps
+the last good checkpoint, outputs are complete (DESIGN.md sections 4 and 6)."""
+import json
+
+import numpy as np
+import pytest
+
+from sph_ref import cli, io, run, scene
+
+
+def _drop(**ov):
+    o = {"output.every": 0.0004, "output.vtu": False, "output.figures": False}
+    o.update(ov)
+    return scene.load("elliptic-drop", H_dx=8, overrides=o)
+
+
+@pytest.mark.parametrize("backend", ["ref", "fast"])
+def test_resume_reproduces_uninterrupted_run(tmp_path, backend):
+    sc = _drop()
+    full = run.simulate(sc, backend=backend, t_end=0.0016, out=tmp_path / "full")
+    # an interrupted run: it stops at t = 0.0008 s, where a checkpoint is written
+    part = run.simulate(sc, backend=backend, t_end=0.0008, out=tmp_path / "part")
+    assert part.t == pytest.approx(0.0008)
+    # the checkpoint in "part" is at t = 0.0008; resume it to 0.0016
+    res = run.simulate(sc, backend=backend, t_end=0.0016, resume=tmp_path / "part")
+    assert res.steps == full.steps
+    # same arithmetic in the same order: identical to round-off (here: bitwise)
+    for k in ("x", "u", "rho"):
+        assert np.allclose(getattr(res.state, k), getattr(full.state, k), rtol=1e-13, atol=0)
+    assert len(sorted((tmp_path / "part").glob("snap_*.npz"))) == len(sorted((tmp_path / "full").glob("snap_*.npz")))
+
+
+def test_instability_exit_3_keeps_checkpoint(tmp_path, capsys):
+    # CFL = 4 is past the RK4 limit (measured: this drop runs at CFL 3, blows up at 4): the
+    # density leaves its allowed range within a few steps
+    out = tmp_path / "o"
+    code = cli.main(["run", "elliptic-drop", "--H-dx", "8", "--backend", "fast", "--out", str(out),
+                     "--set", "time.cfl=4.0", "--set", "output.every=0.001", "--quiet"])
+    assert code == 3
+    err = capsys.readouterr().err.strip().splitlines()[-1]
+    assert "unstable at step" in err and "t =" in err and "checkpoint" in err
+    info = json.loads((out / "run.json").read_text())
+    assert info["status"] == "unstable" and info["reason"]
+    ck = io.load_checkpoint(out)
+    assert np.isfinite(ck["x"]).all() and np.isfinite(ck["rho"]).all()
+    assert int(ck["step"]) < info["steps"] + 1
+
+
+def test_stages_only_what_the_scene_needs(tmp_path):
+    sc = _drop(**{"physics.xi": 0.0})
+    res = run.simulate(sc, backend="ref", max_steps=2, out=tmp_path / "o")
+    st = json.loads((tmp_path / "o" / "run.json").read_text())["stages"]
+    assert "rhs" in st and "boundary" not in st and "free_surface" not in st and "probes" not in st
+    assert res.steps == 2
