@@ -48,6 +48,8 @@ def savefig(fig, name: str, dpi: int = 110) -> Path:
 
     FIGURES.mkdir(parents=True, exist_ok=True)
     path = FIGURES / f"{name}.png"
+    if not fig.get_constrained_layout():
+        fig.tight_layout()
     fig.savefig(path, dpi=dpi, bbox_inches="tight")
     if in_notebook():
         from IPython.display import display
