@@ -38,14 +38,102 @@ def plot_snapshot(ax, snap: dict, scene, vmax=None, boundary=None, size=None):
     return sc
 
 
+def _snap_times(files) -> np.ndarray:
+    out = []
+    for f in files:
+        with np.load(f) as z:
+            out.append(float(z["t"]))
+    return np.asarray(out)
+
+
+def pick_snapshots(files, scene, n: int = 4) -> list[Path]:
+    """The snapshots at the scene's times_nd instants (plus the last), else n evenly spaced."""
+    if len(files) <= n:
+        return list(files)
+    want = [tn * scene.t_ref for tn in scene.data["output"]["times_nd"]]
+    if want:
+        ts = _snap_times(files)
+        idx = sorted({int(np.argmin(np.abs(ts - w))) for w in want} | {len(files) - 1})
+        return [files[k] for k in idx]
+    idx = np.linspace(0, len(files) - 1, n).round().astype(int)
+    return [files[k] for k in idx]
+
+
+def animate(out: Path, scene, path: Path | None = None, max_frames: int = 80, fps: int = 8) -> Path:
+    """A GIF of the snapshots (particles coloured by pressure), written atomically."""
+    from matplotlib.animation import PillowWriter
+
+    out = Path(out)
+    files = snapshot_files(out)
+    if len(files) > max_frames:
+        files = [files[k] for k in np.linspace(0, len(files) - 1, max_frames).round().astype(int)]
+    path = out / "animation.gif" if path is None else Path(path)
+    bnd = scene.particles().boundary.x if scene.bodies else None
+    with np.load(files[0]) as z:
+        first = dict(z)
+    vmax = float(np.percentile(first["p"], 99.5)) / _pref(scene) or None
+    fig, ax = plt.subplots(figsize=(7, 4.5))
+
+    def draw(f):
+        ax.clear()
+        with np.load(f) as z:
+            plot_snapshot(ax, dict(z), scene, vmax=vmax, boundary=bnd)
+        d = scene.domain() / scene.H
+        ax.set_xlim(d[0]), ax.set_ylim(d[1])
+
+    def write(tmp):
+        w = PillowWriter(fps=fps)
+        with w.saving(fig, tmp, dpi=80):
+            for f in files:
+                draw(f)
+                w.grab_frame()
+
+    io.atomic_write_path(path, write)
+    plt.close(fig)
+    return path
+
+
+def _pref(scene) -> float:
+    ph = scene.data["physics"]
+    return ph["rho0"] * ph["g"] * scene.H if ph["g"] > 0 else 1.0
+
+
+def velocity_figure(out: Path, scene, t_nd: float, window, path: Path | None = None) -> Path:
+    """Velocity vectors near a feature (the paper's Fig. 5 right: the knife edge at t* = 2.02)."""
+    out = Path(out)
+    files = snapshot_files(out)
+    ts = _snap_times(files)
+    f = files[int(np.argmin(np.abs(ts - t_nd * scene.t_ref)))]
+    with np.load(f) as z:
+        snap = dict(z)
+    H = scene.H
+    x, u = snap["x"] / H, snap["u"] / np.sqrt(scene.g * H) if scene.g > 0 else snap["u"]
+    x0, x1, y0, y1 = window
+    sel = (x[:, 0] > x0) & (x[:, 0] < x1) & (x[:, 1] > y0) & (x[:, 1] < y1)
+    fig, ax = plt.subplots(figsize=(6, 6 * (y1 - y0) / (x1 - x0)))
+    if scene.bodies:
+        b = scene.particles().boundary.x / H
+        bs = (b[:, 0] > x0) & (b[:, 0] < x1) & (b[:, 1] > y0) & (b[:, 1] < y1)
+        ax.scatter(b[bs, 0], b[bs, 1], s=2, c="0.6", lw=0)
+    speed = np.linalg.norm(u[sel], axis=1)
+    q = ax.quiver(x[sel, 0], x[sel, 1], u[sel, 0], u[sel, 1], speed, cmap="plasma",
+                  scale=40, width=0.002)
+    fig.colorbar(q, ax=ax, shrink=0.8, label="|u| / sqrt(g H)")
+    ax.set_xlim(x0, x1), ax.set_ylim(y0, y1), ax.set_aspect("equal")
+    ax.set_title(f"velocity at t sqrt(g/H) = {float(snap['t']) / scene.t_ref:.3g}")
+    ax.set_xlabel("x / H"), ax.set_ylabel("y / H")
+    return _save(fig, out / "velocity.png" if path is None else Path(path))
+
+
 def run_figures(out: Path, scene) -> list[Path]:
-    """Write snapshots.png (a few snapshots) and probes.png (when there are probes)."""
+    """Write snapshots.png, probes.png (with probes), velocity.png (with a velocity window)
+    and animation.gif (with more than two snapshots)."""
     out = Path(out)
     written = []
     files = snapshot_files(out)
+    o = scene.data["output"]
     if files:
-        pick = files if len(files) <= 4 else [files[0], files[len(files) // 3],
-                                               files[2 * len(files) // 3], files[-1]]
+        pick = pick_snapshots(files, scene)
         fig, axes = plt.subplots(1, len(pick), figsize=(4.2 * len(pick), 4), squeeze=False)
         bnd = None
         if scene.bodies:
@@ -56,6 +144,10 @@ def run_figures(out: Path, scene) -> list[Path]:
         fig.colorbar(sc, ax=axes[0].tolist(), shrink=0.8,
                      label="p / (rho0 g H)" if scene.g > 0 else "p (Pa)")
         written.append(_save(fig, out / "snapshots.png"))
+        if o["velocity_window"] and len(files) > 1:
+            written.append(velocity_figure(out, scene, o["velocity_t_nd"], o["velocity_window"]))
+        if o["animation"] and len(files) > 2:
+            written.append(animate(out, scene))
     if (out / "probes.csv").exists():
         d = io.read_probes_csv(out / "probes.csv")
         names = [k for k in d if k not in ("t", "t_nd") and not k.endswith("_nd")]

@@ -13,6 +13,7 @@ from pathlib import Path
 import numpy as np
 
 CHECKPOINT = "checkpoint.npz"
+_MODE = 0o644  # mkstemp creates 0600 files; outputs are ordinary readable files
 
 
 def atomic_write(path: Path, write) -> Path:
@@ -25,6 +26,7 @@ def atomic_write(path: Path, write) -> Path:
             write(f)
             f.flush()
             os.fsync(f.fileno())
+        os.chmod(tmp, _MODE)
         os.replace(tmp, path)
     except BaseException:
         if os.path.exists(tmp):
@@ -41,6 +43,7 @@ def atomic_write_path(path: Path, write) -> Path:
     os.close(fd)
     try:
         write(tmp)
+        os.chmod(tmp, _MODE)
         os.replace(tmp, path)
     except BaseException:
         if os.path.exists(tmp):

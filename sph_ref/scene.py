@@ -24,7 +24,9 @@ Sections and keys (see the commented built-in scenes in ``sph_ref/scenes/``):
                before a run is declared unstable), max_steps
 ``[output]``   every (s), free_surface (bool), snapshots (bool),
                figures (bool), vtu (bool), times_nd (extra snapshot times in
-               t sqrt(g/H)), probe_every (s, 0 = every step)
+               t sqrt(g/H)), probe_every (s, 0 = every step), animation (bool),
+               velocity_window ([x0, x1, y0, y1], units of H) with velocity_t_nd
+               (a figure of the velocity field there at that instant)
 ``[[bodies]]`` body profiles (format: :mod:`sph_ref.geometry`)
 ``[[probes]]`` name, at = [x, y] (units of H): a point on a wall
 """
@@ -90,6 +92,9 @@ SCHEMA: dict[str, dict[str, tuple]] = {
         "vtu": (bool, None, None, True, "true or false"),
         "times_nd": (list, None, None, [], "list of t sqrt(g/H)"),
         "probe_every": (_NUM, 0.0, 1e6, 0.0, "probe interval in s (0: every step)"),
+        "animation": (bool, None, None, True, "true or false (GIF of the snapshots)"),
+        "velocity_window": (list, None, None, [], "[x0, x1, y0, y1] in units of H, or []"),
+        "velocity_t_nd": (_NUM, 0.0, 1e6, 0.0, "t sqrt(g/H) of the velocity figure"),
     },
 }
 FLUID_SHAPES = ("rectangle", "disc")
@@ -335,6 +340,10 @@ def validate(data: dict, path) -> dict:
             raise SceneError(f"{path}: [domain] {k} = {v!r}: must be [min, max] with min < max")
     if tm["rho_min"] >= tm["rho_max"]:
         raise SceneError(f"{path}: [time] rho_min = {tm['rho_min']}: must be below rho_max = {tm['rho_max']}")
+    vw = data["output"]["velocity_window"]
+    if vw and not (len(vw) == 4 and all(isinstance(a, _NUM) for a in vw) and vw[0] < vw[1] and vw[2] < vw[3]):
+        raise SceneError(f"{path}: [output] velocity_window = {vw!r}: must be [] or [x0, x1, y0, y1] "
+                         "with x0 < x1, y0 < y1 (units of H)")
     if not all(isinstance(a, _NUM) and a >= 0 for a in data["output"]["times_nd"]):
         raise SceneError(f"{path}: [output] times_nd: must be a list of numbers >= 0")
     fl = data.get("fluid")
