@@ -92,31 +92,108 @@ def _cut(prof, arc, s_in, s_out, delta, tol, iters=50):
     return a
 
 
-def _layer(prof, arc, delta, ds):
-    """Boundary particles of one layer of one arc: (x (n,2), V (n,))."""
+_GX, _GW = np.polynomial.legendre.leggauss(4)
+
+
+def _cut_at(prof, arc, depths, s_in, s_out, tol, iters=50):
+    """Cut position on the offset curve at each depth (between kept s_in and s_out).
+
+    Where s_out itself is kept at that depth, there is no cut: s_out is returned."""
+    depths = np.asarray(depths, float)
+    a = np.full(len(depths), float(s_in))
+    b = np.full(len(depths), float(s_out))
+    none = _kept_d(prof, arc, b, depths, tol)
+    for _ in range(iters):
+        mid = 0.5 * (a + b)
+        k = _kept_d(prof, arc, mid, depths, tol)
+        a = np.where(k, mid, a)
+        b = np.where(k, b, mid)
+    return np.where(none, float(s_out), a)
+
+
+def _kept_d(prof, arc, s, depths, tol):
+    """_kept with one depth per point."""
+    c = arc.point(s) + depths[:, None] * arc.normal(s)
+    _, _, _, d = prof._nearest(c)
+    return d >= depths - tol
+
+
+def _layer(prof, arc, k, ds):
+    """Boundary particles of layer k of one arc: (x (n,2), V (n,)).
+
+    The layer is the strip ``k ds <= depth <= (k+1) ds`` outside the fluid,
+    limited at convex corners by the cut where the points stop being nearest to
+    this arc. Its mid-depth curve is divided into n = round(l/ds) equal pieces;
+    the cell of each piece is bounded by the normals through the division points
+    (and by the cut, or the arc's end, at the two ends). Each particle sits at
+    its cell's centroid with the cell's area as volume (4 x 8 Gauss quadrature
+    in (s, depth), Jacobian |1 - depth (n' x n)|): in a straight strip this is
+    the midpoint of an ds x l/n rectangle, at a cut it is the centroid of the
+    trimmed cell.
+    """
+    delta = (k + 0.5) * ds
     L = arc.length
     tol = 1e-9 * ds
     m = max(17, int(np.ceil(L / ds * DENSE)) + 1)
     s = np.linspace(0.0, L, m)
     keep = _kept(prof, arc, s, delta, tol)
+    dq = k * ds + 0.5 * (_GX + 1.0) * ds
+    wq = 0.5 * _GW * ds
     xs, Vs = [], []
     for i0, i1 in _runs(keep):
-        sa = s[i0] if i0 == 0 else float(_cut(prof, arc, [s[i0]], [s[i0 - 1]], delta, tol)[0])
-        sb = s[i1] if i1 == m - 1 else float(_cut(prof, arc, [s[i1]], [s[i1 + 1]], delta, tol)[0])
+        cut_a, cut_b = i0 > 0, i1 < m - 1
+        sa = float(_cut(prof, arc, [s[i0]], [s[i0 - 1]], delta, tol)[0]) if cut_a else s[i0]
+        sb = float(_cut(prof, arc, [s[i1]], [s[i1 + 1]], delta, tol)[0]) if cut_b else s[i1]
         if sb <= sa:
             continue
-        k = max(9, int(np.ceil((sb - sa) / ds * DENSE)) + 1)
-        ss = np.linspace(sa, sb, k)
+        kk = max(9, int(np.ceil((sb - sa) / ds * DENSE)) + 1)
+        ss = np.linspace(sa, sb, kk)
         c = arc.point(ss) + delta * arc.normal(ss)
         ell = np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(c, axis=0).T))])
         ltot = ell[-1]
         if ltot < 1e-9 * ds:
             continue
         n = max(1, int(round(ltot / ds)))
-        target = (np.arange(n) + 0.5) * ltot / n
-        st = np.interp(target, ell, ss)
-        xs.append(arc.point(st) + delta * arc.normal(st))
-        Vs.append(np.full(n, ds * ltot / n))
+        bnds = np.interp(np.arange(n + 1) * ltot / n, ell, ss)     # body parameters
+        smid = 0.5 * (sa + sb)
+        A = _cut_at(prof, arc, dq, smid, s[i0 - 1] if cut_a else sa, tol) if cut_a \
+            else np.full(4, sa)
+        B = _cut_at(prof, arc, dq, smid, s[i1 + 1] if cut_b else sb, tol) if cut_b \
+            else np.full(4, sb)
+        if cut_a:   # the cut may lie before the previous dense sample at shallower depths
+            A = np.where(A <= s[i0 - 1], _cut_at(prof, arc, dq, smid, 0.0, tol), A)
+        if cut_b:
+            B = np.where(B >= s[i1 + 1], _cut_at(prof, arc, dq, smid, L, tol), B)
+        lo = np.clip(bnds[:-1][:, None], A[None, :], B[None, :])    # (n, 4 depths)
+        hi = np.clip(bnds[1:][:, None], A[None, :], B[None, :])
+        lo[0], hi[-1] = A, B
+        hi = np.maximum(hi, lo)
+        # Gauss points (cell, depth q, along s): two 4-point panels per cell, split
+        # at a smooth join between pieces (the Jacobian jumps there) or at the middle
+        knots = arc.s0[1:-1]
+        kk_ = np.searchsorted(knots, lo, side="right")
+        kn = np.where(kk_ < len(knots), knots[np.minimum(kk_, max(len(knots) - 1, 0))]
+                      if len(knots) else np.inf, np.inf)
+        mid = np.where(kn < hi, kn, 0.5 * (lo + hi))
+        gx = 0.5 * (_GX + 1.0)
+        sp = np.concatenate([lo[:, :, None] + gx * (mid - lo)[:, :, None],
+                             mid[:, :, None] + gx * (hi - mid)[:, :, None]], axis=2)
+        w = wq[None, :, None] * 0.5 * np.concatenate(
+            [_GW * (mid - lo)[:, :, None], _GW * (hi - mid)[:, :, None]], axis=2)
+        dd = np.broadcast_to(dq[None, :, None], sp.shape)
+        sf = sp.reshape(-1)
+        e = 1e-6 * ds
+        nrm = arc.normal(sf)
+        dn = (arc.normal(np.minimum(sf + e, L)) - arc.normal(np.maximum(sf - e, 0.0))) / \
+            (np.minimum(sf + e, L) - np.maximum(sf - e, 0.0))[:, None]
+        J = np.abs(-1.0 + dd.reshape(-1) * (dn[:, 0] * nrm[:, 1] - dn[:, 1] * nrm[:, 0]))
+        pts = arc.point(sf) + dd.reshape(-1)[:, None] * nrm
+        wj = (w.reshape(-1) * J).reshape(n, -1)
+        area = wj.sum(axis=1)
+        good = area > 1e-12 * ds * ds
+        cen = np.einsum("np,npk->nk", wj, pts.reshape(n, -1, 2)) / np.where(good, area, 1.0)[:, None]
+        xs.append(cen[good])
+        Vs.append(area[good])
     if not xs:
         return np.zeros((0, 2)), np.zeros(0)
     return np.vstack(xs), np.concatenate(Vs)
@@ -194,7 +271,7 @@ def build(profiles, ds: float, return_info: bool = False):
         parts = []
         for ia, arc in enumerate(prof.arcs):
             for k in range(NLAYERS):
-                x, v = _layer(prof, arc, (k + 0.5) * ds, ds)
+                x, v = _layer(prof, arc, k, ds)
                 parts.append((x, v, ia, k, -1))
         for ic, c in enumerate(prof.corners):
             if c.concave:
@@ -262,7 +339,10 @@ def mirror(bnd: Boundary, x, u, rho, m, phys: Physics, info: dict | None = None)
     V = m / rho
     P = pairs(bnd.node, h, y=x)
     F = np.column_stack([eos(rho, c0, rho0), rho, u])
-    val, grad, bad = mls_fit(P, F, V, h, M)
+    if len(P):
+        val, grad, bad = mls_fit(P, F, V, h, M)
+    else:  # all dry (operators.gather cannot take an empty pair list)
+        val, grad, bad = np.zeros((M, 4)), np.zeros((M, 4, 2)), np.ones(M, bool)
     dry = np.bincount(P.i, minlength=M) == 0
     p_t, rho_t, u_t = val[:, 0], val[:, 1], val[:, 2:4]
     g = np.asarray(phys.g, float)
@@ -287,7 +367,11 @@ def probe(points, x, rho, m, phys: Physics):
     p = c0^2 (rho - rho0) (eq. 4) at wall points, Shepard fallback, 0 when dry."""
     points = np.asarray(points, float).reshape(-1, 2)
     rho, m = np.asarray(rho, float), np.asarray(m, float)
+    if len(points) == 0:
+        return np.zeros(0)
     P = pairs(points, phys.h, y=np.asarray(x, float))
+    if len(P) == 0:   # all dry (operators.gather cannot take an empty pair list)
+        return np.zeros(len(points))
     val, _, _ = mls_fit(P, eos(rho, phys.c0, phys.rho0), m / rho, phys.h, len(points))
     return np.nan_to_num(val, nan=0.0, posinf=0.0, neginf=0.0)
 
