@@ -129,6 +129,7 @@ class Scene:
 
     def __post_init__(self):
         self.name = self.data["scene"]["name"]
+        self._boundary = None  # boundary particles depend only on geometry and dx: built once
 
     # -- sizes ------------------------------------------------------------
     @property
@@ -196,12 +197,13 @@ class Scene:
     def particles(self) -> Particles:
         """Initial fluid particles on a square lattice of spacing dx, and boundary particles."""
         fluid = _fill(self)
-        if self.bodies:
-            from . import boundary
-            bnd = boundary.build(self.profiles(), self.dx)
-        else:
-            bnd = Boundary()
-        return Particles(fluid, bnd)
+        if self._boundary is None:
+            if self.bodies:
+                from . import boundary
+                self._boundary = boundary.build(self.profiles(), self.dx)
+            else:
+                self._boundary = Boundary()
+        return Particles(fluid, copy.deepcopy(self._boundary))
 
     def to_toml(self) -> str:
         """The resolved scene (with defaults and overrides) as TOML text."""
