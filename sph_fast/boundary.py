@@ -1,0 +1,171 @@
+"""Numba twins of :func:`sph_ref.boundary.mirror` and :func:`sph_ref.boundary.probe`
+(issue 5 item 7): same signatures, same numbers to round-off (1e-10 relative).
+
+The construction of the boundary particles (:func:`build`) is geometry, done
+once per run: it is re-exported from sph_ref unchanged.
+
+:func:`mirror` is one ``prange`` gather over the boundary particles built on
+:mod:`sph_fast.cells`: each particle b fits the fluid's (p, rho, u) at its node
+by linear MLS (the 3x3 normal equations solved by the adjugate,
+:func:`sph_fast.operators.sym3_adjugate`; Shepard where det <= DET_MLS_MIN;
+dry where no fluid particle lies within 3h) and writes only its own outputs
+(DESIGN section 3 "Each stage"):
+
+    p_b   = p~ + rho~ (g - a_wall).(r_b - node)     (= p~ + 2 d rho~ (g - a_wall).n)
+    rho_b = rho0 + p_b / c0^2
+    u_b   = u~ - 2 ((u~ - u_wall).n) n  (free slip)   or   2 u_wall - u~  (no slip)
+    grad_rho_b = MLS gradient of rho at the node
+"""
+from __future__ import annotations
+
+import numpy as np
+from numba import njit, prange
+
+from sph_ref.boundary import build, NLAYERS  # noqa: F401  (geometry: shared, not hot)
+from sph_ref.operators import DET_MLS_MIN
+from sph_ref.scheme import Physics
+from sph_ref.state import Boundary
+
+from . import cells
+from .kernel import norm, wf
+from .operators import _f1, _f2, _mls, sym3_adjugate
+
+
+@njit(cache=True, parallel=True)
+def _mirror(xb, node, normal, slip, u_wall, x, u, rho, m, h, c0, rho0, gx, gy):
+    """Mirroring gather (DESIGN section 3): one boundary particle per prange iteration."""
+    nf = x.shape[0]
+    V = np.empty(nf)
+    p = np.empty(nf)
+    for j in range(nf):
+        V[j] = m[j] / rho[j]
+        p[j] = c0 * c0 * (rho[j] - rho0)
+    order, cell_start, origin, ncx, ncy, inv_cell = cells.build(x, h)
+    R, R2lo, R2hi = cells.support_bounds(h)
+    nrm = norm(h)
+    inv_h = 1.0 / h
+    inv_h2 = inv_h * inv_h
+    M = xb.shape[0]
+    ub = np.zeros((M, 2))
+    rb = np.zeros(M)
+    pb = np.zeros(M)
+    grb = np.zeros((M, 2))
+    nbad = np.zeros(M, dtype=np.int64)
+    ndry = np.zeros(M, dtype=np.int64)
+    for b in prange(M):
+        px = node[b, 0]
+        py = node[b, 1]
+        cy0, cy1, cx0, cx1 = cells.row_ranges(px, py, cell_start, origin, ncx, ncy, inv_cell)
+        a00 = 0.0
+        a01 = 0.0
+        a02 = 0.0
+        a11 = 0.0
+        a12 = 0.0
+        a22 = 0.0
+        # right-hand sides for (p, rho, ux, uy), three moments each
+        s0 = np.zeros(4)
+        s1 = np.zeros(4)
+        s2 = np.zeros(4)
+        cnt = 0
+        for cy in range(cy0, cy1 + 1):
+            row = cy * ncx
+            for k in range(cell_start[row + cx0], cell_start[row + cx1 + 1]):
+                j = order[k]
+                dx = px - x[j, 0]
+                dy = py - x[j, 1]
+                r2 = dx * dx + dy * dy
+                if not cells.in_support(r2, R, R2lo, R2hi):
+                    continue
+                cnt += 1
+                w, f, e = wf(r2, inv_h2, nrm)
+                w *= V[j]
+                bx = -dx * inv_h
+                by = -dy * inv_h
+                a00 += w
+                a01 += w * bx
+                a02 += w * by
+                a11 += w * bx * bx
+                a12 += w * bx * by
+                a22 += w * by * by
+                for c in range(4):
+                    if c == 0:
+                        fj = p[j]
+                    elif c == 1:
+                        fj = rho[j]
+                    else:
+                        fj = u[j, c - 2]
+                    s0[c] += w * fj
+                    s1[c] += w * bx * fj
+                    s2[c] += w * by * fj
+        if cnt == 0:  # dry: p = 0, rho = rho0, u = u_wall
+            ndry[b] = 1
+            rb[b] = rho0
+            ub[b, 0] = u_wall[b, 0]
+            ub[b, 1] = u_wall[b, 1]
+            continue
+        val = np.zeros(4)
+        i00, i01, i02, i11, i12, i22, det = sym3_adjugate(a00, a01, a02, a11, a12, a22)
+        if det > DET_MLS_MIN:
+            for c in range(4):
+                val[c] = (i00 * s0[c] + i01 * s1[c] + i02 * s2[c]) / det
+            grb[b, 0] = (i01 * s0[1] + i11 * s1[1] + i12 * s2[1]) / det * inv_h
+            grb[b, 1] = (i02 * s0[1] + i12 * s1[1] + i22 * s2[1]) / det * inv_h
+        else:  # Shepard, zero gradient
+            nbad[b] = 1
+            if a00 > 0.0:
+                for c in range(4):
+                    val[c] = s0[c] / a00
+        pt = val[0]
+        rt = val[1]
+        pp = pt + rt * ((xb[b, 0] - node[b, 0]) * gx + (xb[b, 1] - node[b, 1]) * gy)
+        pb[b] = pp
+        rb[b] = rho0 + pp / (c0 * c0)
+        n0 = normal[b, 0]
+        n1 = normal[b, 1]
+        if slip[b]:
+            un = (val[2] - u_wall[b, 0]) * n0 + (val[3] - u_wall[b, 1]) * n1
+            ub[b, 0] = val[2] - 2.0 * un * n0
+            ub[b, 1] = val[3] - 2.0 * un * n1
+        else:
+            ub[b, 0] = 2.0 * u_wall[b, 0] - val[2]
+            ub[b, 1] = 2.0 * u_wall[b, 1] - val[3]
+    return ub, rb, pb, grb, nbad.sum(), ndry.sum()
+
+
+def mirror(bnd: Boundary, x, u, rho, m, phys: Physics, info: dict | None = None) -> Boundary:
+    """Twin of :func:`sph_ref.boundary.mirror` (DESIGN section 3 "Each stage")."""
+    M = bnd.n
+    if M == 0:
+        return bnd.with_fields(np.zeros((0, 2)), np.zeros(0), np.zeros(0), np.zeros((0, 2)))
+    g = np.asarray(phys.g, float)
+    ub, rb, pb, grb, nbad, ndry = _mirror(
+        _f2(bnd.x), _f2(bnd.node), _f2(bnd.normal),
+        np.ascontiguousarray(bnd.slip, dtype=np.bool_), _f2(bnd.u_wall),
+        _f2(x), _f2(u), _f1(rho), _f1(m), float(phys.h), float(phys.c0), float(phys.rho0),
+        float(g[0]), float(g[1]))
+    if info is not None:
+        info["mls_fallback"] = int(nbad)
+        info["dry"] = int(ndry)
+    return bnd.with_fields(ub, rb, pb, grb)
+
+
+@njit(cache=True)
+def _pressure(rho, c0, rho0):
+    """EOS of eq. 4, p = c0^2 (rho - rho0), as a (N,1) column."""
+    out = np.empty((rho.shape[0], 1))
+    for j in range(rho.shape[0]):
+        out[j, 0] = c0 * c0 * (rho[j] - rho0)
+    return out
+
+
+def probe(points, x, rho, m, phys: Physics):
+    """Twin of :func:`sph_ref.boundary.probe`: MLS of the fluid pressure at wall points,
+    Shepard fallback, 0 when dry, never NaN."""
+    pts = _f2(points)
+    if len(pts) == 0:
+        return np.zeros(0)
+    rho = _f1(rho)
+    m = _f1(m)
+    F = _pressure(rho, float(phys.c0), float(phys.rho0))
+    value, _, _ = _mls(pts, _f2(x), F, m / rho, float(phys.h))
+    return np.nan_to_num(value[:, 0], nan=0.0, posinf=0.0, neginf=0.0)

@@ -1,0 +1,88 @@
+"""sph_fast.boundary.mirror / probe against sph_ref (issue 5 item 7): 1e-10 relative."""
+import numpy as np
+from hypothesis import example, given, settings, strategies as st
+
+import sph_fast.boundary as fb
+from sph_ref import boundary as rb
+from sph_ref import geometry as geo
+from sph_ref.scheme import Physics
+from sph_ref.state import Boundary
+
+H = 1.0
+_TANKS = {}
+
+
+def tank(Hdx):
+    if Hdx not in _TANKS:
+        prof = geo.profile_from_spec(geo.hydrostatic_spec(), H)
+        _TANKS[Hdx] = rb.build([prof], H / Hdx)
+    return _TANKS[Hdx]
+
+
+def close(a, b, rel=1e-10):
+    """|a - b| <= rel * max|b| (+ a tiny floor for all-zero fields)."""
+    a, b = np.asarray(a), np.asarray(b)
+    scale = max(np.abs(b).max(initial=0.0), 1e-300)
+    return np.abs(a - b).max(initial=0.0) <= rel * scale
+
+
+def fields(x, rng, rho0):
+    rho = rho0 * (1 + 0.01 * np.sin(3 * x[:, 0]) * np.cos(2 * x[:, 1]) + 1e-3 * rng.standard_normal(len(x)))
+    u = np.column_stack([np.sin(x[:, 1]), x[:, 0] * x[:, 1]]) + 0.1 * rng.standard_normal(x.shape)
+    return rho, u
+
+
+@settings(deadline=None)
+@given(st.integers(6, 16), st.floats(0.0, 0.45), st.floats(0.1, 1.0), st.booleans(),
+       st.floats(-1.0, 1.0), st.integers(0, 2**31 - 1))
+@example(8, 0.3, 0.5, False, 0.5, 1)
+@example(6, 0.0, 0.1, True, 0.0, 2)   # shallow: most nodes dry or Shepard
+def test_mirror_and_probe_match_ref(Hdx, jitter, depth, free, uw, seed):
+    rng = np.random.default_rng(seed)
+    b = tank(Hdx)
+    dx = H / Hdx
+    b = Boundary(**{**b.__dict__,
+                    "slip": rng.random(b.n) < (0.8 if free else 0.2),
+                    "u_wall": np.tile([uw, 0.1 * uw], (b.n, 1))})
+    nx, ny = 2 * Hdx, max(1, int(depth * Hdx))
+    i, j = np.meshgrid(np.arange(nx), np.arange(ny), indexing="ij")
+    x = np.column_stack([(i.ravel() + 0.5) * dx, (j.ravel() + 0.5) * dx])
+    x = x + jitter * dx * rng.uniform(-1, 1, x.shape)
+    keep = rng.random(len(x)) > 0.1          # holes: some nodes fall back to Shepard
+    x = x[keep]
+    phys = Physics(h=1.33 * dx, c0=15.0, g=(0.3, -9.81))
+    rho, u = fields(x, rng, phys.rho0)
+    m = rho * dx * dx * rng.uniform(0.8, 1.2, len(x))
+    ir, iF = {}, {}
+    ref = rb.mirror(b, x, u, rho, m, phys, info=ir)
+    fst = fb.mirror(b, x, u, rho, m, phys, info=iF)
+    assert ir == iF
+    assert close(fst.p, ref.p) and close(fst.rho, ref.rho, 1e-14)
+    assert close(fst.u, ref.u) and close(fst.grad_rho, ref.grad_rho)
+    pts = np.vstack([rng.uniform([-0.1, -0.1], [2.1, 1.6], (20, 2)), b.x[:5], [[50.0, 50.0]]])
+    pr, pf = rb.probe(pts, x, rho, m, phys), fb.probe(pts, x, rho, m, phys)
+    assert close(pf, pr)
+    assert np.isfinite(pf).all() and pf[-1] == 0.0
+
+
+def test_dam_break_geometry_and_empty():
+    """The DESIGN section 5 geometry (all corner types), a column of water at rest."""
+    dx = 1 / 20
+    prof = geo.profile_from_spec(geo.dam_break_obstacle_spec(), H)
+    b = rb.build([prof], dx)
+    i, j = np.meshgrid(np.arange(60), np.arange(48), indexing="ij")
+    x = np.column_stack([(i.ravel() + 0.5) * dx, (j.ravel() + 0.5) * dx])
+    rng = np.random.default_rng(0)
+    phys = Physics(h=1.33 * dx, c0=20.0, g=(0.0, -9.81))
+    rho, u = fields(x, rng, phys.rho0)
+    m = rho * dx * dx
+    ref, fst = rb.mirror(b, x, u, rho, m, phys), fb.mirror(b, x, u, rho, m, phys)
+    assert close(fst.p, ref.p) and close(fst.u, ref.u) and close(fst.grad_rho, ref.grad_rho)
+    # no fluid at all: everything dry, identical
+    e = np.zeros((0, 2))
+    ref0 = rb.mirror(b, e, e, np.zeros(0), np.zeros(0), phys)
+    fst0 = fb.mirror(b, e, e, np.zeros(0), np.zeros(0), phys)
+    assert np.array_equal(ref0.p, fst0.p) and np.array_equal(ref0.u, fst0.u)
+    assert np.all(fst0.p == 0) and np.all(fst0.rho == phys.rho0)
+    assert fb.probe(np.zeros((0, 2)), x, rho, m, phys).shape == (0,)
+    assert fb.mirror(Boundary(), x, u, rho, m, phys).n == 0
