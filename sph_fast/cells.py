@@ -44,7 +44,7 @@ other njit code can pass them around):
 
 Usage from other njit code (the loop pattern every sph_fast gather uses)::
 
-    from numba import njit, prange
+    from numba import njit
     from sph_fast import cells
 
     @njit(cache=True, parallel=True)
@@ -78,7 +78,7 @@ not bitwise; it does not depend on the number of threads.
 from __future__ import annotations
 
 import numpy as np
-from numba import njit, prange
+from numba import njit
 
 from sph_ref.kernel import SUPPORT
 
@@ -232,13 +232,13 @@ def r2_cut(h):
     return v
 
 
-@njit(cache=True, parallel=True)
+@njit(cache=True)
 def pair_count(x_tgt, x_src, h, same, order, cell_start, origin, ncx, ncy, inv_cell):
     """Number of sources within 3h of each target (self excluded when ``same``)."""
     R, R2lo, R2hi = support_bounds(h)
     nt = x_tgt.shape[0]
     cnt = np.zeros(nt, dtype=np.int64)
-    for i in prange(nt):
+    for i in range(nt):
         px = x_tgt[i, 0]
         py = x_tgt[i, 1]
         cy0, cy1, cx0, cx1 = row_ranges(px, py, cell_start, origin, ncx, ncy, inv_cell)
@@ -257,13 +257,13 @@ def pair_count(x_tgt, x_src, h, same, order, cell_start, origin, ncx, ncy, inv_c
     return cnt
 
 
-@njit(cache=True, parallel=True)
+@njit(cache=True)
 def _pair_fill(x_tgt, x_src, h, same, order, cell_start, origin, ncx, ncy, inv_cell, start):
     R, R2lo, R2hi = support_bounds(h)
     nt = x_tgt.shape[0]
     pi = np.empty(start[nt], dtype=np.int64)
     pj = np.empty(start[nt], dtype=np.int64)
-    for i in prange(nt):
+    for i in range(nt):
         px = x_tgt[i, 0]
         py = x_tgt[i, 1]
         cy0, cy1, cx0, cx1 = row_ranges(px, py, cell_start, origin, ncx, ncy, inv_cell)

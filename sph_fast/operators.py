@@ -6,8 +6,10 @@ imported from there). Every loop is a ``prange`` gather over targets built on
 its own outputs, so results do not depend on the number of threads.
 
 The njit building blocks :func:`sym3_adjugate` (the MLS 3x3 solve) and
-:func:`guarded_inverse2` (B = M^-1 of eq. 6) are shared with sph_fast.scheme
-and may be used by the other sph_fast modules.
+:func:`guarded_inverse2` (B = M^-1 of eq. 6) may be used by the other
+sph_fast modules; :func:`_grad_pass` (the branch-free, vectorised density
+gradient over cell-sorted arrays) is shared by :func:`density_gradient` and
+sph_fast.scheme.rhs, so both give the same numbers.
 """
 from __future__ import annotations
 
@@ -17,7 +19,7 @@ from numba import njit, prange
 from sph_ref.operators import DET_M_MIN, DET_MLS_MIN
 
 from . import cells
-from .kernel import norm, wf
+from .kernel import C0, FASTMATH, exp_neg, norm, wf
 
 KIND_MLS = 0
 KIND_RENORM = 1
@@ -237,93 +239,169 @@ def mls_interpolate(points, x, f, V, h: float):
     return value.reshape((len(value),) + f.shape[1:]), grad.reshape((len(value),) + f.shape[1:] + (2,)), bad
 
 
-@njit(cache=True, inline="always")
-def density_gradient_at(px, py, rho_i, xs, rs, Vs, order, cell_start, origin, ncx, ncy,
-                        inv_cell, h, kind):
-    """<grad rho> at one target from the sources (xs, rs, Vs) through a cell list.
+#: cells of side 3h/NSUB for the hot loops (density gradient, sph_fast.scheme):
+#: a (2 NSUB + 1)^2 block visited as 2 NSUB + 1 contiguous rows (measured:
+#: fewer wasted candidates than 3h cells, rows still long enough to vectorise)
+NSUB = 2
 
-    kind 0 (MLS, self pair included): the MLS gradient, eq. 3 where det A <= DET_MLS_MIN;
-    kind 1 (renormalised eq. 3 with eq. 6, B = I where det M <= DET_M_MIN).
-    Twin of sph_ref.operators.density_gradient. Returns (gx, gy, fallback).
+
+@njit(cache=True, fastmath=FASTMATH)
+def _eq3_gradient(xi_, yi_, rhoi, X0, X1, RH, VV, cell_start, origin, ncx, ncy, inv_cell, h,
+                  nsub):
+    """Eq. 3 at one target: sum_j (rho_j - rho_i) grad_i W_ij V_j (the MLS fallback)."""
+    T = cells.r2_cut(h)
+    inv_h2 = 1.0 / (h * h)
+    cg = -2.0 * inv_h2 * norm(h)
+    cy0, cy1, cx0, cx1 = cells.row_ranges_sub(xi_, yi_, cell_start, origin, ncx, ncy,
+                                              inv_cell, nsub)
+    g0 = 0.0
+    g1 = 0.0
+    for cy in range(cy0, cy1 + 1):
+        row = cy * ncx
+        for q in range(np.uint64(cell_start[row + cx0]), np.uint64(cell_start[row + cx1 + 1])):
+            rx = xi_ - X0[q]
+            ry = yi_ - X1[q]
+            r2 = rx * rx + ry * ry
+            e = exp_neg(min(r2 * inv_h2, 10.0))
+            fv = e * (VV[q] if r2 <= T else 0.0) * (RH[q] - rhoi)
+            g0 += fv * rx
+            g1 += fv * ry
+    return cg * g0, cg * g1
+
+
+@njit(cache=True, parallel=True, fastmath=FASTMATH)
+def _grad_pass(X0, X1, RH, VV, FL, G0, G1, BAD, cell_start, origin, ncx, ncy, inv_cell,
+               h, kind, nsub):
+    """<grad rho> of psi (eq. 5) at the fluid sources (FL[k] = 1) of the cell-sorted arrays.
+
+    Twin of sph_ref.operators.density_gradient over [fluid; boundary], self included.
+    kind 0: linear MLS (fallback eq. 3 where the h-scaled det <= DET_MLS_MIN);
+    kind 1: eq. 3 renormalised by eq. 6 (B = I where det M <= DET_M_MIN).
+    The MLS fit is done on rho_j - rho_i (the same gradient in exact arithmetic,
+    since the basis holds the constant; better conditioned for rho ~ rho0).
     """
-    R, R2lo, R2hi = cells.support_bounds(h)
+    ns = X0.shape[0]
+    T = cells.r2_cut(h)
     nrm = norm(h)
     inv_h = 1.0 / h
     inv_h2 = inv_h * inv_h
-    cy0, cy1, cx0, cx1 = cells.row_ranges(px, py, cell_start, origin, ncx, ncy, inv_cell)
-    a00 = 0.0
-    a01 = 0.0
-    a02 = 0.0
-    a11 = 0.0
-    a12 = 0.0
-    a22 = 0.0
-    r0 = 0.0
-    r1 = 0.0
-    r2_ = 0.0
-    g0 = 0.0  # eq. 3: sum (rho_j - rho_i) grad_i W_ij V_j
-    g1 = 0.0
-    m00 = 0.0
-    m01 = 0.0
-    m10 = 0.0
-    m11 = 0.0
-    for cy in range(cy0, cy1 + 1):
-        row = cy * ncx
-        for k in range(cell_start[row + cx0], cell_start[row + cx1 + 1]):
-            j = order[k]
-            dx = px - xs[j, 0]
-            dy = py - xs[j, 1]
-            r2 = dx * dx + dy * dy
-            if not cells.in_support(r2, R, R2lo, R2hi):
-                continue
-            w, f, e = wf(r2, inv_h2, nrm)
-            v = Vs[j]
-            fv = f * v
-            drho = rs[j] - rho_i
-            gx = fv * dx
-            gy = fv * dy
-            g0 += drho * gx
-            g1 += drho * gy
-            if kind == KIND_MLS:
-                w *= v
-                bx = -dx * inv_h
-                by = -dy * inv_h
-                wf_ = w * rs[j]
-                a00 += w
-                a01 += w * bx
-                a02 += w * by
-                a11 += w * bx * bx
-                a12 += w * bx * by
-                a22 += w * by * by
-                r0 += wf_
-                r1 += wf_ * bx
-                r2_ += wf_ * by
+    cg = -2.0 * inv_h2 * nrm          # W'(r)/r = cg exp(-r^2/h^2)
+    for k in prange(ns):
+        if FL[k] == 0:
+            continue
+        xi_ = X0[k]
+        yi_ = X1[k]
+        rhoi = RH[k]
+        cy0, cy1, cx0, cx1 = cells.row_ranges_sub(xi_, yi_, cell_start, origin, ncx, ncy,
+                                                  inv_cell, nsub)
+        a00 = 0.0
+        a01 = 0.0
+        a02 = 0.0
+        a11 = 0.0
+        a12 = 0.0
+        a22 = 0.0
+        r0 = 0.0
+        r1 = 0.0
+        r2s = 0.0
+        g0 = 0.0
+        g1 = 0.0
+        m00 = 0.0
+        m01 = 0.0
+        m11 = 0.0
+        for cy in range(cy0, cy1 + 1):
+            row = cy * ncx
+            qa = np.uint64(cell_start[row + cx0])
+            qb = np.uint64(cell_start[row + cx1 + 1])
+            if kind == 0:
+                for q in range(qa, qb):
+                    sx = X0[q] - xi_           # x_j - x_i = -r_ij
+                    sy = X1[q] - yi_
+                    r2 = sx * sx + sy * sy
+                    e = exp_neg(min(r2 * inv_h2, 10.0))
+                    v = VV[q] if r2 <= T else 0.0
+                    w = (e - C0) * v
+                    d = RH[q] - rhoi
+                    wd = w * d
+                    a00 += w
+                    a01 += w * sx
+                    a02 += w * sy
+                    a11 += w * sx * sx
+                    a12 += w * sx * sy
+                    a22 += w * sy * sy
+                    r0 += wd
+                    r1 += wd * sx
+                    r2s += wd * sy
             else:
-                m00 -= gx * dx
-                m01 -= gx * dy
-                m10 -= gy * dx
-                m11 -= gy * dy
-    if kind == KIND_MLS:
-        i00, i01, i02, i11, i12, i22, det = sym3_adjugate(a00, a01, a02, a11, a12, a22)
-        if det > DET_MLS_MIN:
-            return ((i01 * r0 + i11 * r1 + i12 * r2_) / det * inv_h,
-                    (i02 * r0 + i12 * r1 + i22 * r2_) / det * inv_h, False)
-        return g0, g1, True
-    b00, b01, b10, b11, bad = guarded_inverse2(m00, m01, m10, m11)
-    return b00 * g0 + b01 * g1, b10 * g0 + b11 * g1, bad
+                for q in range(qa, qb):
+                    sx = X0[q] - xi_
+                    sy = X1[q] - yi_
+                    r2 = sx * sx + sy * sy
+                    e = exp_neg(min(r2 * inv_h2, 10.0))
+                    fv = e * (VV[q] if r2 <= T else 0.0)
+                    d = RH[q] - rhoi
+                    g0 += fv * d * sx
+                    g1 += fv * d * sy
+                    m00 += fv * sx * sx
+                    m01 += fv * sx * sy
+                    m11 += fv * sy * sy
+        # grad_i W_ij = cg e r_ij = -cg e (x_j - x_i)
+        g0 *= -cg
+        g1 *= -cg
+        if kind == 0:
+            s1 = nrm * inv_h
+            s2 = nrm * inv_h2
+            i00, i01, i02, i11, i12, i22, det = sym3_adjugate(
+                nrm * a00, s1 * a01, s1 * a02, s2 * a11, s2 * a12, s2 * a22)
+            if det > DET_MLS_MIN:
+                R0 = nrm * r0
+                R1 = s1 * r1
+                R2 = s1 * r2s
+                G0[k] = (i01 * R0 + i11 * R1 + i12 * R2) / det * inv_h
+                G1[k] = (i02 * R0 + i12 * R1 + i22 * R2) / det * inv_h
+                BAD[k] = 0
+            else:  # fallback (rare): plain eq. 3 in a second visit
+                G0[k], G1[k] = _eq3_gradient(xi_, yi_, rhoi, X0, X1, RH, VV, cell_start, origin,
+                                             ncx, ncy, inv_cell, h, nsub)
+                BAD[k] = 1
+        else:
+            # eq. 6: M = sum grad_i W_ij (x) (r_j - r_i) V_j = cg sum e V r_ij (x) (-r_ij)
+            b00, b01, b10, b11, bad = guarded_inverse2(-cg * m00, -cg * m01, -cg * m01,
+                                                       -cg * m11)
+            G0[k] = b00 * g0 + b01 * g1
+            G1[k] = b10 * g0 + b11 * g1
+            BAD[k] = 1 if bad else 0
 
 
 @njit(cache=True, parallel=True)
-def _density_gradient(xt, rho_t, xs, rs, Vs, h, kind):
-    order, cell_start, origin, ncx, ncy, inv_cell = cells.build(xs, h)
-    nt = xt.shape[0]
-    g = np.zeros((nt, 2))
-    bad = np.zeros(nt, dtype=np.bool_)
-    for i in prange(nt):
-        gx, gy, b = density_gradient_at(xt[i, 0], xt[i, 1], rho_t[i], xs, rs, Vs, order,
-                                        cell_start, origin, ncx, ncy, inv_cell, h, kind)
-        g[i, 0] = gx
-        g[i, 1] = gy
-        bad[i] = b
+def _density_gradient(xs, rs, Vs, n, h, kind, nsub):
+    """Density gradient at the first n sources (the fluid) over all sources, cell-sorted."""
+    ns = xs.shape[0]
+    order, cell_start, origin, ncx, ncy, inv_cell = cells.build_sub(xs, h, nsub)
+    X0 = np.empty(ns)
+    X1 = np.empty(ns)
+    RH = np.empty(ns)
+    VV = np.empty(ns)
+    FL = np.empty(ns, dtype=np.int8)
+    for k in prange(ns):
+        j = order[k]
+        X0[k] = xs[j, 0]
+        X1[k] = xs[j, 1]
+        RH[k] = rs[j]
+        VV[k] = Vs[j]
+        FL[k] = 1 if j < n else 0
+    G0 = np.zeros(ns)
+    G1 = np.zeros(ns)
+    BAD = np.zeros(ns, dtype=np.int8)
+    _grad_pass(X0, X1, RH, VV, FL, G0, G1, BAD, cell_start, origin, ncx, ncy, inv_cell, h,
+               kind, nsub)
+    g = np.empty((n, 2))
+    bad = np.empty(n, dtype=np.bool_)
+    for k in prange(ns):
+        j = order[k]
+        if j < n:
+            g[j, 0] = G0[k]
+            g[j, 1] = G1[k]
+            bad[j] = BAD[k] != 0
     return g, bad
 
 
@@ -346,5 +424,5 @@ def density_gradient(x, rho, V, h: float, kind: str = "mls", boundary=None):
     rho = _f1(rho)
     xs, Vs = _sources(x, _f1(V), boundary)
     rs = rho if boundary is None else np.concatenate([rho, _f1(boundary[2])])
-    return _density_gradient(x, rho, np.ascontiguousarray(xs), np.ascontiguousarray(rs),
-                             np.ascontiguousarray(Vs), float(h), code)
+    return _density_gradient(np.ascontiguousarray(xs), np.ascontiguousarray(rs),
+                             np.ascontiguousarray(Vs), len(x), float(h), code, NSUB)
