@@ -62,10 +62,20 @@ def _mirror(xb, node, normal, slip, u_wall, x, u, rho, m, h, c0, rho0, gx, gy):
         a11 = 0.0
         a12 = 0.0
         a22 = 0.0
-        # right-hand sides for (p, rho, ux, uy), three moments each
-        s0 = np.zeros(4)
-        s1 = np.zeros(4)
-        s2 = np.zeros(4)
+        # right-hand sides for (p, rho, ux, uy), three moments each (scalars: no
+        # allocation inside the parallel loop)
+        sp0 = 0.0
+        sp1 = 0.0
+        sp2 = 0.0
+        sr0 = 0.0
+        sr1 = 0.0
+        sr2 = 0.0
+        sx0 = 0.0
+        sx1 = 0.0
+        sx2 = 0.0
+        sy0 = 0.0
+        sy1 = 0.0
+        sy2 = 0.0
         cnt = 0
         for cy in range(cy0, cy1 + 1):
             row = cy * ncx
@@ -81,54 +91,67 @@ def _mirror(xb, node, normal, slip, u_wall, x, u, rho, m, h, c0, rho0, gx, gy):
                 w *= V[j]
                 bx = -dx * inv_h
                 by = -dy * inv_h
+                wx = w * bx
+                wy = w * by
                 a00 += w
-                a01 += w * bx
-                a02 += w * by
-                a11 += w * bx * bx
-                a12 += w * bx * by
-                a22 += w * by * by
-                for c in range(4):
-                    if c == 0:
-                        fj = p[j]
-                    elif c == 1:
-                        fj = rho[j]
-                    else:
-                        fj = u[j, c - 2]
-                    s0[c] += w * fj
-                    s1[c] += w * bx * fj
-                    s2[c] += w * by * fj
+                a01 += wx
+                a02 += wy
+                a11 += wx * bx
+                a12 += wx * by
+                a22 += wy * by
+                pj = p[j]
+                rj = rho[j]
+                uxj = u[j, 0]
+                uyj = u[j, 1]
+                sp0 += w * pj
+                sp1 += wx * pj
+                sp2 += wy * pj
+                sr0 += w * rj
+                sr1 += wx * rj
+                sr2 += wy * rj
+                sx0 += w * uxj
+                sx1 += wx * uxj
+                sx2 += wy * uxj
+                sy0 += w * uyj
+                sy1 += wx * uyj
+                sy2 += wy * uyj
         if cnt == 0:  # dry: p = 0, rho = rho0, u = u_wall
             ndry[b] = 1
             rb[b] = rho0
             ub[b, 0] = u_wall[b, 0]
             ub[b, 1] = u_wall[b, 1]
             continue
-        val = np.zeros(4)
         i00, i01, i02, i11, i12, i22, det = sym3_adjugate(a00, a01, a02, a11, a12, a22)
         if det > DET_MLS_MIN:
-            for c in range(4):
-                val[c] = (i00 * s0[c] + i01 * s1[c] + i02 * s2[c]) / det
-            grb[b, 0] = (i01 * s0[1] + i11 * s1[1] + i12 * s2[1]) / det * inv_h
-            grb[b, 1] = (i02 * s0[1] + i12 * s1[1] + i22 * s2[1]) / det * inv_h
-        else:  # Shepard, zero gradient
+            pt = (i00 * sp0 + i01 * sp1 + i02 * sp2) / det
+            rt = (i00 * sr0 + i01 * sr1 + i02 * sr2) / det
+            ux = (i00 * sx0 + i01 * sx1 + i02 * sx2) / det
+            uy = (i00 * sy0 + i01 * sy1 + i02 * sy2) / det
+            grb[b, 0] = (i01 * sr0 + i11 * sr1 + i12 * sr2) / det * inv_h
+            grb[b, 1] = (i02 * sr0 + i12 * sr1 + i22 * sr2) / det * inv_h
+        else:  # Shepard, zero gradient; all weights zero (sources at exactly 3h): 0
             nbad[b] = 1
+            pt = 0.0
+            rt = 0.0
+            ux = 0.0
+            uy = 0.0
             if a00 > 0.0:
-                for c in range(4):
-                    val[c] = s0[c] / a00
-        pt = val[0]
-        rt = val[1]
+                pt = sp0 / a00
+                rt = sr0 / a00
+                ux = sx0 / a00
+                uy = sy0 / a00
         pp = pt + rt * ((xb[b, 0] - node[b, 0]) * gx + (xb[b, 1] - node[b, 1]) * gy)
         pb[b] = pp
         rb[b] = rho0 + pp / (c0 * c0)
         n0 = normal[b, 0]
         n1 = normal[b, 1]
         if slip[b]:
-            un = (val[2] - u_wall[b, 0]) * n0 + (val[3] - u_wall[b, 1]) * n1
-            ub[b, 0] = val[2] - 2.0 * un * n0
-            ub[b, 1] = val[3] - 2.0 * un * n1
+            un = (ux - u_wall[b, 0]) * n0 + (uy - u_wall[b, 1]) * n1
+            ub[b, 0] = ux - 2.0 * un * n0
+            ub[b, 1] = uy - 2.0 * un * n1
         else:
-            ub[b, 0] = 2.0 * u_wall[b, 0] - val[2]
-            ub[b, 1] = 2.0 * u_wall[b, 1] - val[3]
+            ub[b, 0] = 2.0 * u_wall[b, 0] - ux
+            ub[b, 1] = 2.0 * u_wall[b, 1] - uy
     return ub, rb, pb, grb, nbad.sum(), ndry.sum()
 
 
