@@ -1,0 +1,58 @@
+"""Post-processing shared by tests, the book and `sph study`: reference solutions and the
+quantities compared with them (DESIGN.md section 5)."""
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+from scipy.integrate import solve_ivp
+
+import os
+
+#: experimental data: ../shared/data beside the repository (override with SPH_DATA)
+DATA = Path(os.environ.get("SPH_DATA", Path(__file__).resolve().parents[1].parent / "shared" / "data"))
+
+
+def read_csv(path: Path) -> dict[str, np.ndarray]:
+    """A data file of ../shared/data: '#' comment lines, a header row, numbers (blank = NaN)."""
+    rows = [ln for ln in Path(path).read_text().splitlines() if ln.strip() and not ln.startswith("#")]
+    header = [h.strip() for h in rows[0].split(",")]
+    vals = [[float(v) if v.strip() else np.nan for v in ln.split(",")] for ln in rows[1:]]
+    arr = np.array(vals, float).reshape(-1, len(header))
+    return {h: arr[:, k] for k, h in enumerate(header)}
+
+
+def elliptic_ode(t, R: float = 1.0, A0: float = 100.0):
+    """DESIGN.md section 5: da/dt = -a A, dA/dt = A^2 (a^4 - R^4)/(a^4 + R^4), b = R^2/a.
+
+    Returns (a, b, A) at the times t (array-like, t >= 0)."""
+    t = np.atleast_1d(np.asarray(t, float))
+    f = lambda _, y: [-y[0] * y[1], y[1] ** 2 * (y[0] ** 4 - R ** 4) / (y[0] ** 4 + R ** 4)]
+    sol = solve_ivp(f, [0.0, max(float(t.max()), 1e-300)], [R, A0], t_eval=np.sort(t),
+                    rtol=1e-11, atol=1e-12)
+    order = np.argsort(np.argsort(t))
+    a, A = sol.y[0][order], sol.y[1][order]
+    return a, R * R / a, A
+
+
+def semi_axes(x0, x, R: float = 1.0):
+    """Semi-axes of a drop from second moments: the exact flow is affine, so
+    a/R = sqrt(<x^2>(t)/<x^2>(0)) about the centroid, whatever the initial lattice."""
+    c0, c = x0.mean(axis=0), x.mean(axis=0)
+    a = R * np.sqrt(((x[:, 0] - c[0]) ** 2).mean() / ((x0[:, 0] - c0[0]) ** 2).mean())
+    b = R * np.sqrt(((x[:, 1] - c[1]) ** 2).mean() / ((x0[:, 1] - c0[1]) ** 2).mean())
+    return a, b
+
+
+def surge_front(x, dx: float, y_max: float | None = None):
+    """Leading edge of a surge on the floor: the largest x of the fluid particles (those
+    below y_max, if given) plus dx/2, the half-width a particle stands for."""
+    sel = x if y_max is None else x[x[:, 1] < y_max]
+    return float(sel[:, 0].max()) + 0.5 * dx if len(sel) else float("nan")
+
+
+def martin_moyce_front(path: Path | None = None):
+    """Martin & Moyce (1952), n^2 = 2, Table 2: (T = t sqrt(2g/a), Z = x/a)."""
+    path = DATA / "MM1952_n2_2_a2.25in_front_Table2.csv" if path is None else Path(path)
+    d = read_csv(path)
+    return d["T"], d["Z"]
