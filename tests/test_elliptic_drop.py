@@ -15,24 +15,15 @@ target on a is not met (see the issue 2 closing note).
 """
 import numpy as np
 import pytest
-from scipy.integrate import solve_ivp
 
 from sph_ref import run, scene
+from sph_ref.analysis import elliptic_ode, semi_axes
 
 R, A0, T = 1.0, 100.0, 0.008
 
 
 def ode_a(t):
-    """DESIGN.md section 5: da/dt = -a A, dA/dt = A^2 (a^4 - R^4)/(a^4 + R^4), b = R^2/a."""
-    f = lambda _, y: [-y[0] * y[1], y[1] ** 2 * (y[0] ** 4 - R ** 4) / (y[0] ** 4 + R ** 4)]
-    return solve_ivp(f, [0, t], [R, A0], rtol=1e-11, atol=1e-12).y[0, -1]
-
-
-def semi_axes(x0, x):
-    c = x.mean(axis=0)
-    a = R * np.sqrt(((x[:, 0] - c[0]) ** 2).mean() / (x0[:, 0] ** 2).mean())
-    b = R * np.sqrt(((x[:, 1] - c[1]) ** 2).mean() / (x0[:, 1] ** 2).mean())
-    return a, b
+    return float(elliptic_ode([t], R, A0)[0][0])
 
 
 @pytest.fixture(scope="module")
