@@ -1,0 +1,622 @@
+"""``sph study``: the speed/accuracy trade, measured (issue 7, item 1; DESIGN.md section 1).
+
+    sph study SCENE [--out DIR] [--sweep NAME] [--workers N] [--scheduler ADDRESS]
+                    [--quick] [--backend fast|ref] [--threads N]
+
+A *sweep* varies one parameter about the scene's base point and runs each value:
+
+``resolution``  H/dx
+``c0``          the sound speed, as a multiple of the scene's value (recorded in units of
+                the scene's reference speed: sqrt(gH), or A0 R for the elliptic drop)
+``cfl``         the time-step factor of sph_ref.integrate.time_step
+``float``       float64 against float32 *storage* (see :func:`float32_storage`)
+``grad``        the density gradient inside psi: MLS (paper) or renormalised eq. 3 + eq. 6
+``terms``       all terms, then delta (xi), alpha, chi, epsilon switched off one at a time,
+                then all four off
+``all``         every sweep above
+
+Each run records its wall time (the compute stages of run.json: the snapshot output that
+the study adds for its own measurements is left out), particle-steps per second, and its
+error against a reference (:data:`ERROR_KIND`):
+
+* ``hydrostatic``: mean relative error of the probe pressures against rho0 g (depth) over
+  the last 2 units of t sqrt(g/H), plus max |u| / sqrt(gH) over the same window (the sum
+  is ``error``; the two parts are the columns ``err_p`` and ``err_u``);
+* ``elliptic-drop``: the largest relative error of the semi-axes (second moments, as in
+  tests/test_elliptic_drop.py) against the ODE of DESIGN.md section 5 at t_end;
+* ``dam-break`` (and ``dam-break-obstacle``): rms of P1/(rho0 g H) against the *finest run*
+  (the largest H/dx of the resolution sweep, every other parameter at its base value),
+  both averaged over bins of 0.1 in t sqrt(g/H) (impact peaks are not resolved alike at
+  two resolutions; the binned signal is);
+* ``martin-moyce``: mean relative error of the surge front x/a (max x of the fluid
+  particles + dx/2) against Martin & Moyce (1952) Table 2 for T = t sqrt(2g/a) in [1, 3].
+
+Results go to ``DIR/study.csv`` (one row per run, appended as runs finish) and
+``DIR/study.png`` (error against wall time, with the Pareto front: the runs that no other
+run beats in both). A run whose parameters (scene, H/dx, overrides, float width, backend,
+t_end) are already in study.csv is not recomputed. Runs go to a pool of worker processes
+(``--workers``, default 2) or, with ``--scheduler ADDRESS``, to an existing Dask cluster
+(``pip install 'sph2d[dask]'``).
+
+The fast backend needs ``sph_fast.boundary`` for scenes with bodies; while it is missing,
+such scenes run on the reference backend (the ``backend`` column says which ran).
+"""
+from __future__ import annotations
+
+import argparse
+import contextlib
+import csv
+import hashlib
+import json
+import math
+import os
+import shutil
+import sys
+import tempfile
+import time
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+class StudyError(RuntimeError):
+    """A study that cannot run as asked (the CLI prints it in one line, exit 2)."""
+
+
+SWEEPS = ("resolution", "c0", "cfl", "float", "grad", "terms")
+
+#: what ``error`` means, per scene
+ERROR_KIND = {
+    "hydrostatic": "mean |p/p_exact - 1| at the probes + max|u|/sqrt(gH), last 2 t*",
+    "elliptic-drop": "max relative semi-axis error vs ODE at t_end",
+    "dam-break": "rms of binned P1/(rho0 g H) vs the finest run",
+    "dam-break-obstacle": "rms of binned P1/(rho0 g H) vs the finest run",
+    "martin-moyce": "mean relative error of the front x/a vs MM1952 Table 2, T in [1, 3]",
+}
+
+#: per scene: base H/dx, study end time (in the scene's time unit t_ref; martin-moyce: T),
+#: resolution factors; the quick variants (tests, CI) in QUICK
+BASE = {
+    "hydrostatic": dict(H_dx=20, t_end_nd=4.0),
+    "elliptic-drop": dict(H_dx=16, t_end_nd=0.008),
+    "dam-break": dict(H_dx=20, t_end_nd=4.0),
+    "dam-break-obstacle": dict(H_dx=20, t_end_nd=4.0),
+    "martin-moyce": dict(H_dx=20, t_end_nd=3.0),
+}
+QUICK = {
+    "hydrostatic": dict(H_dx=6, t_end_nd=2.2),
+    "elliptic-drop": dict(H_dx=6, t_end_nd=0.002),
+    "dam-break": dict(H_dx=6, t_end_nd=3.0),
+    "dam-break-obstacle": dict(H_dx=5, t_end_nd=2.0),
+    "martin-moyce": dict(H_dx=6, t_end_nd=3.0),
+}
+RES_FACTORS = (0.5, 0.7071, 1.0, 1.4142)
+QUICK_RES_FACTORS = (0.75, 1.0)
+
+CSV_COLUMNS = ["scene", "param", "value", "H_dx", "c0", "cfl", "float", "grad_kind", "xi",
+               "alpha", "chi", "epsilon", "backend", "threads", "t_end", "n_fluid", "steps",
+               "wall_s", "particle_steps_per_s", "error", "error_kind", "err_p", "err_u",
+               "status", "reason", "key"]
+
+
+# ---------------------------------------------------------------------------
+# float32 storage
+# ---------------------------------------------------------------------------
+
+def _round32(f):
+    from .state import Fluid
+    c = lambda a: np.asarray(a, np.float32).astype(np.float64)
+    return Fluid(c(f.x), c(f.u), c(f.rho), f.m)
+
+
+@contextlib.contextmanager
+def float32_storage():
+    """Run sph_ref.run.simulate with the state (x, u, rho) stored in float32.
+
+    What it measures, honestly: the backends compute in float64; inside this context the
+    RK4 step of the driver rounds the state to float32 after every step and the input
+    state of every RK stage, so the solver sees float32 positions, velocities and
+    densities (storage precision: the ulp of x, u, rho), not float32 arithmetic inside
+    the sums of eq. 5. Round-off of float32 *arithmetic* would add to this; storage alone
+    already shows the main failure, positions far from the origin (chapter 10).
+
+    Implementation: the driver calls ``sph_ref.run.rk4_step``; it is replaced for the
+    duration of the context (one process; the study's workers are separate processes).
+    """
+    from . import integrate, run
+
+    orig = run.rk4_step
+
+    def step32(f, t, dt, deriv, k1=None):
+        d32 = lambda g, tt: deriv(_round32(g), tt)
+        return _round32(integrate.rk4_step(_round32(f), t, dt, d32, k1))
+
+    run.rk4_step = step32
+    try:
+        yield
+    finally:
+        run.rk4_step = orig
+
+
+# ---------------------------------------------------------------------------
+# runs
+# ---------------------------------------------------------------------------
+
+@dataclass
+class Spec:
+    """One run of a sweep: the scene, its resolution, scene overrides and float width."""
+
+    scene: str
+    param: str
+    value: str
+    H_dx: float
+    overrides: dict = field(default_factory=dict)
+    float32: bool = False
+    backend: str = "fast"
+    t_end: float = 0.0          # s
+    threads: int = 1
+
+    def key(self) -> str:
+        """Identity of the run for the cache: a hash of the resolved scene (every key that
+        changes the numbers: the [output] table left out), the float width, the backend and
+        t_end. Two sweeps that ask for the same parameters share one run."""
+        data = {k: v for k, v in _load(self).data.items() if k != "output"}
+        d = {"scene": data, "float32": self.float32, "backend": self.backend,
+             "t_end": round(self.t_end, 12)}
+        return hashlib.sha1(json.dumps(d, sort_keys=True, default=str).encode()).hexdigest()[:16]
+
+
+def fast_boundary_available() -> bool:
+    try:
+        import sph_fast.boundary  # noqa: F401
+    except ImportError:
+        return False
+    return True
+
+
+def scene_t_ref(name: str, sc) -> float:
+    """The study's time unit: t_ref = sqrt(H/g); T for martin-moyce (t sqrt(2g/a)); 1 s for the drop."""
+    if name == "martin-moyce":
+        return math.sqrt(sc.H / (2.0 * sc.g))
+    return sc.t_ref
+
+
+def ref_speed(sc) -> float:
+    """The scene's reference speed: sqrt(gH), or A0 R for a scene without gravity."""
+    if sc.g > 0:
+        return math.sqrt(sc.g * sc.H)
+    blk = sc.data["fluid"][0]
+    return float(blk.get("A0", 1.0)) * float(blk.get("radius", 1.0)) * sc.H
+
+
+def _load(spec: Spec, extra: dict | None = None):
+    from . import scene
+    ov = {"output.vtu": False, "output.figures": False, "output.free_surface": False}
+    ov.update(spec.overrides)
+    ov.update(extra or {})
+    return scene.load(spec.scene, H_dx=spec.H_dx, overrides=ov)
+
+
+_WARM: set = set()
+
+
+def _warm_up(spec: Spec):
+    """Compile (or load from numba's cache) once per worker process, outside the timing."""
+    k = (spec.scene, spec.backend)
+    if k in _WARM or spec.backend != "fast":
+        return
+    from . import run
+    for kind in ("mls", "renorm"):
+        sc = _load(Spec(spec.scene, "", "", 4.0, backend=spec.backend),
+                   {"output.snapshots": False, "physics.grad_kind": kind})
+        try:
+            run.simulate(sc, backend=spec.backend, max_steps=1)
+        except run.Unstable:
+            pass
+    _WARM.add(k)
+
+
+def run_spec(spec: Spec | dict) -> dict:
+    """Run one spec and measure it. Returns the CSV row (without the error for scenes
+    compared with the finest run: it carries their probe signal under ``_signal``)."""
+    from . import run
+
+    if isinstance(spec, dict):
+        spec = Spec(**spec)
+    import numba
+    numba.set_num_threads(max(1, min(int(spec.threads), numba.config.NUMBA_NUM_THREADS)))
+    _warm_up(spec)
+    sc0 = _load(spec)
+    t_ref = scene_t_ref(spec.scene, sc0)
+    every = {"hydrostatic": 0.1, "martin-moyce": 0.05}.get(spec.scene, 0.0) * t_ref
+    sc = _load(spec, {"output.every": every, "output.snapshots": every > 0,
+                      "output.probe_every": 0.0})
+    ph = sc.data["physics"]
+    row = {"scene": spec.scene, "param": spec.param, "value": spec.value,
+           "H_dx": sc.H_dx, "c0": ph["c0"] / ref_speed(sc), "cfl": sc.data["time"]["cfl"],
+           "float": "float32" if spec.float32 else "float64", "grad_kind": ph["grad_kind"],
+           "xi": ph["xi"], "alpha": ph["alpha"], "chi": ph["chi"], "epsilon": ph["epsilon"],
+           "backend": spec.backend, "threads": spec.threads, "t_end": spec.t_end,
+           "error_kind": ERROR_KIND.get(spec.scene, ""), "err_p": "", "err_u": "",
+           "reason": "", "key": spec.key()}
+    x0 = sc.particles().fluid.x
+    row["n_fluid"] = len(x0)
+    tmp = Path(tempfile.mkdtemp(prefix="sph-study-"))
+    try:
+        ctx = float32_storage() if spec.float32 else contextlib.nullcontext()
+        try:
+            with ctx:
+                res = run.simulate(sc, backend=spec.backend, t_end=spec.t_end, out=tmp)
+        except run.Unstable as e:
+            info = json.loads((tmp / "run.json").read_text()) if (tmp / "run.json").exists() else {}
+            wall = sum(v for k, v in info.get("stages", {}).items() if k not in ("output", "figures"))
+            row.update(steps=e.step, wall_s=wall, particle_steps_per_s=row["n_fluid"] * e.step / max(wall, 1e-12),
+                       error=math.nan, status="unstable", reason=str(e).split(": last good")[0][:200])
+            return row
+        wall = sum(v for k, v in res.stages.items() if k not in ("output", "figures"))
+        row.update(steps=res.steps, wall_s=wall,
+                   particle_steps_per_s=row["n_fluid"] * res.steps / max(wall, 1e-12),
+                   status="ok")
+        row.update(_measure(spec, sc, t_ref, x0, res, tmp))
+        if not (isinstance(row.get("error"), float) and math.isfinite(row["error"])) and "_signal" not in row:
+            row["status"], row["reason"] = "unstable", "error not finite"
+        return row
+    finally:
+        shutil.rmtree(tmp, ignore_errors=True)
+
+
+def _snapshots(out: Path):
+    for p in sorted(out.glob("snap_*.npz")):
+        with np.load(p) as z:
+            yield float(z["t"]), z["x"], z["u"]
+
+
+def ode_semi_axes(t: float, R: float, A0: float) -> tuple[float, float]:
+    """DESIGN.md section 5: da/dt = -a A, dA/dt = A^2 (a^4 - R^4)/(a^4 + R^4), b = R^2/a."""
+    from scipy.integrate import solve_ivp
+    f = lambda _, y: [-y[0] * y[1], y[1] ** 2 * (y[0] ** 4 - R ** 4) / (y[0] ** 4 + R ** 4)]
+    a = float(solve_ivp(f, [0, t], [R, A0], rtol=1e-11, atol=1e-12).y[0, -1])
+    return a, R * R / a
+
+
+def drop_semi_axes(x0, x, R: float) -> tuple[float, float]:
+    """Semi-axes from second moments (tests/test_elliptic_drop.py): affine flow keeps
+    a/R = sqrt(<x^2>/<x^2>_0), b/R = sqrt(<y^2>/<y^2>_0)."""
+    c0, c = x0.mean(axis=0), x.mean(axis=0)
+    a = R * math.sqrt(((x[:, 0] - c[0]) ** 2).mean() / ((x0[:, 0] - c0[0]) ** 2).mean())
+    b = R * math.sqrt(((x[:, 1] - c[1]) ** 2).mean() / ((x0[:, 1] - c0[1]) ** 2).mean())
+    return a, b
+
+
+def mm_data(path=None):
+    """Martin & Moyce (1952) Table 2 (n^2 = 2): T = t sqrt(2g/a), Z = x/a.
+
+    Default file: $SPH_SHARED/data/MM1952_n2_2_a2.25in_front_Table2.csv, SPH_SHARED
+    defaulting to the ``shared`` folder beside the repository.
+    """
+    if path is None:
+        shared = Path(os.environ.get("SPH_SHARED", Path(__file__).resolve().parents[2] / "shared"))
+        path = shared / "data" / "MM1952_n2_2_a2.25in_front_Table2.csv"
+    d = np.genfromtxt(path, delimiter=",", names=True, comments="#")
+    return np.asarray(d["T"], float), np.asarray(d["Z"], float)
+
+
+def _measure(spec: Spec, sc, t_ref, x0, res, out: Path) -> dict:
+    """The scene's error (ERROR_KIND) from the finished run."""
+    name = spec.scene
+    if name == "elliptic-drop":
+        blk = sc.data["fluid"][0]
+        R, A0 = float(blk["radius"]) * sc.H, float(blk["A0"])
+        a, b = drop_semi_axes(x0, res.state.x, R)
+        ae, be = ode_semi_axes(res.t, R, A0)
+        return {"error": max(abs(a / ae - 1), abs(b / be - 1))}
+    if name == "hydrostatic":
+        rho0, g, H = float(sc.data["physics"]["rho0"]), sc.g, sc.H
+        names, pts = sc.probe_points()
+        t_lo = res.t - 2.0 * t_ref
+        ep = []
+        for k, n in enumerate(names):
+            t, p = res.probes[n]
+            sel = t >= t_lo - 1e-12
+            pe = rho0 * g * (H - pts[k, 1])
+            ep.append(np.mean(np.abs(p[sel] / pe - 1.0)))
+        umax = 0.0
+        for t, x, u in _snapshots(out):
+            if t >= t_lo - 1e-9:
+                umax = max(umax, float(np.sqrt((u * u).sum(1)).max()))
+        umax = max(umax, float(np.sqrt((res.state.u ** 2).sum(1)).max()))
+        err_p, err_u = float(np.mean(ep)), umax / math.sqrt(g * H)
+        return {"error": err_p + err_u, "err_p": err_p, "err_u": err_u}
+    if name == "martin-moyce":
+        T_exp, Z_exp = mm_data()
+        sel = (T_exp >= 1.0) & (T_exp <= 3.0)
+        ts, zs = [], []
+        for t, x, u in _snapshots(out):
+            ts.append(t / t_ref)
+            zs.append((x[:, 0].max() + 0.5 * sc.dx) / sc.H)
+        Z = np.interp(T_exp[sel], ts, zs)
+        return {"error": float(np.mean(np.abs(Z / Z_exp[sel] - 1.0)))}
+    # dam-break, dam-break-obstacle: P1 against the finest run (computed by the caller)
+    t, p = res.probes["P1"]
+    p_nd = p / (float(sc.data["physics"]["rho0"]) * sc.g * sc.H)
+    return {"_signal": (t / t_ref).tolist(), "_signal_p": p_nd.tolist()}
+
+
+def binned(t_nd, p_nd, t_end_nd, width=0.1):
+    """P averaged over bins of ``width`` in t sqrt(g/H), from 0 to t_end_nd."""
+    t_nd, p_nd = np.asarray(t_nd), np.asarray(p_nd)
+    edges = np.arange(0.0, t_end_nd + 1e-9, width)
+    k = np.clip(np.searchsorted(edges, t_nd, side="right") - 1, 0, len(edges) - 2)
+    s = np.bincount(k, p_nd, minlength=len(edges) - 1)
+    c = np.bincount(k, minlength=len(edges) - 1)
+    return np.where(c > 0, s / np.maximum(c, 1), np.nan)
+
+
+def signal_error(sig, ref, t_end_nd) -> float:
+    """rms over bins of (P1 - P1_ref)/(rho0 g H) (both binned: :func:`binned`)."""
+    a = binned(*sig, t_end_nd)
+    b = binned(*ref, t_end_nd)
+    ok = np.isfinite(a) & np.isfinite(b)
+    return float(np.sqrt(np.mean((a[ok] - b[ok]) ** 2))) if ok.any() else math.nan
+
+
+# ---------------------------------------------------------------------------
+# sweeps
+# ---------------------------------------------------------------------------
+
+def make_specs(name: str, sweeps, quick=False, backend="fast", threads=1) -> tuple[list[Spec], Spec | None]:
+    """The runs of the requested sweeps, and the finest run (None when the error is analytic)."""
+    from . import scene
+    base = (QUICK if quick else BASE)[name]
+    sc = scene.load(name)
+    if sc.bodies and backend == "fast" and not fast_boundary_available():
+        backend = "ref"
+    t_ref = scene_t_ref(name, sc)
+    t_end = base["t_end_nd"] * t_ref
+    H0 = float(base["H_dx"])
+    c0 = float(sc.data["physics"]["c0"])
+    U = ref_speed(sc)
+    mk = lambda p, v, H=H0, ov=None, f32=False: Spec(name, p, str(v), H, dict(ov or {}), f32,
+                                                      backend, t_end, threads)
+    res_f = QUICK_RES_FACTORS if quick else RES_FACTORS
+    out = []
+    for sw in sweeps:
+        if sw == "resolution":
+            out += [mk("H_dx", f"{H0 * f:.4g}", H=float(f"{H0 * f:.4g}")) for f in res_f]
+        elif sw == "c0":
+            fs = (0.5, 1.0) if quick else (0.25, 0.5, 1.0, 2.0)
+            out += [mk("c0", f"{c0 * f / U:.4g}", ov={"physics.c0": c0 * f}) for f in fs]
+        elif sw == "cfl":
+            vs = (1.0, 2.0) if quick else (0.5, 1.0, 2.0, 3.0, 4.0)
+            out += [mk("cfl", v, ov={"time.cfl": v}) for v in vs]
+        elif sw == "float":
+            out += [mk("float", "float64"), mk("float", "float32", f32=True)]
+        elif sw == "grad":
+            out += [mk("grad", k, ov={"physics.grad_kind": k}) for k in ("mls", "renorm")]
+        elif sw == "terms":
+            offs = {"all-on": {}, "no-delta": {"physics.xi": 0.0}, "no-alpha": {"physics.alpha": 0.0},
+                    "no-chi": {"physics.chi": 0.0}, "no-eps": {"physics.epsilon": 0.0}}
+            offs["all-off"] = {k: 0.0 for d in list(offs.values())[1:] for k in d}
+            if quick:
+                offs = {k: offs[k] for k in ("all-on", "no-delta")}
+            out += [mk("terms", k, ov=v) for k, v in offs.items()]
+        else:
+            raise ValueError(f"--sweep {sw!r}: allowed {', '.join(SWEEPS + ('all',))}")
+    finest = None
+    if name in ("dam-break", "dam-break-obstacle"):
+        Hf = float(f"{H0 * max(res_f):.4g}")
+        finest = mk("reference", f"{Hf:g}", H=Hf)
+    return out, finest
+
+
+def _fmt(v):
+    if isinstance(v, float):
+        return f"{v:.6g}"
+    return "" if v is None else str(v)
+
+
+def read_csv(path) -> list[dict]:
+    path = Path(path)
+    if not path.exists():
+        return []
+    with path.open(newline="") as f:
+        return list(csv.DictReader(f))
+
+
+def _append(path: Path, row: dict):
+    new = not path.exists()
+    with path.open("a", newline="") as f:
+        w = csv.DictWriter(f, fieldnames=CSV_COLUMNS, extrasaction="ignore")
+        if new:
+            w.writeheader()
+        w.writerow({k: _fmt(row.get(k, "")) for k in CSV_COLUMNS})
+
+
+def _executor(workers: int, scheduler: str | None):
+    """(submit, as_completed, close) over a process pool or a Dask cluster."""
+    if scheduler:
+        try:
+            from dask.distributed import Client, as_completed
+        except ImportError:
+            raise StudyError("--scheduler needs dask.distributed, which is not installed: "
+                             "pip install 'sph2d[dask]'") from None
+        client = Client(scheduler)
+        return (lambda fn, a: client.submit(fn, a, pure=False)), (lambda fs: as_completed(fs)), client.close
+    if workers <= 1:
+        class _Done:
+            def __init__(self, v):
+                self.v = v
+
+            def result(self):
+                return self.v
+        return (lambda fn, a: _Done(fn(a))), (lambda fs: iter(fs)), (lambda: None)
+    import concurrent.futures as cf
+    import multiprocessing as mp
+    pool = cf.ProcessPoolExecutor(max_workers=workers, mp_context=mp.get_context("spawn"))
+    return pool.submit, cf.as_completed, pool.shutdown
+
+
+def run_study(name: str, out, sweeps=("all",), workers=2, scheduler=None, quick=False,
+              backend="fast", threads=None, log=print) -> list[dict]:
+    """Run the sweeps (skipping runs already in out/study.csv); write study.csv, study.png.
+
+    Returns the rows of this study (cached and new), in spec order.
+    """
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    if "all" in sweeps:
+        sweeps = SWEEPS
+    if threads is None:
+        threads = max(1, (os.cpu_count() or 1) // max(1, workers))
+    specs, finest = make_specs(name, sweeps, quick, backend, threads)
+    csv_path = out / "study.csv"
+    have = {r["key"]: r for r in read_csv(csv_path) if r.get("scene") == name}
+    sig_dir = out / "signals"
+    todo: dict[str, Spec] = {}
+    for s in ([finest] if finest else []) + specs:
+        if s.key() not in have and s.key() not in todo:
+            todo[s.key()] = s
+    n_cached = len({s.key() for s in specs + ([finest] if finest else [])} & set(have))
+    log(f"sph study {name}: {len(specs)} runs, {n_cached} distinct already in {csv_path}, "
+        f"{len(todo)} to compute ({workers if not scheduler else 'dask'} workers)")
+    submit, as_done, close = _executor(workers, scheduler)
+    ref_sig = None
+    if finest is not None:
+        sig_file = sig_dir / f"{finest.key()}.npz"
+        if finest.key() in todo or not sig_file.exists():
+            row = submit(run_spec, asdict(finest)).result()
+            ref_sig = _signal_row(row, sig_dir, None, finest.t_end / scene_t_ref(name, _load(finest)))
+            _append(csv_path, row)
+            have[finest.key()] = {k: _fmt(row.get(k, "")) for k in CSV_COLUMNS}
+            todo.pop(finest.key(), None)
+        else:
+            z = np.load(sig_file)
+            ref_sig = (z["t"], z["p"])
+    t_end_nd = None
+    try:
+        futs = {submit(run_spec, asdict(s)): k for k, s in todo.items()}
+        for f in as_done(list(futs)):
+            row = f.result()
+            if "_signal" in row:
+                t_end_nd = row["t_end"] / scene_t_ref(name, _load(todo[futs[f]]))
+                _signal_row(row, sig_dir, ref_sig, t_end_nd)
+            _append(csv_path, row)
+            have[row["key"]] = {k: _fmt(row.get(k, "")) for k in CSV_COLUMNS}
+            log(f"  {row['param']}={row['value']}: {row['status']}, error {_fmt(row.get('error'))}, "
+                f"{_fmt(row.get('wall_s'))} s")
+    finally:
+        close()
+    rows = []
+    for s in specs:
+        r = dict(have[s.key()])
+        r["param"], r["value"] = s.param, s.value   # a shared run is listed under each sweep
+        rows.append(r)
+    plot(rows, out / "study.png", title=f"{name}: error against cost")
+    return rows
+
+
+def _signal_row(row, sig_dir: Path, ref_sig, t_end_nd):
+    """Save a run's P1 signal; set its error against ref_sig (0 for the finest run itself)."""
+    t, p = np.asarray(row.pop("_signal", [])), np.asarray(row.pop("_signal_p", []))
+    row.pop("_signal", None)
+    if row.get("status") != "ok":
+        return None
+    sig_dir.mkdir(parents=True, exist_ok=True)
+    np.savez(sig_dir / f"{row['key']}.npz", t=t, p=p)
+    if ref_sig is None:
+        row["error"] = 0.0
+    else:
+        row["error"] = signal_error((t, p), ref_sig, t_end_nd)
+    return t, p
+
+
+def pareto(cost, err) -> np.ndarray:
+    """Indices of the Pareto front (no other point has both lower cost and lower error), by cost."""
+    cost, err = np.asarray(cost, float), np.asarray(err, float)
+    order = np.lexsort((err, cost))
+    front, best = [], math.inf
+    for k in order:
+        if np.isfinite(err[k]) and np.isfinite(cost[k]) and err[k] < best:
+            front.append(k)
+            best = err[k]
+    return np.asarray(front, int)
+
+
+def plot(rows, path, title=""):
+    """Error against wall time (log-log), one marker per sweep, the Pareto front as a line."""
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    ok = [r for r in rows if r.get("status") == "ok" and r.get("error") not in ("", "nan")]
+    fig, ax = plt.subplots(figsize=(7, 4.5))
+    markers = dict(zip(("H_dx", "c0", "cfl", "float", "grad", "terms"), "osD^vP"))
+    for p in dict.fromkeys(r["param"] for r in ok):
+        sel = [r for r in ok if r["param"] == p]
+        c = [float(r["wall_s"]) for r in sel]
+        e = [max(float(r["error"]), 1e-12) for r in sel]
+        ax.scatter(c, e, marker=markers.get(p, "x"), label=p, alpha=0.8)
+        for r, ci, ei in zip(sel, c, e):
+            ax.annotate(r["value"], (ci, ei), fontsize=7, xytext=(3, 3), textcoords="offset points")
+    if ok:
+        c = np.array([float(r["wall_s"]) for r in ok])
+        e = np.array([max(float(r["error"]), 1e-12) for r in ok])
+        k = pareto(c, e)
+        ax.step(c[k], e[k], where="post", color="k", lw=1, label="Pareto front")
+    bad = [r for r in rows if r.get("status") != "ok"]
+    if bad:
+        ax.text(0.01, 0.01, "unstable: " + ", ".join(f"{r['param']}={r['value']}" for r in bad),
+                transform=ax.transAxes, fontsize=7, color="C3")
+    ax.set_xscale("log")
+    ax.set_yscale("log")
+    ax.set_xlabel("wall time of the run (s)")
+    ax.set_ylabel(ok[0]["error_kind"] if ok else "error")
+    ax.yaxis.label.set_size(8)
+    ax.set_title(title)
+    ax.legend(fontsize=8)
+    fig.savefig(path, dpi=110, bbox_inches="tight")
+    plt.close(fig)
+    return path
+
+
+def main(argv=None) -> int:
+    """``sph study SCENE [...]``: exit 0, or 2 on a bad argument (one line)."""
+    from . import scene
+    from .cli import EXIT_BAD_INPUT, _Parser
+
+    p = _Parser(prog="sph study", description="speed/accuracy sweeps of a scene (CSV + Pareto plot)")
+    p.add_argument("scene", help=f"one of {', '.join(BASE)}")
+    p.add_argument("--out", default=None, help="output folder (default results/study-SCENE)")
+    p.add_argument("--sweep", action="append", default=None,
+                   choices=list(SWEEPS) + ["all"], help="which sweep (repeatable; default all)")
+    p.add_argument("--workers", type=int, default=2, help="worker processes (default 2)")
+    p.add_argument("--scheduler", default=None, metavar="ADDRESS",
+                   help="dask.distributed scheduler address (optional extra 'dask')")
+    p.add_argument("--quick", action="store_true", help="small sizes and short runs (tests, CI)")
+    p.add_argument("--backend", choices=["fast", "ref"], default="fast")
+    p.add_argument("--threads", type=int, default=None, help="numba threads per worker")
+    a = p.parse_args(argv)
+    try:
+        scene.resolve_path(a.scene)
+    except scene.SceneError as e:
+        print(f"sph: error: {e}", file=sys.stderr)
+        return EXIT_BAD_INPUT
+    if a.scene not in BASE:
+        print(f"sph: error: sph study {a.scene}: no study defined; scenes: {', '.join(BASE)}",
+              file=sys.stderr)
+        return EXIT_BAD_INPUT
+    if a.workers < 1:
+        print(f"sph: error: --workers {a.workers}: must be >= 1", file=sys.stderr)
+        return EXIT_BAD_INPUT
+    out = a.out or f"results/study-{a.scene}"
+    t0 = time.perf_counter()
+    try:
+        rows = run_study(a.scene, out, a.sweep or ["all"], a.workers, a.scheduler, a.quick,
+                         a.backend, a.threads, log=lambda m: print(m, file=sys.stderr))
+    except StudyError as e:
+        print(f"sph: error: sph study: {e}", file=sys.stderr)
+        return EXIT_BAD_INPUT
+    n_bad = sum(r["status"] != "ok" for r in rows)
+    print(f"sph study: {len(rows)} runs ({n_bad} unstable) in {time.perf_counter() - t0:.1f} s: "
+          f"{Path(out) / 'study.csv'}, {Path(out) / 'study.png'}", file=sys.stderr)
+    return 0
