@@ -1,0 +1,73 @@
+"""Full-resolution runs behind book chapter 08 (issue 6): the paper's case at three
+resolutions and two sound speeds, the standard dam break at three resolutions, and Martin &
+Moyce. Results go to results/paper/<name>/ (not committed); the chapter loads them when
+present. Usage:
+
+    .venv/bin/python benchmarks/paper_runs.py [--only NAME ...] [--list] [--threads N]
+
+Each run is resumable: if results/paper/<name>/checkpoint.npz exists and run.json does not
+say "ok", the run continues from it.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+OUT = ROOT / "results" / "paper"
+
+C1 = 88.63            # m/s = 10 sqrt(8 g H), H = 1 m: the paper's first sound speed
+RUNS = {
+    # name: (scene, H/dx, overrides)
+    "obstacle-Hdx33.5-c1": ("dam-break-obstacle", 33.5, {}),
+    "obstacle-Hdx33.5-c2": ("dam-break-obstacle", 33.5, {"physics.c0": 2 * C1}),
+    "obstacle-Hdx67-c1": ("dam-break-obstacle", 67, {}),
+    "obstacle-Hdx67-c2": ("dam-break-obstacle", 67, {"physics.c0": 2 * C1}),
+    "obstacle-Hdx134-c1": ("dam-break-obstacle", 134, {}),
+    "dam-break-Hdx20": ("dam-break", 20, {}),
+    "dam-break-Hdx40": ("dam-break", 40, {}),
+    "dam-break-Hdx80": ("dam-break", 80, {}),
+    "martin-moyce-adx40": ("martin-moyce", 40, {}),
+}
+
+
+def run_one(name: str, threads=None) -> dict:
+    from sph_ref import run, scene
+
+    sc_name, hdx, ov = RUNS[name]
+    sc = scene.load(sc_name, H_dx=hdx, overrides=ov)
+    out = OUT / name
+    done = out / "run.json"
+    if done.exists() and json.loads(done.read_text()).get("status") == "ok":
+        print(f"{name}: already done", file=sys.stderr)
+        return json.loads(done.read_text())
+    resume = out if (out / "checkpoint.npz").exists() else None
+    t0 = time.perf_counter()
+    res = run.simulate(sc, backend="fast", out=None if resume else out, resume=resume,
+                       progress=True, threads=threads)
+    info = json.loads(done.read_text())
+    print(f"{name}: {res.steps} steps, {info['particles']}, {time.perf_counter() - t0:.0f} s",
+          file=sys.stderr)
+    return info
+
+
+def main(argv=None) -> int:
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--only", nargs="*", default=None, choices=sorted(RUNS))
+    p.add_argument("--list", action="store_true")
+    p.add_argument("--threads", type=int, default=None)
+    a = p.parse_args(argv)
+    if a.list:
+        for k, v in RUNS.items():
+            print(k, *v)
+        return 0
+    for name in a.only or RUNS:
+        run_one(name, a.threads)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
