@@ -1,0 +1,293 @@
+"""sph_fast against sph_ref (issue 3 item 3): every twin agrees to 1e-10 relative.
+
+"Relative" is relative to the natural scale of each sum: a sum of terms t_j
+computed in another order (and here with exp evaluated by a polynomial good to
+1e-14) differs by at most ~ n eps sum_j |t_j|, so each output is compared with
+|fast - ref| <= 1e-10 (|ref| + sum_j |t_j|). Comparing with |ref| alone would be
+wrong for sums that cancel (the pressure force in a uniform lattice is ~0 while
+its terms are ~p/h). The scales S below are those sums of absolute terms,
+computed from sph_ref's pair list and functions.
+"""
+import numba
+import numpy as np
+import pytest
+from hypothesis import example, given, settings, strategies as st
+
+import sph_fast.cells as fc
+import sph_fast.kernel as fk
+import sph_fast.operators as fo
+import sph_fast.scheme as fs
+import sph_ref.kernel as rk
+import sph_ref.operators as ro
+import sph_ref.scheme as rsch
+from sph_ref.neighbors import pairs
+from sph_ref.scheme import Physics
+from sph_ref.state import Boundary
+
+REL = 1e-10
+RHO0 = 1000.0
+
+
+def cloud(seed, nx, ny, jitter, kind, h_dx, n_iso, n_dup):
+    """A configuration of issue 3: jittered lattice or clumps, isolated and coincident points.
+
+    Returns (x, dx, h): spacing dx = 0.01 (so that coordinates are not O(1) only).
+    """
+    rng = np.random.default_rng(seed)
+    dx = 0.01
+    h = h_dx * dx
+    if kind == "lattice":
+        g = np.stack(np.meshgrid(np.arange(nx), np.arange(ny)), -1).reshape(-1, 2) + 0.5
+        x = g * dx + rng.uniform(-jitter, jitter, (len(g), 2)) * dx
+    else:  # clumps: a few Gaussian blobs of different widths
+        k = max(1, nx // 3)
+        centres = rng.uniform(0, nx * dx, (k, 2))
+        x = np.concatenate([c + rng.normal(0, (0.3 + jitter) * h, (ny * 3, 2)) for c in centres])
+    iso = rng.uniform(-1, 1, (n_iso, 2)) * 50 * h + np.array([nx * dx, ny * dx]) * 3
+    x = np.vstack([x, iso])
+    if n_dup and len(x) > 1:
+        idx = rng.choice(len(x), size=min(n_dup, len(x)), replace=False)
+        x = np.vstack([x, x[idx]])  # coincident pairs
+    return x, dx, h
+
+
+def floor_boundary(rng, x, dx):
+    """Four layers of fixed particles below y = min(x) with random mirrored fields."""
+    x0, x1 = x[:, 0].min() - 3 * dx, x[:, 0].max() + 3 * dx
+    y0 = x[:, 1].min() - 0.5 * dx
+    gx = np.arange(x0, x1, dx)
+    xb = np.array([[a, y0 - (k + 0.5) * dx] for k in range(4) for a in gx])
+    m = len(xb)
+    return Boundary(x=xb, V=np.full(m, dx * dx) * rng.uniform(0.8, 1.2, m),
+                    u=rng.normal(0, 1, (m, 2)), rho=RHO0 * (1 + 0.01 * rng.standard_normal(m)),
+                    p=rng.normal(0, 1e3, m), grad_rho=rng.normal(0, 1e3, (m, 2)))
+
+
+def fields(rng, x, dx):
+    n = len(x)
+    rho = RHO0 * (1 + 0.01 * np.sin(40 * x[:, 0]) + 0.005 * rng.standard_normal(n))
+    m = rho * dx * dx * rng.uniform(0.8, 1.2, n)
+    u = rng.normal(0, 1, (n, 2))
+    return u, rho, m
+
+
+def within(fast, ref, scale):
+    """|fast - ref| <= REL (|ref| + scale), elementwise (scale broadcast per row)."""
+    fast, ref = np.asarray(fast, float), np.asarray(ref, float)
+    scale = np.asarray(scale, float)
+    while scale.ndim < ref.ndim:
+        scale = scale[..., None]
+    bound = REL * (np.abs(ref) + scale) + 1e-300
+    return bool(np.all(np.abs(fast - ref) <= bound)), float(np.max(np.abs(fast - ref) / bound, initial=0))
+
+
+configs = st.tuples(
+    st.integers(0, 2**31 - 1),                 # seed
+    st.integers(2, 12), st.integers(1, 10),    # lattice nx, ny
+    st.floats(0.0, 0.5),                       # jitter (fraction of dx)
+    st.sampled_from(["lattice", "clumps"]),
+    st.floats(1.0, 2.0),                       # h / dx
+    st.integers(0, 3),                         # isolated particles
+    st.integers(0, 3),                         # coincident duplicates
+)
+
+
+# --------------------------------------------------------------------------
+# cells and kernel
+# --------------------------------------------------------------------------
+
+@settings(deadline=None)
+@given(configs, st.booleans())
+@example((0, 6, 6, 0.0, "lattice", 1.0, 0, 0), False)  # exact lattice: neighbours at exactly 3h
+@example((1, 5, 4, 0.0, "lattice", 1.5, 2, 2), True)
+def test_cell_pairs_equal_kdtree_pairs(cfg, cross):
+    """The cell list finds exactly sph_ref's pairs (same set, same order), cut r <= 3h included."""
+    x, dx, h = cloud(*cfg)
+    if cross:  # arbitrary targets (probes, nodes) against the cloud
+        y = np.random.default_rng(cfg[0]).uniform(x.min() - 4 * h, x.max() + 4 * h, (40, 2))
+        P = pairs(y, h, y=x)
+        i, j = fc.pair_list(y, x, h)
+    else:
+        P = pairs(x, h)
+        i, j = fc.pair_list(x, None, h, same=True)
+    assert np.array_equal(i, P.i) and np.array_equal(j, P.j)
+
+
+def test_cells_extreme_points():
+    """A particle thrown far away or gone NaN neither breaks the grid nor becomes a neighbour."""
+    x = np.array([[0.0, 0.0], [0.01, 0.0], [1e6, -1e6], [np.nan, 0.0], [np.inf, 1.0]])
+    order, cell_start, origin, ncx, ncy, inv_cell = fc.build(x, 0.01)
+    assert ncx * ncy <= 4 * len(x) + 4096          # grid size capped
+    assert sorted(order) == list(range(len(x)))
+    i, j = fc.pair_list(x, None, 0.01, same=True)
+    assert set(zip(i.tolist(), j.tolist())) == {(0, 1), (1, 0)}
+
+
+def test_r2_cut_is_the_sqrt_cut():
+    """r2 <= r2_cut(h) iff sqrt(r2) <= 3h, checked on the doubles right around the cut."""
+    for h in (1e-3, 0.0133, 0.1, 1.0, 7.3):
+        T = fc.r2_cut(h)
+        R = 3.0 * h
+        v = T
+        for _ in range(20):
+            v = np.nextafter(v, -np.inf)
+        for _ in range(40):
+            assert (v <= T) == (np.sqrt(v) <= R)
+            v = np.nextafter(v, np.inf)
+
+
+@settings(deadline=None)
+@given(st.floats(1e-3, 10.0), st.integers(0, 2**31 - 1))
+def test_kernel_twins(h, seed):
+    rng = np.random.default_rng(seed)
+    r = rng.uniform(0, 3.5 * h, 200)
+    r[:3] = [0.0, 3 * h, np.nextafter(3 * h, np.inf)]
+    assert within(fk.W(r, h), rk.W(r, h), 0.0)[0]
+    rij = rng.uniform(-3 * h, 3 * h, (200, 2))
+    assert within(fk.grad_W(rij, h), rk.grad_W(rij, h), 0.0)[0]
+    t = np.linspace(0.0, 9.0 * (1 + 1e-9), 1001)
+    e = np.array([fk.exp_neg(v) for v in t[::50]])
+    assert np.all(np.abs(e / np.exp(-t[::50]) - 1) <= 1e-14)  # exp_neg's documented accuracy
+
+
+# --------------------------------------------------------------------------
+# operators
+# --------------------------------------------------------------------------
+
+@settings(deadline=None)
+@given(configs, st.booleans())
+@example((2, 4, 4, 0.2, "lattice", 1.33, 1, 1), True)
+def test_operator_twins(cfg, with_boundary):
+    x, dx, h = cloud(*cfg)
+    rng = np.random.default_rng(cfg[0] + 1)
+    u, rho, m = fields(rng, x, dx)
+    V = m / rho
+    B = floor_boundary(rng, x, dx) if with_boundary else None
+    # points near particles (and so with neighbours: sph_ref.operators.gather cannot take an
+    # empty pair list, see the report) plus one far from everything
+    pts = np.vstack([x[rng.integers(0, len(x), 29)] + rng.uniform(-2 * h, 2 * h, (29, 2)),
+                     [[x[:, 0].max() + 10 * h, 0.0]]])
+
+    # eq. 1: sum_W; every term is W V >= 0, so |ref| is the scale
+    assert within(fo.sum_W(pts, x, V, h), ro.sum_W(pts, x, V, h), 0.0)[0]
+
+    # eq. 6: M; scale sum |grad W| |r| V
+    xs = x if B is None else np.vstack([x, B.x])
+    Vs = V if B is None else np.concatenate([V, B.V])
+    P = pairs(x, h, y=xs)
+    SM = ro.gather(P, np.linalg.norm(rk.grad_W(P.rij, h), axis=1) * P.r * Vs[P.j], len(x))
+    bnd2 = None if B is None else (B.x, B.V)
+    assert within(fo.matrix_M(x, V, h, bnd2), ro.matrix_M(x, V, h, bnd2), SM[:, None])[0]
+
+    # density gradients. Round-off scale of a gradient of rho ~ rho0 over ~h:
+    # kappa eps rho/h with kappa the condition of the 3x3 (or 2x2) solve, <~ 1e3
+    # when det > 1e-3; 1e-10 rho0/h is therefore a safe and still tight floor.
+    bnd3 = None if B is None else (B.x, B.V, B.rho)
+    for kind in ("mls", "renorm"):
+        gf, bf = fo.density_gradient(x, rho, V, h, kind, bnd3)
+        gr, br = ro.density_gradient(x, rho, V, h, kind, bnd3)
+        assert np.array_equal(bf, br)
+        assert within(gf, gr, RHO0 / h)[0], kind
+
+    # MLS interpolation of a scalar and of two fields at once
+    f = np.column_stack([rho, u[:, 0]])
+    for F in (rho, f):
+        vf, gf, bf = fo.mls_interpolate(pts, x, F, V, h)
+        vr, gr, br = ro.mls_interpolate(pts, x, F, V, h)
+        assert np.array_equal(bf, br)
+        fmax = np.abs(F).max()
+        assert within(vf, vr, fmax)[0] and within(gf, gr, fmax / h)[0]
+
+
+# --------------------------------------------------------------------------
+# the right-hand side of eq. 4-5
+# --------------------------------------------------------------------------
+
+def rhs_scales(x, u, rho, m, phys, B, grad):
+    """Per-particle sums of |terms| of eq. 5 (sph_ref's pairs and functions).
+
+    ``grad`` (N+M, 2): the density gradients of psi, with their own round-off
+    allowance added (|Delta grad| <= 1e-10 rho0/h, see test_operator_twins).
+    """
+    n = len(m)
+    V = m / rho
+    p = rsch.eos(rho, phys.c0, phys.rho0)
+    xs, us, rs, ps, Vs = x, u, rho, p, V
+    if B is not None:
+        xs, us = np.vstack([x, B.x]), np.vstack([u, B.u])
+        rs, ps, Vs = (np.concatenate([a, b]) for a, b in ((rho, B.rho), (p, B.p), (V, B.V)))
+    P = rsch.fluid_pairs(x, phys.h, None if B is None else B.x)
+    i, j, h = P.i, P.j, phys.h
+    gw = np.linalg.norm(rk.grad_W(P.rij, h), axis=1) * Vs[j]
+    du = np.linalg.norm(us[j] - us[i], axis=1)
+    ir2 = rsch.inv_r2(P.r, h)
+    g = lambda t: ro.gather(P, t, n)
+    gabs = np.linalg.norm(grad, axis=1) + 1e-10 * phys.rho0 / h
+    psi = 2 * np.abs(rs[j] - rs[i]) * P.r * ir2 + gabs[i] + gabs[j]
+    s_rho = rho * g(du * gw) + abs(phys.xi) * h * phys.c0 * g(psi * gw)
+    s_u = (g((np.abs(ps[i]) + np.abs(ps[j])) * gw) / rho
+           + abs(phys.alpha) * h * phys.c0 * phys.rho0 / rho * g(du * P.r * ir2 * gw)
+           + abs(phys.chi) * h * phys.rho0 * phys.c0 ** 2 / (phys.L * rho) * g(rsch.F_clump(P.r, h) * gw)
+           + np.linalg.norm(phys.g))
+    s_x = np.linalg.norm(u, axis=1) + abs(phys.epsilon) * g(du * rk.W(P.r, h) * Vs[j])
+    return s_rho, s_u, s_x
+
+
+physics = st.fixed_dictionaries({
+    "c0": st.floats(1.0, 100.0),
+    "alpha": st.sampled_from([0.0, 0.01, 0.1]),
+    "xi": st.sampled_from([0.0, 0.1, 0.2]),
+    "chi": st.sampled_from([0.0, 0.1]),
+    "epsilon": st.sampled_from([0.0, 0.25]),
+    "L": st.floats(0.05, 5.0),
+    "g": st.sampled_from([(0.0, 0.0), (0.0, -9.81), (1.0, -3.0)]),
+    "grad_kind": st.sampled_from(["mls", "renorm"]),
+    "delta_boundary": st.booleans(),
+})
+
+
+@settings(deadline=None)
+@given(configs, physics, st.booleans())
+@example((3, 8, 6, 0.3, "lattice", 1.33, 1, 2),
+         dict(c0=30.0, alpha=0.01, xi=0.1, chi=0.1, epsilon=0.25, L=1.0, g=(0.0, -9.81),
+              grad_kind="mls", delta_boundary=False), True)
+def test_rhs_twin(cfg, kw, with_boundary):
+    x, dx, h = cloud(*cfg)
+    rng = np.random.default_rng(cfg[0] + 2)
+    u, rho, m = fields(rng, x, dx)
+    B = floor_boundary(rng, x, dx) if with_boundary else None
+    phys = Physics(h=h, rho0=RHO0, **kw)
+    drf, duf, dxf, inf = fs.rhs(x, u, rho, m, phys, B)
+    drr, dur, dxr, inr = rsch.rhs(x, u, rho, m, phys, B)
+    assert inf["grad_fallback"] == inr["grad_fallback"]
+    if phys.xi != 0.0:
+        bsrc = None if B is None else (B.x, B.V, B.rho)
+        g, _ = ro.density_gradient(x, rho, m / rho, h, phys.grad_kind, bsrc)
+        grad = g if B is None else np.vstack([g, B.grad_rho])
+    else:
+        grad = np.zeros((len(x) + (0 if B is None else B.n), 2))
+    s_rho, s_u, s_x = rhs_scales(x, u, rho, m, phys, B, grad)
+    for name, a, b, s in (("drho", drf, drr, s_rho), ("du", duf, dur, s_u), ("dx", dxf, dxr, s_x)):
+        ok, worst = within(a, b, s)
+        assert ok, (name, worst)
+
+
+@pytest.mark.parametrize("kind", ["mls", "renorm"])
+def test_rhs_bitwise_independent_of_threads(kind):
+    """prange gathers: each particle sums its own terms in a fixed order, whatever the threads."""
+    x, dx, h = cloud(5, 30, 20, 0.3, "lattice", 1.33, 2, 3)
+    rng = np.random.default_rng(5)
+    u, rho, m = fields(rng, x, dx)
+    B = floor_boundary(rng, x, dx)
+    phys = Physics(h=h, c0=20.0, L=0.2, g=(0.0, -9.81), grad_kind=kind)
+    nt = numba.get_num_threads()
+    try:
+        outs = []
+        for t in (1, 2):
+            numba.set_num_threads(min(t, numba.config.NUMBA_NUM_THREADS))
+            outs.append(fs.rhs(x, u, rho, m, phys, B)[:3]
+                        + (fo.density_gradient(x, rho, m / rho, h, kind)[0],))
+    finally:
+        numba.set_num_threads(nt)
+    for a, b in zip(*outs):
+        assert np.array_equal(a, b)
