@@ -250,11 +250,13 @@ def simulate(scene, backend="fast", t_end=None, max_steps=None, out=None, resume
                 k = int(np.argmax(outside))
                 return f"particle {k} left the domain at ({f.x[k, 0]:.4g}, {f.x[k, 1]:.4g}) m"
             if profiles:
-                from . import geometry
-                inside = geometry.inside_solid(f.x, profiles)
-                if inside.any():
-                    k = int(np.argmax(inside))
-                    return f"particle {k} entered a body at ({f.x[k, 0]:.4g}, {f.x[k, 1]:.4g}) m"
+                # a particle has entered a body when its centre is more than dx/2 on the solid
+                # side of a wall: past the plane where the first boundary layer begins
+                depth = np.max([p.signed_distance(f.x) for p in profiles], axis=0)
+                if (depth > 0.5 * scene.dx).any():
+                    k = int(np.argmax(depth))
+                    return (f"particle {k} entered a body at ({f.x[k, 0]:.4g}, {f.x[k, 1]:.4g}) m, "
+                            f"{depth[k] / scene.dx:.2g} dx behind the wall")
             return ""
         finally:
             timer.add("checks", time.perf_counter() - t0)
