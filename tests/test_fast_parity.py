@@ -291,3 +291,23 @@ def test_rhs_bitwise_independent_of_threads(kind):
         numba.set_num_threads(nt)
     for a, b in zip(*outs):
         assert np.array_equal(a, b)
+
+
+def test_scene_few_steps_same_state_on_both_backends():
+    """A whole scene (walls, mirroring, gravity, every term) run 3 RK4 steps: same state.
+
+    Tolerances: positions relative to the particle spacing, velocities to sqrt(g H)
+    (the scene's velocity scale; the fluid starts at rest), density to rho0. Each
+    step is 4 rhs evaluations whose parity is tested above to 1e-10; 3 steps add
+    dt-weighted errors that stay far below 1e-10 of these scales.
+    """
+    from sph_ref import run, scene
+
+    sc = scene.load("dam-break", H_dx=10, overrides={"output.figures": False, "output.vtu": False})
+    a = run.simulate(sc, backend="ref", max_steps=3)
+    b = run.simulate(sc, backend="fast", max_steps=3)
+    assert a.steps == b.steps == 3 and a.t == pytest.approx(b.t, rel=1e-12)
+    U = np.sqrt(9.81 * sc.H)
+    assert np.abs(a.state.x - b.state.x).max() <= REL * sc.dx
+    assert np.abs(a.state.u - b.state.u).max() <= REL * U
+    assert np.abs(a.state.rho - b.state.rho).max() <= REL * RHO0
