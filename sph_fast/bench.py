@@ -1,0 +1,270 @@
+"""``sph bench``: the right-hand side of eq. 4-5 and a full RK4 step, ref against fast.
+
+Case: a square block of N fluid particles on a lattice (spacing dx = 0.01 m,
+h = 1.33 dx, positions jittered by 5% of dx, density within 0.1% of rho0,
+random velocities of 0.1 m/s), no walls, gravity on, every term of eq. 5 on
+(alpha, xi, chi, epsilon of the paper, MLS density gradient). One RK4 step is
+four rhs evaluations plus the NumPy state updates of sph_ref.integrate.rk4_step.
+
+Reported per size and backend/thread count: seconds per rhs and per step (best
+of ``--repeats``), microseconds per particle per step, and ns per directed pair
+interaction per rhs, time / (N x mean neighbour count) with the neighbours
+counted by the cell list (pairs with r <= 3h, self excluded). The compile time
+of the fast backend is measured separately in a subprocess with an empty numba
+cache (cold) and again with that cache filled (what every later run pays).
+The machine's load average is recorded: the project's machine is shared.
+
+Writes ``bench.md`` and ``bench.json`` into ``--out`` (default results/bench).
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import platform
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+DEFAULT_SIZES = (5000, 20000, 80000, 320000)
+
+
+def block(N: int, seed: int = 0):
+    """The bench case: (x, u, rho, m, phys) for about N fluid particles (a square block)."""
+    from sph_ref.scheme import Physics
+
+    rng = np.random.default_rng(seed)
+    nx = max(1, int(round(np.sqrt(N))))
+    ny = max(1, int(round(N / nx)))
+    dx = 0.01
+    g = np.stack(np.meshgrid(np.arange(nx), np.arange(ny)), -1).reshape(-1, 2) * dx
+    x = g + rng.uniform(-0.05, 0.05, g.shape) * dx
+    n = len(x)
+    rho = 1000.0 * (1 + 1e-3 * rng.standard_normal(n))
+    m = np.full(n, 1000.0 * dx * dx)
+    u = rng.normal(0.0, 0.1, (n, 2))
+    phys = Physics(h=1.33 * dx, c0=20.0, L=nx * dx, g=(0.0, -9.81))
+    return x, u, rho, m, phys
+
+
+def mean_neighbours(x, h) -> float:
+    from . import cells
+
+    x = np.ascontiguousarray(x, float)
+    cnt = cells.pair_count(x, x, float(h), True, *cells.build(x, float(h)))
+    return float(cnt.mean())
+
+
+def _best(fn, repeats: int) -> tuple[float, float]:
+    """Best wall and CPU seconds of ``repeats`` calls."""
+    walls, cpus = [], []
+    for _ in range(repeats):
+        c0, w0 = time.process_time(), time.perf_counter()
+        fn()
+        walls.append(time.perf_counter() - w0)
+        cpus.append(time.process_time() - c0)
+    return min(walls), min(cpus)
+
+
+def time_backend(name: str, x, u, rho, m, phys, repeats: int):
+    """(rhs wall, rhs cpu, step wall, step cpu) in seconds for backend ``name``."""
+    from sph_ref.integrate import rk4_step
+    from sph_ref.state import Fluid
+
+    if name == "ref":
+        from sph_ref.scheme import rhs
+    else:
+        from sph_fast.scheme import rhs
+    f = Fluid(x.copy(), u.copy(), rho.copy(), m.copy())
+
+    def deriv(s, t):
+        return rhs(s.x, s.u, s.rho, s.m, phys)[:3]
+
+    rw, rc = _best(lambda: rhs(x, u, rho, m, phys), repeats)
+    dt = 0.1 * phys.h / phys.c0
+    sw, sc = _best(lambda: rk4_step(f, 0.0, dt, deriv), repeats)
+    return rw, rc, sw, sc
+
+
+_COMPILE_SNIPPET = r"""
+import time, numpy as np
+t0 = time.perf_counter()
+from sph_fast.scheme import rhs
+from sph_ref.scheme import Physics
+x = np.random.default_rng(0).random((64, 2)) * 0.1
+u = np.zeros((64, 2)); rho = np.full(64, 1000.0); m = np.full(64, 0.01)
+t1 = time.perf_counter()
+rhs(x, u, rho, m, Physics(h=0.013, c0=20.0))
+t2 = time.perf_counter()
+print(t1 - t0, t2 - t1)
+"""
+
+
+def compile_times() -> dict:
+    """Seconds to import and to run the first rhs, cold (empty numba cache) and warm (cached)."""
+    out = {}
+    with tempfile.TemporaryDirectory() as d:
+        env = dict(os.environ, NUMBA_CACHE_DIR=d)
+        for label in ("cold", "cached"):
+            r = subprocess.run([sys.executable, "-c", _COMPILE_SNIPPET], env=env,
+                               capture_output=True, text=True, check=True)
+            imp, first = (float(v) for v in r.stdout.split()[-2:])
+            out[label] = {"import_s": imp, "first_rhs_s": first}
+    return out
+
+
+def run_bench(sizes, threads, repeats: int = 3, ref_max: int = 20000, compile_check=True,
+              log=print) -> dict:
+    """Time every (size, backend, threads); returns the dict written to bench.json."""
+    import numba
+
+    from . import scheme  # noqa: F401  (compile before timing)
+
+    threads = [t for t in threads if t <= numba.config.NUMBA_NUM_THREADS]
+    rows = []
+    t_saved = numba.get_num_threads()
+    info = {"machine": platform.processor() or platform.machine(), "cpus": os.cpu_count(),
+            "python": platform.python_version(), "numba": numba.__version__,
+            "numpy": np.__version__, "loadavg_start": list(os.getloadavg())}
+    if compile_check:
+        info["compile"] = compile_times()
+        log(f"compile: {info['compile']}")
+    try:
+        for N in sizes:
+            x, u, rho, m, phys = block(N)
+            n = len(m)
+            nb = mean_neighbours(x, phys.h)
+            runs = []
+            if n <= ref_max:
+                runs.append(("ref", 1, max(1, min(repeats, 2 if n > 10000 else repeats))))
+            runs += [("fast", t, repeats) for t in threads]
+            for name, t, rep in runs:
+                if name == "fast":
+                    numba.set_num_threads(t)
+                    from .scheme import rhs
+                    rhs(x, u, rho, m, phys)  # warm: compile/load outside the timing
+                rw, rc, sw, sc = time_backend(name, x, u, rho, m, phys, rep)
+                row = {"N": n, "neighbours": nb, "backend": name, "threads": t,
+                       "rhs_s": rw, "rhs_cpu_s": rc, "step_s": sw, "step_cpu_s": sc,
+                       "ns_per_pair": rw / (n * nb) * 1e9,
+                       "cpu_ns_per_pair": rc / (n * nb) * 1e9,
+                       "us_per_particle_step": sw / n * 1e6,
+                       "loadavg": os.getloadavg()[0]}
+                rows.append(row)
+                log(f"N={n:7d} {name:4s} t={t} rhs {rw * 1e3:9.2f} ms  step {sw * 1e3:9.2f} ms"
+                    f"  {row['ns_per_pair']:7.2f} ns/pair (cpu {row['cpu_ns_per_pair']:.2f})"
+                    f"  load {row['loadavg']:.1f}")
+    finally:
+        numba.set_num_threads(t_saved)
+    info["loadavg_end"] = list(os.getloadavg())
+    return {"info": info, "case": __doc__.split("\n\n")[1], "rows": rows,
+            "targets": targets(rows)}
+
+
+def _get(rows, N=None, backend=None, threads=None):
+    for r in rows:
+        if (N is None or r["N"] == N) and r["backend"] == backend and (threads is None or r["threads"] == threads):
+            return r
+    return None
+
+
+def targets(rows) -> dict:
+    """Issue 3 item 5, evaluated on the measured rows (None where a size was not run)."""
+    sizes = sorted({r["N"] for r in rows})
+    out = {}
+    tmax = max((r["threads"] for r in rows if r["backend"] == "fast"), default=1)
+    # fast >= 50x ref per step at ~20k
+    n20 = [n for n in sizes if _get(rows, n, "ref") and 15000 <= n <= 25000]
+    if n20:
+        n = n20[0]
+        sp = _get(rows, n, "ref")["step_s"] / _get(rows, n, "fast", tmax)["step_s"]
+        out["speedup_step_20k"] = {"value": sp, "target": 50.0, "met": sp >= 50.0, "threads": tmax}
+    # per-particle cost flat within 25% from 20k to 320k
+    big = [n for n in sizes if n >= 15000]
+    if len(big) >= 2:
+        c = [_get(rows, n, "fast", tmax)["us_per_particle_step"] for n in big]
+        spread = max(c) / min(c) - 1.0
+        out["per_particle_flatness"] = {"value": spread, "target": 0.25, "met": spread <= 0.25,
+                                        "sizes": big, "threads": tmax}
+    # 2 threads >= 1.7x 1 thread (on the largest size)
+    if tmax >= 2 and sizes:
+        n = sizes[-1]
+        s = _get(rows, n, "fast", 1)["step_s"] / _get(rows, n, "fast", 2)["step_s"]
+        out["threads_2_vs_1"] = {"value": s, "target": 1.7, "met": s >= 1.7, "N": n}
+    # <= 10 ns per directed pair per rhs, every term on (best thread count, largest size)
+    if sizes:
+        n = sizes[-1]
+        v = _get(rows, n, "fast", tmax)["ns_per_pair"]
+        out["ns_per_pair"] = {"value": v, "target": 10.0, "met": v <= 10.0, "N": n, "threads": tmax}
+    return out
+
+
+def markdown(res: dict) -> str:
+    """The bench table (and targets) as markdown."""
+    info = res["info"]
+    L = ["# sph bench: ref vs fast (eq. 4-5, every term on)", "",
+         res["case"].replace("\n", " "), "",
+         f"Machine: {info['machine']}, {info['cpus']} CPUs; numba {info['numba']}, numpy {info['numpy']}; "
+         f"load average at start {info['loadavg_start'][0]:.1f}, at end {info['loadavg_end'][0]:.1f} "
+         "(the machine is shared: wall times include time lost to other processes; "
+         "the CPU-time column does not).", ""]
+    if "compile" in info:
+        c = info["compile"]
+        L += [f"Compile (fast backend, first rhs): cold {c['cold']['first_rhs_s']:.1f} s, "
+              f"from the numba cache {c['cached']['first_rhs_s']:.2f} s "
+              f"(import {c['cold']['import_s']:.2f} / {c['cached']['import_s']:.2f} s).", ""]
+    L += ["| N | neighbours | backend | threads | rhs (ms) | RK4 step (ms) | us/particle/step | "
+          "ns/pair (wall) | ns/pair (CPU) | speed-up/step vs ref |",
+          "|---:|---:|---|---:|---:|---:|---:|---:|---:|---:|"]
+    for r in res["rows"]:
+        ref = _get(res["rows"], r["N"], "ref")
+        sp = f"{ref['step_s'] / r['step_s']:.0f}x" if ref and r["backend"] == "fast" else ""
+        L.append(f"| {r['N']} | {r['neighbours']:.1f} | {r['backend']} | {r['threads']} | "
+                 f"{r['rhs_s'] * 1e3:.1f} | {r['step_s'] * 1e3:.1f} | {r['us_per_particle_step']:.2f} | "
+                 f"{r['ns_per_pair']:.1f} | {r['cpu_ns_per_pair']:.1f} | {sp} |")
+    L += ["", "## Targets (issue 3 item 5)", "", "| target | measured | goal | met |", "|---|---:|---:|---|"]
+    names = {"speedup_step_20k": "fast / ref per step at 20k", "per_particle_flatness":
+             "per-particle cost spread 20k-320k", "threads_2_vs_1": "2 threads vs 1",
+             "ns_per_pair": "ns per directed pair per rhs"}
+    for k, v in res["targets"].items():
+        goal = ("<= " if k in ("per_particle_flatness", "ns_per_pair") else ">= ") + f"{v['target']:g}"
+        L.append(f"| {names[k]} | {v['value']:.3g} | {goal} | {'yes' if v['met'] else 'no'} |")
+    return "\n".join(L) + "\n"
+
+
+def main(argv=None) -> int:
+    """``sph bench [--sizes 5000,20000,...] [--threads 1,2] [--out DIR]``."""
+    ap = argparse.ArgumentParser(prog="sph bench", description=__doc__.split("\n\n")[0])
+    ap.add_argument("--sizes", default=",".join(map(str, DEFAULT_SIZES)),
+                    help="comma-separated fluid particle counts (default %(default)s)")
+    ap.add_argument("--threads", default="1,2", help="comma-separated thread counts (default %(default)s)")
+    ap.add_argument("--out", default="results/bench", help="output folder (default %(default)s)")
+    ap.add_argument("--repeats", type=int, default=3, help="best of this many calls (default %(default)s)")
+    ap.add_argument("--ref-max", type=int, default=20000, help="largest N run on ref (default %(default)s)")
+    ap.add_argument("--no-compile", action="store_true", help="skip the cold-compile measurement")
+    a = ap.parse_args(argv)
+    try:
+        sizes = [int(s) for s in a.sizes.split(",") if s.strip()]
+        threads = [int(s) for s in a.threads.split(",") if s.strip()]
+        if not sizes or not threads or min(sizes) < 1 or min(threads) < 1:
+            raise ValueError
+    except ValueError:
+        print(f"sph bench: --sizes and --threads take comma-separated positive integers, "
+              f"got {a.sizes!r} and {a.threads!r}", file=sys.stderr)
+        return 2
+    res = run_bench(sizes, threads, a.repeats, a.ref_max, not a.no_compile)
+    out = Path(a.out)
+    out.mkdir(parents=True, exist_ok=True)
+    (out / "bench.json").write_text(json.dumps(res, indent=1))
+    (out / "bench.md").write_text(markdown(res))
+    print(markdown(res))
+    print(f"wrote {out / 'bench.md'} and {out / 'bench.json'}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
