@@ -61,3 +61,20 @@ def test_fast_degenerate():
               np.column_stack([np.arange(10.0), np.zeros(10)])):
         V = np.ones(len(x))
         assert_same(fs.detect(x, V, H), ffs.detect(x, V, H))
+
+
+def test_exp_neg_lo_accuracy():
+    """The vectorisable exp of the fast pair loop: < 1e-11 relative over t = r^2/h^2 in
+    [0, 10] (its error bound: Taylor remainder 3e-14 doubled by each of 8 squarings),
+    small enough for lambda and the normals to agree with sph_ref to 1e-10."""
+    from numba import njit
+
+    @njit
+    def many(t):
+        out = np.empty_like(t)
+        for k in range(t.size):
+            out[k] = ffs.exp_neg_lo(t[k])
+        return out
+
+    t = np.concatenate([np.linspace(0.0, 10.0, 100001), [1e-300, 4.5]])
+    assert np.max(np.abs(many(t) / np.exp(-t) - 1.0)) < 1e-11
