@@ -300,3 +300,65 @@ def pair_list(x_tgt, x_src, h, same=False):
     start = np.zeros(len(cnt) + 1, dtype=np.int64)
     np.cumsum(cnt, out=start[1:])
     return _pair_fill(x_tgt, x_src, h, same, *cl, start)
+
+
+@njit(cache=True)
+def sort_cells_by_x(order, cell_start, x_src):
+    """Sort each cell's slice of ``order`` by x (stable: ties keep increasing index).
+
+    Cells of a row are in x order, so after this a whole row range
+    ``order[cell_start[row+cx0]:cell_start[row+cx1+1]]`` is sorted by x and the
+    sources of a row within |dx| <= w of a point form one contiguous sub-range
+    (:func:`x_window`). Insertion sort: cells hold a handful of particles.
+    """
+    nc = cell_start.shape[0] - 2
+    for c in range(nc):
+        a = cell_start[c]
+        b = cell_start[c + 1]
+        for k in range(a + 1, b):
+            j = order[k]
+            v = x_src[j, 0]
+            q = k - 1
+            while q >= a and x_src[order[q], 0] > v:
+                order[q + 1] = order[q]
+                q -= 1
+            order[q + 1] = j
+
+
+@njit(cache=True, inline="always")
+def x_window(X0, qa, qb, px, py, cy, origin, inv_cell, R):
+    """Sub-range [qa', qb') of a row range sorted by x (X0: x in that order) that can hold
+    sources within R of (px, py): |x - px| <= sqrt(R^2 - dy^2), dy the distance from py to
+    the row's band of cells. Widened by a relative 1e-9 so that round-off never drops a
+    pair; the exact cut is still r2 <= r2_cut(h). Returns an empty range if none can.
+    """
+    cell = 1.0 / inv_cell
+    y0 = origin[1] + cy * cell
+    dy = max(0.0, max(y0 - py, py - (y0 + cell)) - 1e-7 * cell)  # band edges: round-off margin
+    w2 = R * R - dy * dy
+    if w2 < 0.0:
+        w2 = 0.0
+    w = np.sqrt(w2) * (1.0 + 1e-9) + 1e-9 * R
+    lo_x = px - w
+    hi_x = px + w
+    # lower bound: first q with X0[q] >= lo_x
+    lo = qa
+    n = qb - qa
+    while n > 0:
+        half = n >> 1
+        if X0[lo + half] < lo_x:
+            lo = lo + half + 1
+            n = n - half - 1
+        else:
+            n = half
+    # upper bound: first q with X0[q] > hi_x
+    hi = lo
+    n = qb - lo
+    while n > 0:
+        half = n >> 1
+        if X0[hi + half] <= hi_x:
+            hi = hi + half + 1
+            n = n - half - 1
+        else:
+            n = half
+    return lo, hi

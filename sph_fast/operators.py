@@ -19,7 +19,7 @@ from numba import njit, prange
 from sph_ref.operators import DET_M_MIN, DET_MLS_MIN
 
 from . import cells
-from .kernel import C0, FASTMATH, exp_neg, norm, wf
+from .kernel import C0, FASTMATH, SUPPORT, exp_neg, norm, wf
 
 KIND_MLS = 0
 KIND_RENORM = 1
@@ -282,6 +282,7 @@ def _grad_pass(X0, X1, RH, VV, FL, G0, G1, BAD, cell_start, origin, ncx, ncy, in
     """
     ns = X0.shape[0]
     T = cells.r2_cut(h)
+    R = SUPPORT * h
     nrm = norm(h)
     inv_h = 1.0 / h
     inv_h2 = inv_h * inv_h
@@ -310,8 +311,10 @@ def _grad_pass(X0, X1, RH, VV, FL, G0, G1, BAD, cell_start, origin, ncx, ncy, in
         m11 = 0.0
         for cy in range(cy0, cy1 + 1):
             row = cy * ncx
-            qa = np.uint64(cell_start[row + cx0])
-            qb = np.uint64(cell_start[row + cx1 + 1])
+            wa, wb = cells.x_window(X0, cell_start[row + cx0], cell_start[row + cx1 + 1],
+                                    xi_, yi_, cy, origin, inv_cell, R)
+            qa = np.uint64(wa)
+            qb = np.uint64(wb)
             if kind == 0:
                 for q in range(qa, qb):
                     sx = X0[q] - xi_           # x_j - x_i = -r_ij
@@ -377,6 +380,7 @@ def _density_gradient(xs, rs, Vs, n, h, kind, nsub):
     """Density gradient at the first n sources (the fluid) over all sources, cell-sorted."""
     ns = xs.shape[0]
     order, cell_start, origin, ncx, ncy, inv_cell = cells.build_sub(xs, h, nsub)
+    cells.sort_cells_by_x(order, cell_start, xs)
     X0 = np.empty(ns)
     X1 = np.empty(ns)
     RH = np.empty(ns)

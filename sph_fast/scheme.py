@@ -31,7 +31,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit, prange
 
-from sph_ref.kernel import C0
+from sph_ref.kernel import C0, SUPPORT
 from sph_ref.scheme import GUARD, Physics, eos  # noqa: F401  (Physics re-exported)
 
 from . import cells
@@ -48,6 +48,7 @@ def _main_pass(X0, X1, U0, U1, RH, P, VV, G0, G1, DM, FL, order, cell_start, ori
     """
     ns = X0.shape[0]
     T = cells.r2_cut(h)
+    R = SUPPORT * h
     nrm = norm(h)
     h2 = h * h
     inv_h2 = 1.0 / h2
@@ -80,8 +81,10 @@ def _main_pass(X0, X1, U0, U1, RH, P, VV, G0, G1, DM, FL, order, cell_start, ori
         sy = 0.0
         for cy in range(cy0, cy1 + 1):
             row = cy * ncx
-            qa = np.uint64(cell_start[row + cx0])
-            qb = np.uint64(cell_start[row + cx1 + 1])
+            wa, wb = cells.x_window(X0, cell_start[row + cx0], cell_start[row + cx1 + 1],
+                                    xi_, yi_, cy, origin, inv_cell, R)
+            qa = np.uint64(wa)
+            qb = np.uint64(wb)
             # branch-free: a source outside the support gets V = 0 (exact cut r2 <= T);
             # the self pair (r = 0, u_j = u_i) adds exact zeros to every sum
             for q in range(qa, qb):
@@ -134,6 +137,7 @@ def _rhs_core(xs, us, rs, ps, Vs, gb, n, h, c0, rho0, alpha, xi, chi, eps, L, fx
     """
     ns = xs.shape[0]
     order, cell_start, origin, ncx, ncy, inv_cell = cells.build_sub(xs, h, nsub)
+    cells.sort_cells_by_x(order, cell_start, xs)  # rows sorted by x: see cells.x_window
     # sources in cell order, one array per component (k: sorted position)
     X0 = np.empty(ns)
     X1 = np.empty(ns)

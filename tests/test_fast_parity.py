@@ -113,6 +113,34 @@ def test_cell_pairs_equal_kdtree_pairs(cfg, cross):
     assert np.array_equal(i, P.i) and np.array_equal(j, P.j)
 
 
+@settings(deadline=None)
+@given(configs, st.sampled_from([1, 2, 3]))
+@example((0, 9, 9, 0.0, "lattice", 1.0, 0, 0), 2)  # exact lattice: neighbours at exactly 3h
+@example((0, 9, 9, 0.0, "lattice", 1.5, 0, 2), 3)
+def test_x_windows_keep_every_neighbour(cfg, nsub):
+    """The hot loops visit, per row of finer cells, only an x-window of the row: it must
+    still contain every source within 3h (and the self pair)."""
+    x, dx, h = cloud(*cfg)
+    order, cs, org, ncx, ncy, ic = fc.build_sub(x, h, nsub)
+    fc.sort_cells_by_x(order, cs, x)
+    X0 = np.ascontiguousarray(x[order, 0])
+    for cy in range(ncy):  # every full row of cells is sorted by x
+        assert np.all(np.diff(X0[cs[cy * ncx]:cs[cy * ncx + ncx]]) >= 0)
+    P = pairs(x, h, y=x)  # two-set mode: includes i itself
+    want = {}
+    for a, b in zip(P.i, P.j):
+        want.setdefault(int(a), set()).add(int(b))
+    for i in range(len(x)):
+        cy0, cy1, cx0, cx1 = fc.row_ranges_sub(x[i, 0], x[i, 1], cs, org, ncx, ncy, ic, nsub)
+        got = set()
+        for cy in range(cy0, cy1 + 1):
+            row = cy * ncx
+            lo, hi = fc.x_window(X0, cs[row + cx0], cs[row + cx1 + 1], x[i, 0], x[i, 1], cy, org, ic,
+                                 3.0 * h)
+            got |= set(order[lo:hi].tolist())
+        assert want.get(i, set()) <= got
+
+
 def test_cells_extreme_points():
     """A particle thrown far away or gone NaN neither breaks the grid nor becomes a neighbour."""
     x = np.array([[0.0, 0.0], [0.01, 0.0], [1e6, -1e6], [np.nan, 0.0], [np.inf, 1.0]])
@@ -248,6 +276,9 @@ physics = st.fixed_dictionaries({
 
 @settings(deadline=None)
 @given(configs, physics, st.booleans())
+@example((4, 7, 7, 0.0, "lattice", 1.0, 0, 0),
+         dict(c0=10.0, alpha=0.01, xi=0.1, chi=0.1, epsilon=0.25, L=1.0, g=(0.0, 0.0),
+              grad_kind="renorm", delta_boundary=True), False)  # pairs at exactly 3h
 @example((3, 8, 6, 0.3, "lattice", 1.33, 1, 2),
          dict(c0=30.0, alpha=0.01, xi=0.1, chi=0.1, epsilon=0.25, L=1.0, g=(0.0, -9.81),
               grad_kind="mls", delta_boundary=False), True)
