@@ -151,6 +151,7 @@ for c in dam.corners:
         area -= D * D / np.tan((np.pi + c.phi) / 2)
 print(f"sum V = {bnd.V.sum():.9f}   exact band area = {area:.9f}   "
       f"relative difference {abs(bnd.V.sum() / area - 1):.1e}")
+assert abs(bnd.V.sum() / area - 1) < 1e-9
 print(f"volumes: min {bnd.V.min() / ds**2:.3f} ds^2, max {bnd.V.max() / ds**2:.3f} ds^2, "
       f"{np.mean(np.abs(bnd.V / ds**2 - 1) < 0.02):.1%} within 2% of ds^2")
 
@@ -203,6 +204,8 @@ for name, cs in types.items():
     p = window(cs)
     err = np.abs(bd.coverage(p, bnd, h) - bd.solid_kernel_integral(p, solid, h))
     rows.append([name, len(p), f"{np.mean(err <= 0.02):.1%}", f"{err.max():.4f}", f"{err.mean():.4f}"])
+    assert err.max() <= 0.05, name                   # issue 5 item 3, every wall type
+    assert name == "acute toe 45" or np.mean(err <= 0.02) >= 0.95, name   # (the toe: see below)
 print(table(rows, ["wall type", "points", "within 0.02", "max |err|", "mean |err|"]))
 
 # %% [markdown]
@@ -263,6 +266,7 @@ ax.set_xlabel("distance from the wall / dx")
 ax.legend()
 ax.set_title("straight wall")
 savefig(fig, "06_wall_error")
+assert np.abs(tot - 1)[a >= 0.5 * ds].max() < 1e-4
 print(f"largest straight-wall error {e_wall.min():.4f} at {a[np.argmin(e_wall)] / ds:.2f} dx; "
       f"max |sum W V - 1| with the fluid lattice: {np.abs(tot - 1)[a >= 0.5 * ds].max():.1e}")
 
@@ -326,6 +330,7 @@ savefig(fig, "06_mirroring")
 under = (bt.node[:, 1] < H - 3 * phys.h)
 p_ex = rho0 * gz * (H - bt.node[:, 1]) + (rho0 + rho0 * gz * (H - bt.node[:, 1]) / c0**2) * \
     ((bt.x - bt.node) @ np.array([0.0, -gz]))
+assert np.abs(mb.p - p_ex)[under].max() < 1e-9 * rho0 * gz * H
 print(f"max |p_b - exact linear continuation| / rho0 g H under water: "
       f"{np.abs(mb.p - p_ex)[under].max() / (rho0 * gz * H):.1e}")
 
@@ -386,6 +391,7 @@ for Hd, dbd in pick([(10, True), (10, False)], [(15, True), (15, False), (30, Tr
 rows = []
 for (Hd, dbd), (f, hist, x0, ph) in runs.items():
     late = hist[:, 0] > hist[-1, 0] - min(2.0, 0.5 * hist[-1, 0])
+    assert abs(hist[late, 1].mean() - 1) < 0.02 and abs(hist[late, 2].mean() - 0.5) < 0.02
     rows.append([Hd, dbd, f"{hist[late, 1].mean():.4f}", f"{hist[late, 2].mean():.4f}",
                  f"{hist[:, 3].max():.4f}", f"{hist[-1, 3]:.4f}",
                  f"{np.hypot(*(f.x - x0).T).max() * Hd:.2f}"])
@@ -439,6 +445,7 @@ tall = still_water(10, 1.0, wall_top=1.5)
 print(table([["1.5 H (the scene)", f"{tall[1][:, 3].max():.4f}"],
              ["1.0 H (at the water line)", f"{low[1][:, 3].max():.4f}"]],
             ["walls up to", "max |u| / sqrt(gH), t sqrt(g/H) <= 1, H/dx = 10"]))
+assert low[1][:, 3].max() < 0.2 * tall[1][:, 3].max()
 
 # %% [markdown]
 # The transient shrinks with resolution (about $0.067, 0.045$ at $H/dx = 10, 20$ over
