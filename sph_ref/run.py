@@ -244,8 +244,11 @@ def simulate(scene, backend="fast", t_end=None, max_steps=None, out=None, resume
             if lo < rho_lo or hi > rho_hi:
                 return (f"density {lo / phys.rho0:.4g}..{hi / phys.rho0:.4g} rho0 left the allowed range "
                         f"[{rho_lo / phys.rho0:g}, {rho_hi / phys.rho0:g}] rho0 ([time] rho_min/rho_max)")
-            outside = ((f.x[:, 0] < dom[0, 0]) | (f.x[:, 0] > dom[0, 1]) |
-                       (f.x[:, 1] < dom[1, 0]) | (f.x[:, 1] > dom[1, 1]))
+            # out of the domain: more than dx/2 outside the box (the same tolerance as walls,
+            # since a tank's walls usually coincide with the box)
+            tol = 0.5 * scene.dx
+            outside = ((f.x[:, 0] < dom[0, 0] - tol) | (f.x[:, 0] > dom[0, 1] + tol) |
+                       (f.x[:, 1] < dom[1, 0] - tol) | (f.x[:, 1] > dom[1, 1] + tol))
             if outside.any():
                 k = int(np.argmax(outside))
                 return f"particle {k} left the domain at ({f.x[k, 0]:.4g}, {f.x[k, 1]:.4g}) m"

@@ -80,8 +80,11 @@ SCHEMA: dict[str, dict[str, tuple]] = {
     "time": {
         "cfl": (_NUM, 1e-4, 4.0, 1.0, "CFL factor"),
         "t_end": (_NUM, 0.0, 1e6, REQUIRED, "end time in s"),
-        "rho_min": (_NUM, 0.0, 1.0, 0.8, "lowest density / rho0 before a run is unstable"),
-        "rho_max": (_NUM, 1.0, 100.0, 1.2, "highest density / rho0 before a run is unstable"),
+        # a blow-up passes any bound within a few steps; single splash particles hitting a
+        # wall reach 1.2 rho0 legitimately (measured on dam-break-obstacle), so the default
+        # range is wide: 0.5 .. 1.5 rho0 means p = +-c0^2 rho0 / 2, far beyond any physics here
+        "rho_min": (_NUM, 0.0, 1.0, 0.5, "lowest density / rho0 before a run is unstable"),
+        "rho_max": (_NUM, 1.0, 100.0, 1.5, "highest density / rho0 before a run is unstable"),
         "max_steps": (int, 1, 10**9, 10**8, "step limit"),
     },
     "output": {
