@@ -4,10 +4,14 @@
 **Construction** (:func:`build`). For every smooth arc of every profile, four
 offset curves at ``delta_k = (k + 1/2) ds`` (k = 0..3) outside the fluid,
 ``c(s) = r(s) + delta_k n(s)``, each re-sampled every ds by its *own* arc
-length: n = round(l/ds) particles at the midpoints of n equal pieces of the
-offset length l, volume ``V = ds * l / n`` (= ds^2 when l is a multiple of ds;
-the offset length at mid-depth times the layer thickness is the exact area of
-the layer strip for straight and circular arcs, so the total volume is exact).
+length: n = round(l/ds) equal pieces of the offset length l. Each piece has a
+*cell*, the part of the layer strip ``k ds <= depth <= (k+1) ds`` between the
+normals through its ends; the particle sits at the cell's centroid and its
+volume is the cell's area (Gauss quadrature in arc length and depth). On a
+straight wall whose length is a multiple of ds that is exactly the paper's
+construction (midpoints on the offset line, volume ds^2); elsewhere the
+volumes differ from ds^2 by a few percent at most, and they always add up to
+the exact area of the band (tests/test_boundary.py).
 
 Corners (see :mod:`sph_ref.geometry` for the convex/concave convention):
 
@@ -16,8 +20,10 @@ Corners (see :mod:`sph_ref.geometry` for the convex/concave convention):
   is kept only where the arc it comes from is (one of) its nearest arcs, i.e.
   where its distance to the whole profile is still delta_k; each layer is cut
   exactly (bisection) where that stops being true, on the wedge's bisector,
-  and re-sampled between its cuts. The same rule also trims a layer that would
-  run into another part of the profile (thin bodies).
+  and re-sampled between its cuts; the end cells are bounded by the cut at
+  every depth, so their centroids move towards the edge. The same rule trims a
+  layer that would run into another part of the same profile (thin bodies);
+  layers of *different* profiles are not trimmed against each other.
 * concave (fluid angle < 180 deg: tank corners, the toe): the layers end on
   the normals through the vertex and leave a wedge of angle ``phi`` (the
   turning angle) uncovered. It is filled: for phi = 90 deg with the 4 x 4 lattice

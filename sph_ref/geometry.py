@@ -19,6 +19,7 @@ Scene format (one ``[[bodies]]`` table of a scene TOML, lengths in units of H)::
 
     name   = "tank"
     slip   = "free"            # or "no-slip"
+    u_wall = [ux, uy]          # optional wall velocity in m/s (default 0: fixed walls)
     closed = true              # close the chain back to ``start`` (a line is
                                # added when the last point is not the start)
     start  = [x, y]
