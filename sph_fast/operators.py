@@ -245,20 +245,46 @@ def mls_interpolate(points, x, f, V, h: float):
 NSUB = 2
 
 
+@njit(cache=True, parallel=True)
+def _windows(X0, X1, FL, cell_start, origin, ncx, ncy, inv_cell, h, nsub):
+    """Per target (FL[k] = 1) and per row of its cell block, the x-window [lo, hi) of the
+    cell-sorted sources that can lie within 3h (cells.x_window); (0, 0) for absent rows.
+
+    Computed once per rhs and shared by the density-gradient pass and the main pass.
+    """
+    ns = X0.shape[0]
+    nr = 2 * nsub + 1
+    R = SUPPORT * h
+    WIN = np.zeros((ns, nr, 2), dtype=np.int64)
+    for k in prange(ns):
+        if FL[k] == 0:
+            continue
+        cy0, cy1, cx0, cx1 = cells.row_ranges_sub(X0[k], X1[k], cell_start, origin, ncx, ncy,
+                                                  inv_cell, nsub)
+        r = 0
+        for cy in range(cy0, cy1 + 1):
+            row = cy * ncx
+            lo, hi = cells.x_window(X0, cell_start[row + cx0], cell_start[row + cx1 + 1],
+                                    X0[k], X1[k], cy, origin, inv_cell, R)
+            WIN[k, r, 0] = lo
+            WIN[k, r, 1] = hi
+            r += 1
+    return WIN
+
+
 @njit(cache=True, fastmath=FASTMATH)
-def _eq3_gradient(xi_, yi_, rhoi, X0, X1, RH, VV, cell_start, origin, ncx, ncy, inv_cell, h,
-                  nsub):
-    """Eq. 3 at one target: sum_j (rho_j - rho_i) grad_i W_ij V_j (the MLS fallback)."""
+def _eq3_gradient(k, X0, X1, RH, VV, WIN, h):
+    """Eq. 3 at target k: sum_j (rho_j - rho_i) grad_i W_ij V_j (the MLS fallback)."""
     T = cells.r2_cut(h)
     inv_h2 = 1.0 / (h * h)
     cg = -2.0 * inv_h2 * norm(h)
-    cy0, cy1, cx0, cx1 = cells.row_ranges_sub(xi_, yi_, cell_start, origin, ncx, ncy,
-                                              inv_cell, nsub)
+    xi_ = X0[k]
+    yi_ = X1[k]
+    rhoi = RH[k]
     g0 = 0.0
     g1 = 0.0
-    for cy in range(cy0, cy1 + 1):
-        row = cy * ncx
-        for q in range(np.uint64(cell_start[row + cx0]), np.uint64(cell_start[row + cx1 + 1])):
+    for r in range(WIN.shape[1]):
+        for q in range(np.uint64(WIN[k, r, 0]), np.uint64(WIN[k, r, 1])):
             rx = xi_ - X0[q]
             ry = yi_ - X1[q]
             r2 = rx * rx + ry * ry
@@ -270,8 +296,7 @@ def _eq3_gradient(xi_, yi_, rhoi, X0, X1, RH, VV, cell_start, origin, ncx, ncy, 
 
 
 @njit(cache=True, parallel=True, fastmath=FASTMATH)
-def _grad_pass(X0, X1, RH, VV, FL, G0, G1, BAD, cell_start, origin, ncx, ncy, inv_cell,
-               h, kind, nsub):
+def _grad_pass(X0, X1, RH, VV, FL, G0, G1, BAD, WIN, h, kind):
     """<grad rho> of psi (eq. 5) at the fluid sources (FL[k] = 1) of the cell-sorted arrays.
 
     Twin of sph_ref.operators.density_gradient over [fluid; boundary], self included.
@@ -282,7 +307,6 @@ def _grad_pass(X0, X1, RH, VV, FL, G0, G1, BAD, cell_start, origin, ncx, ncy, in
     """
     ns = X0.shape[0]
     T = cells.r2_cut(h)
-    R = SUPPORT * h
     nrm = norm(h)
     inv_h = 1.0 / h
     inv_h2 = inv_h * inv_h
@@ -293,8 +317,6 @@ def _grad_pass(X0, X1, RH, VV, FL, G0, G1, BAD, cell_start, origin, ncx, ncy, in
         xi_ = X0[k]
         yi_ = X1[k]
         rhoi = RH[k]
-        cy0, cy1, cx0, cx1 = cells.row_ranges_sub(xi_, yi_, cell_start, origin, ncx, ncy,
-                                                  inv_cell, nsub)
         a00 = 0.0
         a01 = 0.0
         a02 = 0.0
@@ -309,12 +331,9 @@ def _grad_pass(X0, X1, RH, VV, FL, G0, G1, BAD, cell_start, origin, ncx, ncy, in
         m00 = 0.0
         m01 = 0.0
         m11 = 0.0
-        for cy in range(cy0, cy1 + 1):
-            row = cy * ncx
-            wa, wb = cells.x_window(X0, cell_start[row + cx0], cell_start[row + cx1 + 1],
-                                    xi_, yi_, cy, origin, inv_cell, R)
-            qa = np.uint64(wa)
-            qb = np.uint64(wb)
+        for rw in range(WIN.shape[1]):
+            qa = np.uint64(WIN[k, rw, 0])
+            qb = np.uint64(WIN[k, rw, 1])
             if kind == 0:
                 for q in range(qa, qb):
                     sx = X0[q] - xi_           # x_j - x_i = -r_ij
@@ -363,8 +382,7 @@ def _grad_pass(X0, X1, RH, VV, FL, G0, G1, BAD, cell_start, origin, ncx, ncy, in
                 G1[k] = (i02 * R0 + i12 * R1 + i22 * R2) / det * inv_h
                 BAD[k] = 0
             else:  # fallback (rare): plain eq. 3 in a second visit
-                G0[k], G1[k] = _eq3_gradient(xi_, yi_, rhoi, X0, X1, RH, VV, cell_start, origin,
-                                             ncx, ncy, inv_cell, h, nsub)
+                G0[k], G1[k] = _eq3_gradient(k, X0, X1, RH, VV, WIN, h)
                 BAD[k] = 1
         else:
             # eq. 6: M = sum grad_i W_ij (x) (r_j - r_i) V_j = cg sum e V r_ij (x) (-r_ij)
@@ -396,8 +414,8 @@ def _density_gradient(xs, rs, Vs, n, h, kind, nsub):
     G0 = np.zeros(ns)
     G1 = np.zeros(ns)
     BAD = np.zeros(ns, dtype=np.int8)
-    _grad_pass(X0, X1, RH, VV, FL, G0, G1, BAD, cell_start, origin, ncx, ncy, inv_cell, h,
-               kind, nsub)
+    WIN = _windows(X0, X1, FL, cell_start, origin, ncx, ncy, inv_cell, h, nsub)
+    _grad_pass(X0, X1, RH, VV, FL, G0, G1, BAD, WIN, h, kind)
     g = np.empty((n, 2))
     bad = np.empty(n, dtype=np.bool_)
     for k in prange(ns):

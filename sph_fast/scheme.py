@@ -31,24 +31,23 @@ from __future__ import annotations
 import numpy as np
 from numba import njit, prange
 
-from sph_ref.kernel import C0, SUPPORT
+from sph_ref.kernel import C0
 from sph_ref.scheme import GUARD, Physics, eos  # noqa: F401  (Physics re-exported)
 
 from . import cells
 from .kernel import FASTMATH, exp_neg, norm
-from .operators import NSUB, _grad_pass, grad_kind_code
+from .operators import NSUB, _grad_pass, _windows, grad_kind_code
 
 
 @njit(cache=True, parallel=True, fastmath=FASTMATH)
-def _main_pass(X0, X1, U0, U1, RH, P, VV, G0, G1, DM, FL, order, cell_start, origin, ncx,
-               ncy, inv_cell, n, h, c0, rho0, alpha, xi, chi, eps, L, fx, fy, nsub):
+def _main_pass(X0, X1, U0, U1, RH, P, VV, G0, G1, DM, FL, order, WIN, n, h, c0, rho0, alpha,
+               xi, chi, eps, L, fx, fy):
     """Every term of eq. 5 for the fluid targets, one fused pair loop (see module docstring).
 
     Outputs are written at the original index order[k] of each fluid target.
     """
     ns = X0.shape[0]
     T = cells.r2_cut(h)
-    R = SUPPORT * h
     nrm = norm(h)
     h2 = h * h
     inv_h2 = 1.0 / h2
@@ -71,20 +70,15 @@ def _main_pass(X0, X1, U0, U1, RH, P, VV, G0, G1, DM, FL, order, cell_start, ori
         pi_ = P[k]
         gxi = G0[k]
         gyi = G1[k]
-        cy0, cy1, cx0, cx1 = cells.row_ranges_sub(xi_, yi_, cell_start, origin, ncx, ncy,
-                                                  inv_cell, nsub)
         div = 0.0
         dsum = 0.0
         ax = 0.0
         ay = 0.0
         sx = 0.0
         sy = 0.0
-        for cy in range(cy0, cy1 + 1):
-            row = cy * ncx
-            wa, wb = cells.x_window(X0, cell_start[row + cx0], cell_start[row + cx1 + 1],
-                                    xi_, yi_, cy, origin, inv_cell, R)
-            qa = np.uint64(wa)
-            qb = np.uint64(wb)
+        for rw in range(WIN.shape[1]):
+            qa = np.uint64(WIN[k, rw, 0])
+            qb = np.uint64(WIN[k, rw, 1])
             # branch-free: a source outside the support gets V = 0 (exact cut r2 <= T);
             # the self pair (r = 0, u_j = u_i) adds exact zeros to every sum
             for q in range(qa, qb):
@@ -166,12 +160,11 @@ def _rhs_core(xs, us, rs, ps, Vs, gb, n, h, c0, rho0, alpha, xi, chi, eps, L, fx
         if not fl and xi != 0.0:
             G0[k] = gb[j - n, 0]
             G1[k] = gb[j - n, 1]
+    WIN = _windows(X0, X1, FL, cell_start, origin, ncx, ncy, inv_cell, h, nsub)
     if xi != 0.0:
-        _grad_pass(X0, X1, RH, VV, FL, G0, G1, BAD, cell_start, origin, ncx, ncy, inv_cell,
-                   h, kind, nsub)
-    drho, du, dx = _main_pass(X0, X1, U0, U1, RH, P, VV, G0, G1, DM, FL, order, cell_start,
-                              origin, ncx, ncy, inv_cell, n, h, c0, rho0, alpha, xi, chi, eps,
-                              L, fx, fy, nsub)
+        _grad_pass(X0, X1, RH, VV, FL, G0, G1, BAD, WIN, h, kind)
+    drho, du, dx = _main_pass(X0, X1, U0, U1, RH, P, VV, G0, G1, DM, FL, order, WIN, n, h, c0,
+                              rho0, alpha, xi, chi, eps, L, fx, fy)
     nbad = 0
     for k in range(ns):
         nbad += BAD[k]
