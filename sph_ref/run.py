@@ -138,6 +138,9 @@ def simulate(scene, backend="fast", t_end=None, max_steps=None, out=None, resume
     rho_hi = scene.data["time"]["rho_max"] * phys.rho0
     dom = scene.domain()
     profiles = scene.profiles() if has_bodies else []
+    if profiles:
+        from scipy.spatial import cKDTree
+        btree = cKDTree(bnd.x)
     probe_names, probe_pts = scene.probe_points()
     timer = _Timer()
 
@@ -254,8 +257,14 @@ def simulate(scene, backend="fast", t_end=None, max_steps=None, out=None, resume
                 return f"particle {k} left the domain at ({f.x[k, 0]:.4g}, {f.x[k, 1]:.4g}) m"
             if profiles:
                 # a particle has entered a body when its centre is more than dx/2 on the solid
-                # side of a wall: past the plane where the first boundary layer begins
-                depth = np.max([p.signed_distance(f.x) for p in profiles], axis=0)
+                # side of a wall: past the plane where the first boundary layer begins. Such a
+                # particle lies within dx of a boundary particle (the layers are dx apart and
+                # a particle moves less than dx per step), so only those are measured exactly.
+                near, _ = btree.query(f.x, distance_upper_bound=scene.dx)
+                cand = np.flatnonzero(np.isfinite(near))
+                depth = np.full(f.n, -np.inf)
+                if len(cand):
+                    depth[cand] = np.max([p.signed_distance(f.x[cand]) for p in profiles], axis=0)
                 if (depth > 0.5 * scene.dx).any():
                     k = int(np.argmax(depth))
                     return (f"particle {k} entered a body at ({f.x[k, 0]:.4g}, {f.x[k, 1]:.4g}) m, "
