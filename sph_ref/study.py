@@ -86,7 +86,7 @@ BASE = {
 QUICK = {
     "hydrostatic": dict(H_dx=6, t_end_nd=2.2),
     "elliptic-drop": dict(H_dx=6, t_end_nd=0.002),
-    "dam-break": dict(H_dx=6, t_end_nd=3.0),
+    "dam-break": dict(H_dx=6, t_end_nd=2.8),
     "dam-break-obstacle": dict(H_dx=5, t_end_nd=2.0),
     "martin-moyce": dict(H_dx=6, t_end_nd=3.0),
 }
@@ -251,7 +251,12 @@ def run_spec(spec: Spec | dict) -> dict:
             info = json.loads((tmp / "run.json").read_text()) if (tmp / "run.json").exists() else {}
             wall = sum(v for k, v in info.get("stages", {}).items() if k not in ("output", "figures"))
             row.update(steps=e.step, wall_s=wall, particle_steps_per_s=row["n_fluid"] * e.step / max(wall, 1e-12),
-                       error=math.nan, status="unstable", reason=str(e).split(": last good")[0][:200])
+                       error=math.nan, status="unstable", reason=str(e).split("; last good")[0].split("; no checkpoint")[0][:200])
+            return row
+        except (ValueError, FloatingPointError, ZeroDivisionError, np.linalg.LinAlgError) as e:
+            # a crash inside the scheme is an instability too: record it, do not lose the study
+            row.update(steps=0, wall_s=math.nan, particle_steps_per_s=math.nan, error=math.nan,
+                       status="failed", reason=f"{type(e).__name__}: {e}"[:200])
             return row
         wall = sum(v for k, v in res.stages.items() if k not in ("output", "figures"))
         row.update(steps=res.steps, wall_s=wall,
@@ -271,45 +276,16 @@ def _snapshots(out: Path):
             yield float(z["t"]), z["x"], z["u"]
 
 
-def ode_semi_axes(t: float, R: float, A0: float) -> tuple[float, float]:
-    """DESIGN.md section 5: da/dt = -a A, dA/dt = A^2 (a^4 - R^4)/(a^4 + R^4), b = R^2/a."""
-    from scipy.integrate import solve_ivp
-    f = lambda _, y: [-y[0] * y[1], y[1] ** 2 * (y[0] ** 4 - R ** 4) / (y[0] ** 4 + R ** 4)]
-    a = float(solve_ivp(f, [0, t], [R, A0], rtol=1e-11, atol=1e-12).y[0, -1])
-    return a, R * R / a
-
-
-def drop_semi_axes(x0, x, R: float) -> tuple[float, float]:
-    """Semi-axes from second moments (tests/test_elliptic_drop.py): affine flow keeps
-    a/R = sqrt(<x^2>/<x^2>_0), b/R = sqrt(<y^2>/<y^2>_0)."""
-    c0, c = x0.mean(axis=0), x.mean(axis=0)
-    a = R * math.sqrt(((x[:, 0] - c[0]) ** 2).mean() / ((x0[:, 0] - c0[0]) ** 2).mean())
-    b = R * math.sqrt(((x[:, 1] - c[1]) ** 2).mean() / ((x0[:, 1] - c0[1]) ** 2).mean())
-    return a, b
-
-
-def mm_data(path=None):
-    """Martin & Moyce (1952) Table 2 (n^2 = 2): T = t sqrt(2g/a), Z = x/a.
-
-    Default file: $SPH_SHARED/data/MM1952_n2_2_a2.25in_front_Table2.csv, SPH_SHARED
-    defaulting to the ``shared`` folder beside the repository.
-    """
-    if path is None:
-        shared = Path(os.environ.get("SPH_SHARED", Path(__file__).resolve().parents[2] / "shared"))
-        path = shared / "data" / "MM1952_n2_2_a2.25in_front_Table2.csv"
-    d = np.genfromtxt(path, delimiter=",", names=True, comments="#")
-    return np.asarray(d["T"], float), np.asarray(d["Z"], float)
-
-
 def _measure(spec: Spec, sc, t_ref, x0, res, out: Path) -> dict:
     """The scene's error (ERROR_KIND) from the finished run."""
+    from . import analysis
     name = spec.scene
     if name == "elliptic-drop":
         blk = sc.data["fluid"][0]
         R, A0 = float(blk["radius"]) * sc.H, float(blk["A0"])
-        a, b = drop_semi_axes(x0, res.state.x, R)
-        ae, be = ode_semi_axes(res.t, R, A0)
-        return {"error": max(abs(a / ae - 1), abs(b / be - 1))}
+        a, b = analysis.semi_axes(x0, res.state.x, R)
+        ae, be, _ = analysis.elliptic_ode(res.t, R, A0)
+        return {"error": float(max(abs(a / ae[0] - 1), abs(b / be[0] - 1)))}
     if name == "hydrostatic":
         rho0, g, H = float(sc.data["physics"]["rho0"]), sc.g, sc.H
         names, pts = sc.probe_points()
@@ -328,12 +304,12 @@ def _measure(spec: Spec, sc, t_ref, x0, res, out: Path) -> dict:
         err_p, err_u = float(np.mean(ep)), umax / math.sqrt(g * H)
         return {"error": err_p + err_u, "err_p": err_p, "err_u": err_u}
     if name == "martin-moyce":
-        T_exp, Z_exp = mm_data()
+        T_exp, Z_exp = analysis.martin_moyce_front()
         sel = (T_exp >= 1.0) & (T_exp <= 3.0)
         ts, zs = [], []
         for t, x, u in _snapshots(out):
             ts.append(t / t_ref)
-            zs.append((x[:, 0].max() + 0.5 * sc.dx) / sc.H)
+            zs.append(analysis.surge_front(x, sc.dx) / sc.H)
         Z = np.interp(T_exp[sel], ts, zs)
         return {"error": float(np.mean(np.abs(Z / Z_exp[sel] - 1.0)))}
     # dam-break, dam-break-obstacle: P1 against the finest run (computed by the caller)
@@ -480,20 +456,19 @@ def run_study(name: str, out, sweeps=("all",), workers=2, scheduler=None, quick=
     log(f"sph study {name}: {len(specs)} runs, {n_cached} distinct already in {csv_path}, "
         f"{len(todo)} to compute ({workers if not scheduler else 'dask'} workers)")
     submit, as_done, close = _executor(workers, scheduler)
-    ref_sig = None
-    if finest is not None:
-        sig_file = sig_dir / f"{finest.key()}.npz"
-        if finest.key() in todo or not sig_file.exists():
-            row = submit(run_spec, asdict(finest)).result()
-            ref_sig = _signal_row(row, sig_dir, None, finest.t_end / scene_t_ref(name, _load(finest)))
-            _append(csv_path, row)
-            have[finest.key()] = {k: _fmt(row.get(k, "")) for k in CSV_COLUMNS}
-            todo.pop(finest.key(), None)
-        else:
-            z = np.load(sig_file)
-            ref_sig = (z["t"], z["p"])
-    t_end_nd = None
     try:
+        ref_sig = None
+        if finest is not None:
+            sig_file = sig_dir / f"{finest.key()}.npz"
+            if finest.key() in todo:   # first, alone: every other error needs it
+                row = submit(run_spec, asdict(finest)).result()
+                ref_sig = _signal_row(row, sig_dir, None, None, is_ref=True)
+                _append(csv_path, row)
+                have[finest.key()] = {k: _fmt(row.get(k, "")) for k in CSV_COLUMNS}
+                todo.pop(finest.key())
+            elif sig_file.exists():
+                with np.load(sig_file) as z:
+                    ref_sig = (z["t"], z["p"])
         futs = {submit(run_spec, asdict(s)): k for k, s in todo.items()}
         for f in as_done(list(futs)):
             row = f.result()
@@ -515,16 +490,18 @@ def run_study(name: str, out, sweeps=("all",), workers=2, scheduler=None, quick=
     return rows
 
 
-def _signal_row(row, sig_dir: Path, ref_sig, t_end_nd):
-    """Save a run's P1 signal; set its error against ref_sig (0 for the finest run itself)."""
+def _signal_row(row, sig_dir: Path, ref_sig, t_end_nd, is_ref=False):
+    """Save a run's P1 signal; set its error against ref_sig (0 for the finest run itself;
+    NaN, with the reason, when the finest run itself failed)."""
     t, p = np.asarray(row.pop("_signal", [])), np.asarray(row.pop("_signal_p", []))
-    row.pop("_signal", None)
     if row.get("status") != "ok":
         return None
     sig_dir.mkdir(parents=True, exist_ok=True)
     np.savez(sig_dir / f"{row['key']}.npz", t=t, p=p)
-    if ref_sig is None:
+    if is_ref:
         row["error"] = 0.0
+    elif ref_sig is None:
+        row["error"], row["reason"] = math.nan, "no reference: the finest run was unstable"
     else:
         row["error"] = signal_error((t, p), ref_sig, t_end_nd)
     return t, p
