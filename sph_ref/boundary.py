@@ -87,38 +87,30 @@ def _runs(mask):
     return list(zip(np.flatnonzero(dm == 1), np.flatnonzero(dm == -1) - 1))
 
 
-def _cut(prof, arc, s_in, s_out, delta, tol, iters=50):
-    """Bisection between a kept s_in and a dropped s_out (arrays): the cut position."""
-    a, b = np.array(s_in, float), np.array(s_out, float)
-    for _ in range(iters):
-        mid = 0.5 * (a + b)
-        k = _kept(prof, arc, mid, delta, tol)
-        a = np.where(k, mid, a)
-        b = np.where(k, b, mid)
-    return a
-
-
 _GX, _GW = np.polynomial.legendre.leggauss(4)
 
 
 def _cut_at(prof, arc, depths, s_in, s_out, tol, iters=50):
-    """Cut position on the offset curve at each depth (between kept s_in and s_out).
+    """Cut positions on offset curves, one per (depth, s_in, s_out) (vectorised bisection).
 
-    Where s_out itself is kept at that depth, there is no cut: s_out is returned."""
+    s_in is kept at its depth; the result is the last kept position towards
+    s_out. Where s_out itself is kept at that depth there is no cut: s_out is
+    returned.
+    """
     depths = np.asarray(depths, float)
-    a = np.full(len(depths), float(s_in))
-    b = np.full(len(depths), float(s_out))
+    a = np.broadcast_to(np.asarray(s_in, float), depths.shape).copy()
+    b = np.broadcast_to(np.asarray(s_out, float), depths.shape).copy()
     none = _kept_d(prof, arc, b, depths, tol)
     for _ in range(iters):
         mid = 0.5 * (a + b)
         k = _kept_d(prof, arc, mid, depths, tol)
         a = np.where(k, mid, a)
         b = np.where(k, b, mid)
-    return np.where(none, float(s_out), a)
+    return np.where(none, b, a)
 
 
 def _kept_d(prof, arc, s, depths, tol):
-    """_kept with one depth per point."""
+    """Offset points at (s, depth) whose distance to the whole profile is still the depth."""
     c = arc.point(s) + depths[:, None] * arc.normal(s)
     _, _, _, d = prof._nearest(c)
     return d >= depths - tol
@@ -133,7 +125,7 @@ def _layer(prof, arc, k, ds):
     the cell of each piece is bounded by the normals through the division points
     (and by the cut, or the arc's end, at the two ends). Each particle sits at
     its cell's centroid with the cell's area as volume (4 x 8 Gauss quadrature
-    in (s, depth), Jacobian |1 - depth (n' x n)|): in a straight strip this is
+    in (depth, s), Jacobian |1 - depth (n' x n)|): in a straight strip this is
     the midpoint of an ds x l/n rectangle, at a cut it is the centroid of the
     trimmed cell.
     """
@@ -146,10 +138,29 @@ def _layer(prof, arc, k, ds):
     dq = k * ds + 0.5 * (_GX + 1.0) * ds
     wq = 0.5 * _GW * ds
     xs, Vs = [], []
-    for i0, i1 in _runs(keep):
+    runs = _runs(keep)
+    for r, (i0, i1) in enumerate(runs):
         cut_a, cut_b = i0 > 0, i1 < m - 1
-        sa = float(_cut(prof, arc, [s[i0]], [s[i0 - 1]], delta, tol)[0]) if cut_a else s[i0]
-        sb = float(_cut(prof, arc, [s[i1]], [s[i1 + 1]], delta, tol)[0]) if cut_b else s[i1]
+        smid = 0.5 * (s[i0] + s[i1])
+        # one vectorised bisection for both ends, at mid-depth and the 4 Gauss depths:
+        # bracketed by the run's middle and the far side of the neighbouring gap
+        gap_a = s[runs[r - 1][1] + 1] if r > 0 else 0.0
+        gap_b = s[runs[r + 1][0] - 1] if r + 1 < len(runs) else L
+        dep = np.concatenate([[delta], dq])
+        ends = []
+        if cut_a:
+            ends.append((dep, gap_a))
+        if cut_b:
+            ends.append((dep, gap_b))
+        if ends:
+            cuts = _cut_at(prof, arc, np.concatenate([e[0] for e in ends]), smid,
+                           np.concatenate([np.full(5, e[1]) for e in ends]), tol)
+        ca = cuts[:5] if cut_a else None
+        cb = (cuts[5:] if cut_a else cuts[:5]) if cut_b else None
+        sa = ca[0] if cut_a else s[i0]
+        sb = cb[0] if cut_b else s[i1]
+        A = ca[1:] if cut_a else np.full(4, sa)
+        B = cb[1:] if cut_b else np.full(4, sb)
         if sb <= sa:
             continue
         kk = max(9, int(np.ceil((sb - sa) / ds * DENSE)) + 1)
@@ -161,15 +172,6 @@ def _layer(prof, arc, k, ds):
             continue
         n = max(1, int(round(ltot / ds)))
         bnds = np.interp(np.arange(n + 1) * ltot / n, ell, ss)     # body parameters
-        smid = 0.5 * (sa + sb)
-        A = _cut_at(prof, arc, dq, smid, s[i0 - 1] if cut_a else sa, tol) if cut_a \
-            else np.full(4, sa)
-        B = _cut_at(prof, arc, dq, smid, s[i1 + 1] if cut_b else sb, tol) if cut_b \
-            else np.full(4, sb)
-        if cut_a:   # the cut may lie before the previous dense sample at shallower depths
-            A = np.where(A <= s[i0 - 1], _cut_at(prof, arc, dq, smid, 0.0, tol), A)
-        if cut_b:
-            B = np.where(B >= s[i1 + 1], _cut_at(prof, arc, dq, smid, L, tol), B)
         lo = np.clip(bnds[:-1][:, None], A[None, :], B[None, :])    # (n, 4 depths)
         hi = np.clip(bnds[1:][:, None], A[None, :], B[None, :])
         lo[0], hi[-1] = A, B

@@ -223,7 +223,7 @@ def _corner_profile(phi_deg, rot, ds):
     phi, r = np.radians(phi_deg), np.radians(rot)
     t1 = np.array([np.cos(r), np.sin(r)])
     t2 = np.array([np.cos(r + phi), np.sin(r + phi)])
-    L = 40 * ds
+    L = 12 * ds   # long enough: the points lie within 3 ds of the vertex, the support is 4 ds
     spec = {"start": list(-L * t1), "path": [{"line": [0.0, 0.0]}, {"line": list(L * t2)}]}
     prof = geo.profile_from_spec(spec, 1.0)
 
@@ -234,7 +234,7 @@ def _corner_profile(phi_deg, rot, ds):
     return prof, fluid
 
 
-@settings(deadline=None, max_examples=10)
+@settings(deadline=None)
 @given(st.floats(-150.0, 150.0).filter(lambda a: abs(a) > 3), st.floats(0.0, 360.0),
        st.floats(0.0, 1.0), st.floats(0.0, 1.0))
 @example(-135.0, 0.0, 0.1, 0.5)   # the knife edge
@@ -246,14 +246,14 @@ def test_coverage_any_corner(phi, rot, u, v):
     prof, fluid = _corner_profile(phi, rot, ds)
     b = bd.build([prof], ds)
     assert not fluid(b.x).any()
-    g = (np.arange(-3, 3.01, 0.5) + 0.123 + 0.37 * u) * ds
+    g = (np.arange(-3, 3.01, 0.75) + 0.123 + 0.37 * u) * ds
     X, Y = np.meshgrid(g, g + 0.21 * v * ds)
     p = np.column_stack([X.ravel(), Y.ravel()])
     sd = prof.signed_distance(p)
     p = p[sd <= -0.5 * ds]
     if len(p) == 0:
         return
-    ref = bd.solid_kernel_integral(p, lambda y: ~fluid(y), h, n_theta=240)
+    ref = bd.solid_kernel_integral(p, lambda y: ~fluid(y), h, n_theta=180)
     err = np.abs(bd.coverage(p, b, h) - ref)
     assert err.max() <= 0.05
 
