@@ -28,9 +28,10 @@ DET_MLS_MIN = 1e-3
 def gather(P: Pairs, term, n: int):
     """Sum ``term`` (one row per pair) into its target i: out_i = sum_j term_ij."""
     term = np.asarray(term, dtype=float)
-    flat = term.reshape(len(term), -1)
+    flat = term.reshape(len(term), int(np.prod(term.shape[1:], dtype=int)))
     # np.bincount is the fast vectorised form of np.add.at(out, P.i, term)
-    out = np.stack([np.bincount(P.i, weights=flat[:, k], minlength=n) for k in range(flat.shape[1])],
+    out = np.stack([np.bincount(P.i, weights=flat[:, k], minlength=n).astype(float, copy=False)
+                    for k in range(flat.shape[1])],
                    axis=1) if flat.shape[1] else np.zeros((n, 0))
     return out.reshape((n,) + term.shape[1:])
 

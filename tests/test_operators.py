@@ -66,3 +66,16 @@ def test_mls_fallback_is_shepard_and_dry_is_zero():
     assert bad.all()
     assert abs(val[0] - 3.0) < 1e-12      # equal weights by symmetry: the mean
     assert val[1] == 0.0 and np.all(grad == 0)
+
+
+def test_operators_with_no_pairs_at_all():
+    # a single isolated particle: every sum is empty; results are zeros of the right shape
+    # and dtype (np.bincount returns integers for empty input unless told otherwise)
+    x = np.array([[0.0, 0.0]])
+    P = neighbors.pairs(x, 1.0)
+    assert len(P) == 0
+    M = operators.renorm_matrix(P, np.ones(1), 1.0, 1)
+    assert M.shape == (1, 2, 2) and M.dtype == float and not M.any()
+    val, grad, bad = operators.mls_fit(P, np.array([3.0]), np.ones(1), 1.0, 1,
+                                       self_f=np.array([3.0]), self_V=np.ones(1))
+    assert bad.all() and val[0] == 3.0 and not grad.any()
