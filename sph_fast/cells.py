@@ -326,39 +326,40 @@ def sort_cells_by_x(order, cell_start, x_src):
 
 
 @njit(cache=True, inline="always")
-def x_window(X0, qa, qb, px, py, cy, origin, inv_cell, R):
-    """Sub-range [qa', qb') of a row range sorted by x (X0: x in that order) that can hold
-    sources within R of (px, py): |x - px| <= sqrt(R^2 - dy^2), dy the distance from py to
-    the row's band of cells. Widened by a relative 1e-9 so that round-off never drops a
-    pair; the exact cut is still r2 <= r2_cut(h). Returns an empty range if none can.
+def x_window(X0, cell_start, row, cx0, cx1, px, py, cy, origin, inv_cell, R):
+    """Sub-range [lo, hi) of the row range ``cell_start[row+cx0] : cell_start[row+cx1+1]``,
+    sorted by x (X0: x in cell order, see :func:`sort_cells_by_x`), that can hold sources
+    within R of (px, py): |x - px| <= sqrt(R^2 - dy^2), dy the distance from py to the
+    row's band of cells.
+
+    The window is widened by a relative 1e-9 (and dy shrunk by 1e-7 cell) so that
+    round-off never drops a pair; the exact cut is still r2 <= r2_cut(h). The ends are
+    found inside the cells that hold px -+ w (the cell index is monotone in x), by a
+    short linear scan: a cell holds a handful of sources.
     """
     cell = 1.0 / inv_cell
     y0 = origin[1] + cy * cell
-    dy = max(0.0, max(y0 - py, py - (y0 + cell)) - 1e-7 * cell)  # band edges: round-off margin
+    dy = max(0.0, max(y0 - py, py - (y0 + cell)) - 1e-7 * cell)
     w2 = R * R - dy * dy
     if w2 < 0.0:
         w2 = 0.0
     w = np.sqrt(w2) * (1.0 + 1e-9) + 1e-9 * R
     lo_x = px - w
     hi_x = px + w
-    # lower bound: first q with X0[q] >= lo_x
-    lo = qa
-    n = qb - qa
-    while n > 0:
-        half = n >> 1
-        if X0[lo + half] < lo_x:
-            lo = lo + half + 1
-            n = n - half - 1
-        else:
-            n = half
-    # upper bound: first q with X0[q] > hi_x
-    hi = lo
-    n = qb - lo
-    while n > 0:
-        half = n >> 1
-        if X0[hi + half] <= hi_x:
-            hi = hi + half + 1
-            n = n - half - 1
-        else:
-            n = half
+    qa = cell_start[row + cx0]
+    qb = cell_start[row + cx1 + 1]
+    fa = (lo_x - origin[0]) * inv_cell
+    fb = (hi_x - origin[0]) * inv_cell
+    ca = cx0
+    if fa > cx0:
+        ca = min(np.int64(fa), cx1)
+    cb = cx1
+    if fb < cx1:
+        cb = max(np.int64(np.floor(fb)), cx0)
+    lo = max(cell_start[row + ca], qa)
+    while lo < qb and X0[lo] < lo_x:
+        lo += 1
+    hi = min(cell_start[row + cb + 1], qb)
+    while hi > lo and X0[hi - 1] > hi_x:
+        hi -= 1
     return lo, hi

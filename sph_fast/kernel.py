@@ -78,7 +78,7 @@ def grad_W(r_ij, h: float):
 FASTMATH = {"reassoc", "contract", "nsz", "arcp"}
 
 
-@njit(cache=True, inline="always", fastmath=FASTMATH)
+@njit(cache=True, inline="always", fastmath=FASTMATH, error_model="numpy")
 def exp_neg(t):
     """exp(-t) for 0 <= t <= 10 without a libm call (vectorisable), for eq. 1 in hot loops.
 

@@ -264,15 +264,15 @@ def _windows(X0, X1, FL, cell_start, origin, ncx, ncy, inv_cell, h, nsub):
         r = 0
         for cy in range(cy0, cy1 + 1):
             row = cy * ncx
-            lo, hi = cells.x_window(X0, cell_start[row + cx0], cell_start[row + cx1 + 1],
-                                    X0[k], X1[k], cy, origin, inv_cell, R)
+            lo, hi = cells.x_window(X0, cell_start, row, cx0, cx1, X0[k], X1[k], cy, origin,
+                                    inv_cell, R)
             WIN[k, r, 0] = lo
             WIN[k, r, 1] = hi
             r += 1
     return WIN
 
 
-@njit(cache=True, fastmath=FASTMATH)
+@njit(cache=True, fastmath=FASTMATH, error_model="numpy")
 def _eq3_gradient(k, X0, X1, RH, VV, WIN, h):
     """Eq. 3 at target k: sum_j (rho_j - rho_i) grad_i W_ij V_j (the MLS fallback)."""
     T = cells.r2_cut(h)
@@ -295,7 +295,7 @@ def _eq3_gradient(k, X0, X1, RH, VV, WIN, h):
     return cg * g0, cg * g1
 
 
-@njit(cache=True, parallel=True, fastmath=FASTMATH)
+@njit(cache=True, parallel=True, fastmath=FASTMATH, error_model="numpy")
 def _grad_pass(X0, X1, RH, VV, FL, G0, G1, BAD, WIN, h, kind):
     """<grad rho> of psi (eq. 5) at the fluid sources (FL[k] = 1) of the cell-sorted arrays.
 

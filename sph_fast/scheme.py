@@ -39,7 +39,7 @@ from .kernel import FASTMATH, exp_neg, norm
 from .operators import NSUB, _grad_pass, _windows, grad_kind_code
 
 
-@njit(cache=True, parallel=True, fastmath=FASTMATH)
+@njit(cache=True, parallel=True, fastmath=FASTMATH, error_model="numpy")
 def _main_pass(X0, X1, U0, U1, RH, P, VV, G0, G1, DM, FL, order, WIN, n, h, c0, rho0, alpha,
                xi, chi, eps, L, fx, fy):
     """Every term of eq. 5 for the fluid targets, one fused pair loop (see module docstring).

@@ -135,8 +135,7 @@ def test_x_windows_keep_every_neighbour(cfg, nsub):
         got = set()
         for cy in range(cy0, cy1 + 1):
             row = cy * ncx
-            lo, hi = fc.x_window(X0, cs[row + cx0], cs[row + cx1 + 1], x[i, 0], x[i, 1], cy, org, ic,
-                                 3.0 * h)
+            lo, hi = fc.x_window(X0, cs, row, cx0, cx1, x[i, 0], x[i, 1], cy, org, ic, 3.0 * h)
             got |= set(order[lo:hi].tolist())
         assert want.get(i, set()) <= got
 
