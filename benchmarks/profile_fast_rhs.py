@@ -1,0 +1,89 @@
+"""Where the time of one sph_fast.scheme.rhs call goes (issue 3 item 5: "profile").
+
+Times each stage of the fast right-hand side separately, in CPU time (robust on the
+shared machine), one thread, on the ``sph bench`` block:
+
+  build      counting-sort cell list (cells of 3h/NSUB) + x-sort inside cells
+  copy       sources copied into cell order (structure of arrays)
+  windows    per target and row, the x-window of sources that can be within 3h
+  grad       MLS density gradient pass (nine moment sums per pair, 3x3 solve)
+  main       the fused eq. 4-5 pass (continuity, delta, pressure, viscosity,
+             anti-clumping, XSPH)
+  rhs        the whole public call (includes the NumPy wrapper work)
+
+and prints ns per directed pair for each, plus candidates examined per pair.
+
+    .venv/bin/python benchmarks/profile_fast_rhs.py [N]
+"""
+from __future__ import annotations
+
+import sys
+import time
+
+import numba
+import numpy as np
+
+from sph_fast import bench, cells, operators, scheme
+from sph_fast.operators import NSUB
+
+
+def best_cpu(fn, repeats=3):
+    fn()
+    t = []
+    for _ in range(repeats):
+        c = time.process_time()
+        fn()
+        t.append(time.process_time() - c)
+    return min(t)
+
+
+def main(N=80000):
+    numba.set_num_threads(1)
+    x, u, rho, m, phys = bench.block(N)
+    h = phys.h
+    n = len(m)
+    npairs = bench.mean_neighbours(x, h) * n
+    V = m / rho
+    p = scheme.eos(rho, phys.c0, phys.rho0)
+
+    def build():
+        o, cs, *_ = cells.build_sub(x, h, NSUB)
+        cells.sort_cells_by_x(o, cs, x)
+
+    o, cs, org, ncx, ncy, ic = cells.build_sub(x, h, NSUB)
+    cells.sort_cells_by_x(o, cs, x)
+    X0, X1 = x[o, 0].copy(), x[o, 1].copy()
+    U0, U1 = u[o, 0].copy(), u[o, 1].copy()
+    RH, P, VV = rho[o].copy(), p[o].copy(), V[o].copy()
+    FL = np.ones(n, np.int8)
+    DM = np.ones(n)
+    G0, G1, BAD = np.zeros(n), np.zeros(n), np.zeros(n, np.int8)
+    WIN = operators._windows(X0, X1, FL, cs, org, ncx, ncy, ic, h, NSUB)
+    ncand = int((WIN[:, :, 1] - WIN[:, :, 0]).sum())
+
+    def copy():
+        for a in (x[:, 0], x[:, 1], u[:, 0], u[:, 1], rho, p, V):
+            a[o]
+
+    stages = {
+        "build": build,
+        "copy": copy,
+        "windows": lambda: operators._windows(X0, X1, FL, cs, org, ncx, ncy, ic, h, NSUB),
+        "grad": lambda: operators._grad_pass(X0, X1, RH, VV, FL, G0, G1, BAD, WIN, h, 0),
+        "main": lambda: scheme._main_pass(X0, X1, U0, U1, RH, P, VV, G0, G1, DM, FL, o, WIN, n, h,
+                                          phys.c0, phys.rho0, phys.alpha, phys.xi, phys.chi,
+                                          phys.epsilon, phys.L, 0.0, -9.81),
+        "rhs": lambda: scheme.rhs(x, u, rho, m, phys),
+    }
+    print(f"N = {n}, {npairs / n:.1f} neighbours, {ncand / (npairs + n):.2f} candidates per pair "
+          f"(self included), 1 thread, CPU time")
+    out = {}
+    for k, f in stages.items():
+        t = best_cpu(f)
+        out[k] = t / npairs * 1e9
+        print(f"{k:8s} {t * 1e3:8.2f} ms  {out[k]:6.2f} ns/pair")
+    return out
+
+
+if __name__ == "__main__":
+    main(int(sys.argv[1]) if len(sys.argv) > 1 else 80000)
