@@ -90,25 +90,38 @@ print(f"{len(i)} directed pairs, identical to sph_ref.neighbors.pairs")
 
 # %% [markdown]
 # The $3\times3$ block covers $81h^2$, the support disc $9\pi h^2 \approx 28.3h^2$, so
-# about 2.9 candidates are examined per real pair. Smaller cells cover the disc more
-# tightly: with cells of side $3h/n$ the block is $(2n+1)^2$ cells. The hot loops use
-# $n = 2$ (`sph_fast.operators.NSUB`): rows stay long enough for the vectorised inner
-# loop, and fewer candidates are wasted. (`cells.build` itself keeps the $3h$ cells of
-# the issue; `build_sub` is the same counting sort with finer cells.)
+# about 2.9 candidates are examined per real pair. Two refinements cut the waste while
+# keeping each visit a few *contiguous* ranges (what the vectorised inner loop wants):
+#
+# * finer cells: with cells of side $3h/n$ the block is $(2n+1)^2$ cells, $2n+1$ rows;
+#   the hot loops use $n = 2$ (`sph_fast.operators.NSUB`; `cells.build` itself keeps
+#   the $3h$ cells of the issue, `build_sub` is the same counting sort with finer cells);
+# * x-windows: after the counting sort each cell is sorted by $x$
+#   (`cells.sort_cells_by_x`, an insertion sort of a handful of entries), so a whole
+#   row of the block is sorted by $x$, and only the sources with
+#   $|x - x_i| \le \sqrt{9h^2 - \delta y^2}$ ($\delta y$: the gap between the target and
+#   the row's band) can be neighbours: one contiguous sub-range (`cells.x_window`).
+#   The windows are computed once per `rhs` and shared by both passes.
 
 # %%
 xb = lattice(60, 60, dx, jitter=0.05, seed=1)
-npair = len(pairs(xb, h))
+npair = len(pairs(xb, h, y=xb))  # self included: the hot loops visit it too (it adds zeros)
 rows = []
 for nsub in (1, 2, 3):
     o, cs, org, nx_, ny_, ic = cells.build_sub(xb, h, nsub)
-    ncand = 0
+    cells.sort_cells_by_x(o, cs, xb)
+    X0 = np.ascontiguousarray(xb[o, 0])
+    full = win = 0
     for p in xb:
         a, b, c0_, c1_ = cells.row_ranges_sub(p[0], p[1], cs, org, nx_, ny_, ic, nsub)
-        ncand += sum(cs[cy * nx_ + c1_ + 1] - cs[cy * nx_ + c0_] for cy in range(a, b + 1))
-    rows.append([f"3h/{nsub}", f"{(2 * nsub + 1) ** 2}", ncand / npair])
-print(table(rows, ["cell side", "cells visited", "candidates per pair"]))
-assert rows[1][2] < rows[0][2]
+        for cy in range(a, b + 1):
+            row = cy * nx_
+            full += cs[row + c1_ + 1] - cs[row + c0_]
+            lo, hi = cells.x_window(X0, cs, row, c0_, c1_, p[0], p[1], cy, org, ic, 3 * h)
+            win += hi - lo
+    rows.append([f"3h/{nsub}", f"{(2 * nsub + 1) ** 2}", full / npair, win / npair])
+print(table(rows, ["cell side", "cells visited", "candidates per pair", "with x-windows"]))
+assert rows[1][3] < rows[1][2] < rows[0][2]
 
 # %% [markdown]
 # ## 2. Gather, not scatter
@@ -129,10 +142,13 @@ assert rows[1][2] < rows[0][2]
 # Gather also lets one fuse every term of eq. 5 in one pass: for each pair, one
 # exponential gives $W$, $\nabla W$ and (to the 8th power) the $e^{-8r^2/h^2}$ of the
 # anti-clumping term. The loop body is branch-free (a source beyond $3h$ enters with
-# volume 0, a zero coefficient zeroes its term), and the exponential is a polynomial
-# (`kernel.exp_neg`, relative error $\le 10^{-14}$), so LLVM vectorises the loop. The
-# sources are copied into cell order first, so the three rows of a visit read
-# contiguous memory. One `rhs` call is a few NumPy copies and one compiled call.
+# volume 0, a zero coefficient zeroes its term), the exponential is a polynomial
+# (`kernel.exp_neg`, relative error $\le 10^{-14}$), and the functions are compiled
+# with numba's `error_model="numpy"` (with the default Python model a float division
+# carries a zero-divisor check, a branch that alone stops LLVM from vectorising the
+# loop: it made the fused pass twice as slow). The sources are copied into cell order
+# first, so each row of a visit reads contiguous memory. One `rhs` call is a few
+# NumPy copies and one compiled call.
 
 # %%
 xs = lattice(40, 30, 0.01, jitter=0.3, seed=5)
@@ -233,13 +249,15 @@ fig.suptitle("cost against N (every term of eq. 5 on)")
 savefig(fig, "07_cost_vs_N")
 
 # %% [markdown]
-# Where the time goes (measured with CPU time, one thread, 80 000 particles): about
-# half is the MLS density-gradient pass (nine moment sums per pair and a 3x3 solve
-# per particle) and half the fused pass of eq. 5; the cell build and the sorted
-# copies are under 2%. Per candidate pair the fused pass does ~70 floating-point
-# operations (16 of them the polynomial exponential) and one division; the 3h/2 cells
-# still examine about two candidates per real pair. What would go further: a
-# neighbour list built once per stage and reused by both passes (saves the second
-# candidate search and exponential), float32 storage where the study of the speed
-# and accuracy trade allows it, and Newton's-third-law scatter with a cell colouring
-# (half the pairs, at the price of thread-dependent rounding).
+# Where the time goes (`benchmarks/profile_fast_rhs.py`, CPU time, one thread, 80 000
+# particles, 45 neighbours, 1.4 candidates per pair): cell build and x-sort 0.4 ns per
+# pair, the copies into cell order 0.2, the x-windows 5, the MLS density-gradient
+# pass 14 (nine moment sums per pair and a 3x3 solve per particle), the fused pass
+# of eq. 5 16.5; 37.5 ns per pair for the whole call. Per candidate the fused pass does
+# about 70 floating-point operations (16 of them the polynomial exponential) and one
+# division, on a CPU (AMD EPYC, first generation) whose 256-bit AVX2 instructions
+# execute as two 128-bit halves. What would go further: dropping the MLS pass where
+# the renormalised gradient is acceptable (`grad_kind="renorm"`: 5 sums instead of 9);
+# float32 storage where the speed/accuracy study allows it (twice the lanes); and
+# Newton's-third-law scatter with a colouring of the cells (half the pairs, at the
+# price of rounding that depends on the schedule).
