@@ -1,1 +1,17 @@
-"""sph_fast: numba twins of sph_ref's hot functions (same signatures, same numbers)."""
+"""sph_fast: numba twins of sph_ref's hot functions (same signatures, same numbers).
+
+Modules (each mirrors the sph_ref module of the same name):
+
+* ``cells``        cell-linked list by counting sort (3h cells; finer cells and
+                   x-windows for the hot loops) and the neighbour-visit pattern
+* ``kernel``       eq. 1: W, grad_W, and the loop helpers wf, exp_neg
+* ``operators``    sum_W, matrix_M (eq. 6), density_gradient (MLS / renormalised),
+                   mls_interpolate
+* ``scheme``       rhs: the full eq. 4-5 right-hand side, one fused pass
+* ``free_surface`` detect (eq. 6-7 and the scan region)
+* ``boundary``     mirror, probe (DESIGN.md section 3)
+* ``bench``        ``sph bench``
+
+Every loop is a numba ``prange`` gather (each particle accumulates only into
+itself), float64, ``cache=True``: results do not depend on the thread count.
+"""
