@@ -29,6 +29,7 @@ import time
 from pathlib import Path
 
 import numpy as np
+from numba import njit
 
 DEFAULT_SIZES = (5000, 20000, 80000, 320000)
 
@@ -49,6 +50,22 @@ def block(N: int, seed: int = 0):
     u = rng.normal(0.0, 0.1, (n, 2))
     phys = Physics(h=1.33 * dx, c0=20.0, L=nx * dx, g=(0.0, -9.81))
     return x, u, rho, m, phys
+
+
+@njit(cache=True)
+def _exp_loop(a):
+    s = 0.0
+    for i in range(a.shape[0]):
+        s += np.exp(-a[i])
+    return s
+
+
+def calibration_ns() -> float:
+    """ns per scalar libm exp in a plain loop (best of 3): a yardstick of how much CPU the
+    shared machine is giving us at the moment (lower is better)."""
+    a = np.random.default_rng(0).random(2_000_000)
+    _exp_loop(a[:10])
+    return min(_best(lambda: _exp_loop(a), 1)[1] for _ in range(3)) / len(a) * 1e9
 
 
 def mean_neighbours(x, h) -> float:
@@ -129,7 +146,8 @@ def run_bench(sizes, threads, repeats: int = 3, ref_max: int = 20000, compile_ch
     t_saved = numba.get_num_threads()
     info = {"machine": platform.processor() or platform.machine(), "cpus": os.cpu_count(),
             "python": platform.python_version(), "numba": numba.__version__,
-            "numpy": np.__version__, "loadavg_start": list(os.getloadavg())}
+            "numpy": np.__version__, "loadavg_start": list(os.getloadavg()),
+            "calib_exp_ns_start": calibration_ns()}
     if compile_check:
         info["compile"] = compile_times()
         log(f"compile: {info['compile']}")
@@ -139,7 +157,7 @@ def run_bench(sizes, threads, repeats: int = 3, ref_max: int = 20000, compile_ch
             n = len(m)
             nb = mean_neighbours(x, phys.h)
             runs = []
-            if n <= ref_max:
+            if N <= ref_max:
                 runs.append(("ref", 1, max(1, min(repeats, 2 if n > 10000 else repeats))))
             runs += [("fast", t, repeats) for t in threads]
             for name, t, rep in runs:
@@ -161,6 +179,7 @@ def run_bench(sizes, threads, repeats: int = 3, ref_max: int = 20000, compile_ch
     finally:
         numba.set_num_threads(t_saved)
     info["loadavg_end"] = list(os.getloadavg())
+    info["calib_exp_ns_end"] = calibration_ns()
     return {"info": info, "case": __doc__.split("\n\n")[1], "rows": rows,
             "targets": targets(rows)}
 
@@ -211,7 +230,9 @@ def markdown(res: dict) -> str:
          f"Machine: {info['machine']}, {info['cpus']} CPUs; numba {info['numba']}, numpy {info['numpy']}; "
          f"load average at start {info['loadavg_start'][0]:.1f}, at end {info['loadavg_end'][0]:.1f} "
          "(the machine is shared: wall times include time lost to other processes; "
-         "the CPU-time column does not).", ""]
+         "the CPU-time column does not). Yardstick: one scalar exp in a plain loop took "
+         f"{info['calib_exp_ns_start']:.1f} ns (CPU) at the start and {info['calib_exp_ns_end']:.1f} ns "
+         "at the end; on this machine when it is idle it takes about 7 ns.", ""]
     if "compile" in info:
         c = info["compile"]
         L += [f"Compile (fast backend, first rhs): cold {c['cold']['first_rhs_s']:.1f} s, "
