@@ -407,3 +407,37 @@ def test_hydrostatic_short_run():
     assert disp[x0[:, 1] < 0.6 * H].max() < 0.05 * dx
     assert disp.max() < 0.5 * dx
     assert not geo.inside_solid(x, [prof]).any()
+
+
+def test_coverage_cylinder_and_spline():
+    """Curved bodies: a cylinder (two half-circle arcs, one smooth closed arc, fluid
+    outside) and a spline bump on a floor: coverage within 0.02 at 95% and 0.05 at all
+    points 0.6 - 2.5 ds from the wall (away from the open ends of the bump's floor)."""
+    ds, h = 0.05, 0.0665
+    R = 0.5
+    cyl = geo.profile_from_spec({"closed": True, "start": [1, 0], "path": [
+        {"arc": [-1, 0], "center": [0, 0], "ccw": False},
+        {"arc": [1, 0], "center": [0, 0], "ccw": False}]}, R)
+    assert len(cyl.arcs) == 1 and not cyl.corners
+    b = bd.build([cyl], ds)
+    assert b.V.sum() == pytest.approx(np.pi * (R**2 - (R - 4 * ds) ** 2), rel=1e-9)
+    th = np.linspace(0, 2 * np.pi, 40, endpoint=False)
+    p = np.vstack([np.column_stack([(R + a * ds) * np.cos(th), (R + a * ds) * np.sin(th)])
+                   for a in (0.6, 1.0, 1.5, 2.5)])
+    err = np.abs(bd.coverage(p, b, h) - bd.solid_kernel_integral(p, lambda y: np.hypot(*y.T) < R, h))
+    assert np.mean(err <= 0.02) >= 0.95 and err.max() <= 0.05
+    bump = geo.profile_from_spec({"start": [-2, 0], "path": [
+        {"line": [-1, 0]},
+        {"spline": [[0, 0.5], [1, 0]], "start_tangent": [1, 0], "end_tangent": [1, 0]},
+        {"line": [2, 0]}]}, 1.0)
+    b = bd.build([bump], ds)
+    pts, nrm = bump.sample(0.04)
+    keep = np.abs(pts[:, 0]) < 1.5
+    p = np.vstack([pts[keep] - a * ds * nrm[keep] for a in (0.6, 1.2, 2.0)])
+    # the solid as the profile defines it: below the curve, a graph y(x) here, from a
+    # fine polyline (spacing 1e-3, sagitta < 1e-6)
+    fine, _ = bump.sample(1e-3)
+    assert np.all(np.diff(fine[:, 0]) > 0)
+    err = np.abs(bd.coverage(p, b, h) - bd.solid_kernel_integral(
+        p, lambda y: y[:, 1] < np.interp(y[:, 0], fine[:, 0], fine[:, 1]), h))
+    assert np.mean(err <= 0.02) >= 0.95 and err.max() <= 0.05
