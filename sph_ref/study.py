@@ -443,7 +443,9 @@ def run_study(name: str, out, sweeps=("all",), workers=2, scheduler=None, quick=
     if "all" in sweeps:
         sweeps = SWEEPS
     if threads is None:
-        threads = max(1, (os.cpu_count() or 1) // max(1, workers))
+        # one numba thread per worker: the workers are the parallelism, and on a loaded
+        # machine numba's parallel loops lose far more to waiting threads than they gain
+        threads = 1
     specs, finest = make_specs(name, sweeps, quick, backend, threads)
     csv_path = out / "study.csv"
     have = {r["key"]: r for r in read_csv(csv_path) if r.get("scene") == name}
@@ -519,14 +521,20 @@ def pareto(cost, err) -> np.ndarray:
     return np.asarray(front, int)
 
 
-def plot(rows, path, title=""):
-    """Error against wall time (log-log), one marker per sweep, the Pareto front as a line."""
+def plot(rows, path=None, title="", ax=None):
+    """Error against wall time (log-log), one marker per sweep, the Pareto front as a line.
+
+    Draws on ``ax`` (a new figure when None); saves to ``path`` when given. Returns the axes.
+    """
     import matplotlib
-    matplotlib.use("Agg")
+    if ax is None:
+        matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
     ok = [r for r in rows if r.get("status") == "ok" and r.get("error") not in ("", "nan")]
-    fig, ax = plt.subplots(figsize=(7, 4.5))
+    own = ax is None
+    if own:
+        fig, ax = plt.subplots(figsize=(7, 4.5))
     markers = dict(zip(("H_dx", "c0", "cfl", "float", "grad", "terms"), "osD^vP"))
     for p in dict.fromkeys(r["param"] for r in ok):
         sel = [r for r in ok if r["param"] == p]
@@ -551,9 +559,11 @@ def plot(rows, path, title=""):
     ax.yaxis.label.set_size(8)
     ax.set_title(title)
     ax.legend(fontsize=8)
-    fig.savefig(path, dpi=110, bbox_inches="tight")
-    plt.close(fig)
-    return path
+    if path is not None:
+        ax.figure.savefig(path, dpi=110, bbox_inches="tight")
+    if own:
+        plt.close(ax.figure)
+    return ax
 
 
 def main(argv=None) -> int:
@@ -571,7 +581,7 @@ def main(argv=None) -> int:
                    help="dask.distributed scheduler address (optional extra 'dask')")
     p.add_argument("--quick", action="store_true", help="small sizes and short runs (tests, CI)")
     p.add_argument("--backend", choices=["fast", "ref"], default="fast")
-    p.add_argument("--threads", type=int, default=None, help="numba threads per worker")
+    p.add_argument("--threads", type=int, default=None, help="numba threads per worker (default 1)")
     a = p.parse_args(argv)
     try:
         scene.resolve_path(a.scene)

@@ -1,0 +1,272 @@
+# ---
+# jupyter:
+#   jupytext:
+#     formats: py:percent
+#     text_representation:
+#       extension: .py
+#       format_name: percent
+# ---
+
+# %% [markdown]
+# # 09 · Speed against accuracy: `sph study`, and only the stages a scene needs
+#
+# Users trade speed for accuracy. This chapter measures that trade with the `sph study`
+# command (`sph_ref.study`): it takes a scene, varies one parameter at a time about the
+# scene's base point, runs every value on the fast backend and records
+#
+# * the **cost**: wall time of the run's compute stages (the `stages` of `run.json`
+#   without the snapshot output that the study adds for its own measurements) and
+#   particle-steps per second;
+# * the **error** against a reference that does not come from the code under study:
+#   analytic for `hydrostatic` ($p = \rho_0 g\,(H-y)$, $\mathbf u = 0$) and
+#   `elliptic-drop` (the ODE of the semi-axes), the experiment for `martin-moyce`
+#   (Martin & Moyce 1952, front $x/a$), the finest run of the sweep for `dam-break` P1.
+#
+# | sweep | what varies |
+# |---|---|
+# | `resolution` | $H/\Delta x$ |
+# | `c0` | the sound speed (multiples of the scene's value, shown in units of its reference speed) |
+# | `cfl` | the time-step factor of $\Delta t = \mathrm{CFL}\,\min(h/(c_0+|u|_{max}),\,0.25\sqrt{h/|a|_{max}})$ |
+# | `float` | float64 against float32 *storage* of $(x, u, \rho)$ |
+# | `grad` | the density gradient inside $\psi_{ij}$: MLS (paper) or renormalised |
+# | `terms` | $\delta$ ($\xi$), $\alpha$, $\chi$, $\epsilon$ switched off one at a time, then all |
+#
+# On the command line: `sph study elliptic-drop --sweep all --workers 2` writes
+# `results/study-elliptic-drop/study.csv` and `study.png`; `--scheduler tcp://HOST:8786`
+# sends the runs to an existing Dask cluster instead of the local process pool; a run
+# already in `study.csv` (same scene, same resolved parameters, float width, backend, end
+# time) is never recomputed, so a sweep can be extended or resumed.
+#
+# **float32, honestly.** The fast backend computes in float64. The `float32` variant
+# (`study.float32_storage`) rounds $x, u, \rho$ to float32 after every step and at every
+# RK stage: it measures what float32 *storage* of the state costs in accuracy, not float32
+# arithmetic inside the sums (chapter 10 shows where it breaks: positions far from the
+# origin).
+
+# %%
+import json
+import shutil
+import time
+
+import numpy as np
+import matplotlib.pyplot as plt
+
+from _common import BOOK, FAST, pick, savefig, table
+from sph_ref import run, scene, study
+
+OUT = BOOK / "_build" / "study"
+shutil.rmtree(OUT, ignore_errors=True)   # fresh timings on every build of the book
+WORKERS = pick(1, 2)
+print("fast mode" if FAST else "full mode", "| worker processes:", WORKERS)
+
+
+def show(rows, cols=("param", "value", "H_dx", "steps", "wall_s", "particle_steps_per_s", "error", "status")):
+    print(table([[r[c] if c in ("param", "value", "status") else float(r[c] or "nan") for c in cols]
+                 for r in rows], list(cols)))
+
+
+def sweep_panels(rows, name, title):
+    """Error (left axis) and cost (right axis) against the value, one panel per sweep."""
+    params = list(dict.fromkeys(r["param"] for r in rows))
+    fig, axes = plt.subplots(1, len(params), figsize=(3.0 * len(params), 3.0), squeeze=False)
+    for ax, p in zip(axes[0], params):
+        sel = [r for r in rows if r["param"] == p]
+        lab = [r["value"] for r in sel]
+        err = [float(r["error"]) if r["status"] == "ok" else np.nan for r in sel]
+        cost = [float(r["wall_s"]) if r["wall_s"] not in ("", "nan") else np.nan for r in sel]
+        k = np.arange(len(sel))
+        ax.bar(k, err, color="C0")
+        for kk, r in zip(k, sel):
+            if r["status"] != "ok":
+                ax.text(kk, 0, "unstable", rotation=90, ha="center", va="bottom", color="C3", fontsize=8)
+        ax.set_xticks(k, lab, rotation=45, fontsize=7)
+        ax.set_title(p, fontsize=9)
+        ax.set_yscale("log")
+        ax2 = ax.twinx()
+        ax2.plot(k, cost, "o-", color="C1", ms=4)
+        ax2.tick_params(labelsize=7, colors="C1")
+    axes[0, 0].set_ylabel("error (bars)")
+    fig.suptitle(f"{title}: error (bars, log) and wall time in s (orange)", fontsize=10)
+    fig.tight_layout()
+    savefig(fig, name)
+
+# %% [markdown]
+# ## The elliptic drop: every sweep
+#
+# No walls, no gravity, an exact reference: the semi-axes $a(t)$, $b(t)$ of the ODE
+# (DESIGN.md section 5), measured from the second moments of the particle positions. The
+# error is $\max(|a/a_{ODE}-1|, |b/b_{ODE}-1|)$ at $t_{end}$.
+
+# %%
+t0 = time.perf_counter()
+drop = study.run_study("elliptic-drop", OUT / "elliptic-drop", sweeps=("all",), workers=WORKERS,
+                       quick=FAST, log=print)
+print(f"{len(drop)} runs in {time.perf_counter() - t0:.1f} s")
+show(drop)
+
+# %%
+fig, ax = plt.subplots(figsize=(7, 4.5))
+study.plot(drop, ax=ax, title="elliptic drop: error against cost")
+savefig(fig, "09_drop_pareto")
+sweep_panels(drop, "09_drop_sweeps", "elliptic drop")
+
+# %% [markdown]
+# What the drop says (numbers in the table above; the full book uses $R/\Delta x = 16$,
+# $A_0 t = 0.8$):
+#
+# * **Resolution** is the only knob that buys accuracy here, and it is expensive: the
+#   error falls roughly like $\Delta x$ (the free-surface layer of the symmetric pressure
+#   form, tests/test_elliptic_drop.py) while the cost grows like $(H/\Delta x)^3$
+#   (particles $\times$ steps).
+# * **CFL** is nearly free accuracy-wise up to the stability limit (about 3 for RK4 on this
+#   flow; 4 blows up), so the cost falls as 1/CFL: the cheap end of the Pareto front.
+# * **c0**: a lower sound speed is cheaper ($\Delta t \propto 1/c_0$) and here even more
+#   accurate, because $\alpha h c_0$ and $\xi h c_0$ (viscosity, diffusion) grow with
+#   $c_0$; the price is compressibility, $\delta\rho/\rho_0 \sim (U/c_0)^2$.
+# * **float32 storage** changes the semi-axes in the 5th-7th digit: invisible next to the
+#   discretisation error for a drop at the origin.
+# * **grad** (MLS or renormalised) and the **terms** change the error a little on this
+#   smooth, short flow; they matter for stability over long runs (chapter 10).
+
+# %%
+ok = {(r["param"], r["value"]): r for r in drop if r["status"] == "ok"}
+res_rows = sorted((r for r in drop if r["param"] == "H_dx"), key=lambda r: float(r["H_dx"]))
+assert all(r["status"] == "ok" for r in res_rows)
+# the coarsest resolution is the least accurate
+assert float(res_rows[0]["error"]) > float(res_rows[-1]["error"])
+e64, e32 = float(ok["float", "float64"]["error"]), float(ok["float", "float32"]["error"])
+print(f"float64 error {e64:.6g}, float32 storage {e32:.6g}: difference {abs(e32 - e64):.2g}")
+assert abs(e32 - e64) < 1e-3 * max(e64, 1e-3) + 1e-5
+if not FAST:
+    assert ok.get(("cfl", "3.0")) is not None, "CFL 3 should be stable on the drop"
+
+# %% [markdown]
+# ## Still water: the hydrostatic tank
+#
+# The error is the mean relative error of the two probe pressures (floor centre, left wall
+# at $H/2$) against $\rho_0 g\,(H-y)$ over the last 2 units of $t\sqrt{g/H}$, plus the
+# largest speed over that window in units of $\sqrt{gH}$ (the columns `err_p`, `err_u`).
+
+# %%
+t0 = time.perf_counter()
+hyd = study.run_study("hydrostatic", OUT / "hydrostatic", sweeps=("all",), workers=WORKERS,
+                      quick=FAST, log=print)
+print(f"{len(hyd)} runs in {time.perf_counter() - t0:.1f} s")
+show(hyd, ("param", "value", "H_dx", "steps", "wall_s", "particle_steps_per_s", "err_p", "err_u",
+           "error", "status"))
+fig, ax = plt.subplots(figsize=(7, 4.5))
+study.plot(hyd, ax=ax, title="hydrostatic: error against cost")
+savefig(fig, "09_hydrostatic_pareto")
+sweep_panels(hyd, "09_hydrostatic_sweeps", "hydrostatic")
+
+# %% [markdown]
+# ## Martin & Moyce: the surge front against the experiment
+#
+# Front $Z = x/a$ (largest $x$ of the fluid particles $+\,\Delta x/2$) against Table 2 of
+# Martin & Moyce (1952) for $T = t\sqrt{2g/a} \in [1, 3]$: the mean relative error.
+
+# %%
+t0 = time.perf_counter()
+mm = study.run_study("martin-moyce", OUT / "martin-moyce", sweeps=("resolution",),
+                     workers=WORKERS, quick=FAST, log=print)
+print(f"{len(mm)} runs in {time.perf_counter() - t0:.1f} s")
+show(mm)
+assert all(r["status"] == "ok" for r in mm)
+assert max(float(r["error"]) for r in mm) < 0.15
+
+# %% [markdown]
+# ## The dam break: P1 against the finest run
+#
+# Without an exact solution the reference is the finest run of the resolution sweep
+# (every other parameter at its base value). Peaks are not resolved alike at two
+# resolutions, so both signals are averaged over bins of $0.1$ in $t\sqrt{g/H}$ first; the
+# error is the rms of the difference in units of $\rho_0 g H$. (Full mode only: the
+# reference run at $H/\Delta x = 28$ takes a few minutes.)
+
+# %%
+if not FAST:
+    t0 = time.perf_counter()
+    db = study.run_study("dam-break", OUT / "dam-break", sweeps=("resolution",), workers=WORKERS,
+                         log=print)
+    print(f"{len(db)} runs in {time.perf_counter() - t0:.1f} s")
+    show(db)
+else:
+    print("fast mode: the dam-break sweep runs in the full book (python book/build.py --full)")
+
+# %% [markdown]
+# ## Results are not recomputed
+#
+# Running the same study again reads every row from `study.csv`:
+
+# %%
+t0 = time.perf_counter()
+again = study.run_study("elliptic-drop", OUT / "elliptic-drop", sweeps=("all",), workers=WORKERS,
+                        quick=FAST, log=print)
+dt_again = time.perf_counter() - t0
+print(f"second call: {len(again)} rows in {dt_again:.2f} s")
+assert [r["key"] for r in again] == [r["key"] for r in drop]
+
+# %% [markdown]
+# ## Model only what a scene requires: the stages and their time
+#
+# The driver (`sph_ref.run.simulate`) assembles only the stages a scene needs and
+# `run.json` lists the seconds spent in each stage that ran, and only those:
+# `boundary` (mirroring onto the boundary particles) only with `[[bodies]]`, `probes` only
+# with `[[probes]]`, `free_surface` only with `[output] free_surface = true`, the
+# density-gradient pass inside `rhs` only when $\xi > 0$. Three scenes side by side:
+# the elliptic drop (no bodies, no probes, no detection), still water (a tank and two
+# probes) and the paper's dam break against the obstacle (bodies, nine probes, free-surface
+# detection at every output).
+
+# %%
+def profile(name, H_dx, t_nd, **ov):
+    sc = scene.load(name, H_dx=H_dx, overrides={"output.vtu": False, "output.figures": False, **ov})
+    out = OUT / f"profile-{name}"
+    shutil.rmtree(out, ignore_errors=True)
+    run.simulate(sc, backend="fast", t_end=t_nd * sc.t_ref, out=out, threads=1)
+    info = json.loads((out / "run.json").read_text())
+    return info
+
+
+prof = {
+    "elliptic-drop": profile("elliptic-drop", pick(8, 25), pick(0.002, 0.008)),
+    "hydrostatic": profile("hydrostatic", pick(8, 20), pick(0.5, 2.0)),
+    "dam-break-obstacle": profile("dam-break-obstacle", pick(8, 20), pick(0.3, 1.0),
+                                  **{"output.every": pick(0.05, 0.15965)}),
+}
+stages = ["rhs", "boundary", "probes", "free_surface", "checks", "integrate", "output"]
+rows = []
+for name, info in prof.items():
+    st = info["stages"]
+    tot = sum(st.values())
+    rows.append([name, info["particles"]["fluid"], info["particles"]["boundary"], info["steps"]]
+                + [f"{100 * st[s] / tot:.1f}%" if s in st else "-" for s in stages])
+print(table(rows, ["scene", "fluid", "boundary", "steps"] + stages))
+
+fig, ax = plt.subplots(figsize=(8, 3))
+left = np.zeros(len(prof))
+for k, s in enumerate(stages):
+    v = np.array([info["stages"].get(s, 0.0) / sum(info["stages"].values()) for info in prof.values()])
+    ax.barh(list(prof), v, left=left, label=s, color=f"C{k}")
+    left += v
+ax.set_xlabel("fraction of the run's stage time")
+ax.legend(fontsize=7, ncol=4, loc="lower center", bbox_to_anchor=(0.5, 1.0))
+savefig(fig, "09_stage_profile")
+
+assert set(prof["elliptic-drop"]["stages"]).isdisjoint({"boundary", "probes", "free_surface"})
+assert {"boundary", "probes"} <= set(prof["hydrostatic"]["stages"])
+assert "free_surface" not in prof["hydrostatic"]["stages"]
+assert {"boundary", "probes", "free_surface"} <= set(prof["dam-break-obstacle"]["stages"])
+
+# %% [markdown]
+# A scene without bodies or free-surface output spends nothing on them: those stages do
+# not even appear in its `run.json`. In the paper's case the boundary stage (MLS
+# interpolation at every boundary node, each RK stage) costs a sizeable fraction of
+# `rhs`, because there are about twice as many boundary particles as fluid particles at
+# this resolution (four layers along 30 H of walls against a 3 H x 2.4 H column); the
+# fraction falls as $H/\Delta x$ grows (walls scale like $H/\Delta x$, the fluid like its
+# square). Free-surface detection runs only at output times, so its share is small
+# whatever its cost per call (chapter 05 measures that cost against one interaction pass).
+# The `probes` (MLS at nine wall points every step) and `checks` (NaN, density range,
+# domain and the point-in-body test of every particle each step) are visible at this
+# small size and become negligible as the particle count grows.
