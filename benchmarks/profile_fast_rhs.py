@@ -6,7 +6,9 @@ shared machine), one thread, on the ``sph bench`` block:
   build      counting-sort cell list (cells of 3h/NSUB) + x-sort inside cells
   copy       sources copied into cell order (structure of arrays)
   windows    per target and row, the x-window of sources that can be within 3h
-  grad       MLS density gradient pass (nine moment sums per pair, 3x3 solve)
+             (alone: what it costs when xi = 0)
+  grad+win   MLS density gradient pass (nine moment sums per pair, 3x3 solve),
+             which also fills the windows when it runs
   main       the fused eq. 4-5 pass (continuity, delta, pressure, viscosity,
              anti-clumping, XSPH)
   rhs        the whole public call (includes the NumPy wrapper work)
@@ -69,7 +71,8 @@ def main(N=80000):
         "build": build,
         "copy": copy,
         "windows": lambda: operators._windows(X0, X1, FL, cs, org, ncx, ncy, ic, h, NSUB),
-        "grad": lambda: operators._grad_pass(X0, X1, RH, VV, FL, G0, G1, BAD, WIN, h, 0),
+        "grad+win": lambda: operators._grad_pass(X0, X1, RH, VV, FL, G0, G1, BAD, WIN, cs, org, ncx,
+                                                 ncy, ic, h, 0, NSUB),
         "main": lambda: scheme._main_pass(X0, X1, U0, U1, RH, P, VV, G0, G1, DM, FL, o, WIN, n, h,
                                           phys.c0, phys.rho0, phys.alpha, phys.xi, phys.chi,
                                           phys.epsilon, phys.L, 0.0, -9.81),

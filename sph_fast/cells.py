@@ -334,8 +334,8 @@ def x_window(X0, cell_start, row, cx0, cx1, px, py, cy, origin, inv_cell, R):
 
     The window is widened by a relative 1e-9 (and dy shrunk by 1e-7 cell) so that
     round-off never drops a pair; the exact cut is still r2 <= r2_cut(h). The ends are
-    found inside the cells that hold px -+ w (the cell index is monotone in x), by a
-    short linear scan: a cell holds a handful of sources.
+    found inside the cells that hold px -+ w (the cell index is monotone in x) by a
+    branch-free count over those two cells: a cell holds a handful of sources.
     """
     cell = 1.0 / inv_cell
     y0 = origin[1] + cy * cell
@@ -346,8 +346,6 @@ def x_window(X0, cell_start, row, cx0, cx1, px, py, cy, origin, inv_cell, R):
     w = np.sqrt(w2) * (1.0 + 1e-9) + 1e-9 * R
     lo_x = px - w
     hi_x = px + w
-    qa = cell_start[row + cx0]
-    qb = cell_start[row + cx1 + 1]
     fa = (lo_x - origin[0]) * inv_cell
     fb = (hi_x - origin[0]) * inv_cell
     ca = cx0
@@ -356,10 +354,18 @@ def x_window(X0, cell_start, row, cx0, cx1, px, py, cy, origin, inv_cell, R):
     cb = cx1
     if fb < cx1:
         cb = max(np.int64(np.floor(fb)), cx0)
-    lo = max(cell_start[row + ca], qa)
-    while lo < qb and X0[lo] < lo_x:
-        lo += 1
-    hi = min(cell_start[row + cb + 1], qb)
-    while hi > lo and X0[hi - 1] > hi_x:
-        hi -= 1
+    # sources before cell ca are < lo_x and after cell cb are > hi_x (monotone cell
+    # index); inside those two cells count, branch-free, how many fall short
+    a0 = cell_start[row + ca]
+    a1 = cell_start[row + ca + 1]
+    lo = a0
+    for q in range(a0, a1):
+        lo += 1 if X0[q] < lo_x else 0
+    b0 = cell_start[row + cb]
+    b1 = cell_start[row + cb + 1]
+    hi = b0
+    for q in range(b0, b1):
+        hi += 1 if X0[q] <= hi_x else 0
+    if hi < lo:
+        hi = lo
     return lo, hi

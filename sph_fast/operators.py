@@ -245,30 +245,35 @@ def mls_interpolate(points, x, f, V, h: float):
 NSUB = 2
 
 
+@njit(cache=True, inline="always")
+def _target_windows(k, X0, X1, WIN, cell_start, origin, ncx, ncy, inv_cell, R, nsub):
+    """Fill WIN[k, r] = [lo, hi): per row r of target k's cell block, the x-window of the
+    cell-sorted sources that can lie within R (cells.x_window); absent rows stay (0, 0)."""
+    cy0, cy1, cx0, cx1 = cells.row_ranges_sub(X0[k], X1[k], cell_start, origin, ncx, ncy,
+                                              inv_cell, nsub)
+    r = 0
+    for cy in range(cy0, cy1 + 1):
+        row = cy * ncx
+        lo, hi = cells.x_window(X0, cell_start, row, cx0, cx1, X0[k], X1[k], cy, origin,
+                                inv_cell, R)
+        WIN[k, r, 0] = lo
+        WIN[k, r, 1] = hi
+        r += 1
+
+
 @njit(cache=True, parallel=True)
 def _windows(X0, X1, FL, cell_start, origin, ncx, ncy, inv_cell, h, nsub):
-    """Per target (FL[k] = 1) and per row of its cell block, the x-window [lo, hi) of the
-    cell-sorted sources that can lie within 3h (cells.x_window); (0, 0) for absent rows.
+    """The x-windows WIN (ns, 2 nsub + 1, 2) of every target (FL[k] = 1), see _target_windows.
 
-    Computed once per rhs and shared by the density-gradient pass and the main pass.
+    Computed once per rhs and shared by the passes (the density-gradient pass fills
+    them itself when it runs, :func:`_grad_pass`).
     """
     ns = X0.shape[0]
-    nr = 2 * nsub + 1
     R = SUPPORT * h
-    WIN = np.zeros((ns, nr, 2), dtype=np.int64)
+    WIN = np.zeros((ns, 2 * nsub + 1, 2), dtype=np.int64)
     for k in prange(ns):
-        if FL[k] == 0:
-            continue
-        cy0, cy1, cx0, cx1 = cells.row_ranges_sub(X0[k], X1[k], cell_start, origin, ncx, ncy,
-                                                  inv_cell, nsub)
-        r = 0
-        for cy in range(cy0, cy1 + 1):
-            row = cy * ncx
-            lo, hi = cells.x_window(X0, cell_start, row, cx0, cx1, X0[k], X1[k], cy, origin,
-                                    inv_cell, R)
-            WIN[k, r, 0] = lo
-            WIN[k, r, 1] = hi
-            r += 1
+        if FL[k] != 0:
+            _target_windows(k, X0, X1, WIN, cell_start, origin, ncx, ncy, inv_cell, R, nsub)
     return WIN
 
 
@@ -296,8 +301,12 @@ def _eq3_gradient(k, X0, X1, RH, VV, WIN, h):
 
 
 @njit(cache=True, parallel=True, fastmath=FASTMATH, error_model="numpy")
-def _grad_pass(X0, X1, RH, VV, FL, G0, G1, BAD, WIN, h, kind):
+def _grad_pass(X0, X1, RH, VV, FL, G0, G1, BAD, WIN, cell_start, origin, ncx, ncy, inv_cell,
+               h, kind, nsub):
     """<grad rho> of psi (eq. 5) at the fluid sources (FL[k] = 1) of the cell-sorted arrays.
+
+    Also fills the x-windows WIN of each target (the integer work overlaps the
+    floating-point work of the sums).
 
     Twin of sph_ref.operators.density_gradient over [fluid; boundary], self included.
     kind 0: linear MLS (fallback eq. 3 where the h-scaled det <= DET_MLS_MIN);
@@ -311,9 +320,12 @@ def _grad_pass(X0, X1, RH, VV, FL, G0, G1, BAD, WIN, h, kind):
     inv_h = 1.0 / h
     inv_h2 = inv_h * inv_h
     cg = -2.0 * inv_h2 * nrm          # W'(r)/r = cg exp(-r^2/h^2)
+    R = SUPPORT * h
     for k in prange(ns):
         if FL[k] == 0:
             continue
+        # the x-windows of this target, kept in WIN for the main pass of sph_fast.scheme
+        _target_windows(k, X0, X1, WIN, cell_start, origin, ncx, ncy, inv_cell, R, nsub)
         xi_ = X0[k]
         yi_ = X1[k]
         rhoi = RH[k]
@@ -414,8 +426,9 @@ def _density_gradient(xs, rs, Vs, n, h, kind, nsub):
     G0 = np.zeros(ns)
     G1 = np.zeros(ns)
     BAD = np.zeros(ns, dtype=np.int8)
-    WIN = _windows(X0, X1, FL, cell_start, origin, ncx, ncy, inv_cell, h, nsub)
-    _grad_pass(X0, X1, RH, VV, FL, G0, G1, BAD, WIN, h, kind)
+    WIN = np.zeros((ns, 2 * nsub + 1, 2), dtype=np.int64)
+    _grad_pass(X0, X1, RH, VV, FL, G0, G1, BAD, WIN, cell_start, origin, ncx, ncy, inv_cell, h,
+               kind, nsub)
     g = np.empty((n, 2))
     bad = np.empty(n, dtype=np.bool_)
     for k in prange(ns):

@@ -160,9 +160,12 @@ def _rhs_core(xs, us, rs, ps, Vs, gb, n, h, c0, rho0, alpha, xi, chi, eps, L, fx
         if not fl and xi != 0.0:
             G0[k] = gb[j - n, 0]
             G1[k] = gb[j - n, 1]
-    WIN = _windows(X0, X1, FL, cell_start, origin, ncx, ncy, inv_cell, h, nsub)
-    if xi != 0.0:
-        _grad_pass(X0, X1, RH, VV, FL, G0, G1, BAD, WIN, h, kind)
+    if xi != 0.0:  # the gradient pass also fills the x-windows
+        WIN = np.zeros((ns, 2 * nsub + 1, 2), dtype=np.int64)
+        _grad_pass(X0, X1, RH, VV, FL, G0, G1, BAD, WIN, cell_start, origin, ncx, ncy, inv_cell,
+                   h, kind, nsub)
+    else:
+        WIN = _windows(X0, X1, FL, cell_start, origin, ncx, ncy, inv_cell, h, nsub)
     drho, du, dx = _main_pass(X0, X1, U0, U1, RH, P, VV, G0, G1, DM, FL, order, WIN, n, h, c0,
                               rho0, alpha, xi, chi, eps, L, fx, fy)
     nbad = 0
