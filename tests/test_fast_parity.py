@@ -341,3 +341,23 @@ def test_scene_few_steps_same_state_on_both_backends():
     assert np.abs(a.state.x - b.state.x).max() <= REL * sc.dx
     assert np.abs(a.state.u - b.state.u).max() <= REL * U
     assert np.abs(a.state.rho - b.state.rho).max() <= REL * RHO0
+
+
+def test_bench_writes_table_and_json(tmp_path):
+    """`sph bench` (sph_fast.bench.main) on a tiny size: both files, both backends, sane numbers."""
+    import json
+
+    from sph_fast import bench
+
+    assert bench.main(["--sizes", "300", "--threads", "1", "--repeats", "1", "--no-compile",
+                       "--out", str(tmp_path)]) == 0
+    res = json.loads((tmp_path / "bench.json").read_text())
+    rows = {(r["backend"], r["threads"]): r for r in res["rows"]}
+    assert set(rows) == {("ref", 1), ("fast", 1)}
+    for r in rows.values():
+        # neighbours of the bench lattice (h = 1.33 dx): pi (3h)^2 / dx^2 ~ 50 in the bulk,
+        # fewer at the edges of a 17 x 18 block
+        # a step is four rhs: compare CPU times (wall times suffer from the shared machine)
+        assert 20 < r["neighbours"] < 50 and r["rhs_s"] > 0 and r["step_cpu_s"] > r["rhs_cpu_s"]
+    assert "| N | neighbours |" in (tmp_path / "bench.md").read_text()
+    assert bench.main(["--sizes", "abc", "--out", str(tmp_path)]) == 2
