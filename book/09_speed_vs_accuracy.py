@@ -66,27 +66,32 @@ def show(rows, cols=("param", "value", "H_dx", "steps", "wall_s", "particle_step
 
 
 def sweep_panels(rows, name, title):
-    """Error (left axis) and cost (right axis) against the value, one panel per sweep."""
+    """Per sweep (columns): the error (top row) and the wall time (bottom row) against the
+    value; rows share their y axis, so the columns compare directly. Unstable: red x."""
     params = list(dict.fromkeys(r["param"] for r in rows))
-    fig, axes = plt.subplots(1, len(params), figsize=(3.0 * len(params), 3.0), squeeze=False)
-    for ax, p in zip(axes[0], params):
+    fig, axes = plt.subplots(2, len(params), figsize=(2.6 * len(params), 4.4), squeeze=False,
+                             sharey="row")
+    for k, p in enumerate(params):
         sel = [r for r in rows if r["param"] == p]
-        lab = [r["value"] for r in sel]
-        err = [float(r["error"]) if r["status"] == "ok" else np.nan for r in sel]
-        cost = [float(r["wall_s"]) if r["wall_s"] not in ("", "nan") else np.nan for r in sel]
-        k = np.arange(len(sel))
-        ax.bar(k, err, color="C0")
-        for kk, r in zip(k, sel):
-            if r["status"] != "ok":
-                ax.text(kk, 0, "unstable", rotation=90, ha="center", va="bottom", color="C3", fontsize=8)
-        ax.set_xticks(k, lab, rotation=45, fontsize=7)
-        ax.set_title(p, fontsize=9)
-        ax.set_yscale("log")
-        ax2 = ax.twinx()
-        ax2.plot(k, cost, "o-", color="C1", ms=4)
-        ax2.tick_params(labelsize=7, colors="C1")
-    axes[0, 0].set_ylabel("error (bars)")
-    fig.suptitle(f"{title}: error (bars, log) and wall time in s (orange)", fontsize=10)
+        x = np.arange(len(sel))
+        okm = np.array([r["status"] == "ok" for r in sel])
+        err = np.array([float(r["error"]) if r["status"] == "ok" else np.nan for r in sel])
+        cost = np.array([float(r["wall_s"]) if r["wall_s"] not in ("", "nan") else np.nan for r in sel])
+        axes[0, k].plot(x, err, "o-", color="C0")
+        axes[1, k].plot(x, cost, "s-", color="C1")
+        for kk in np.flatnonzero(~okm):
+            axes[0, k].annotate("unstable", (kk, 0.5), xycoords=("data", "axes fraction"),
+                                color="C3", rotation=90, ha="center", fontsize=8)
+        axes[0, k].set_title(p, fontsize=9)
+        axes[1, k].set_xticks(x, [r["value"] for r in sel], rotation=45, fontsize=7)
+        axes[0, k].set_xticks(x, [""] * len(x))
+        for ax in axes[:, k]:
+            ax.set_xlim(-0.5, len(sel) - 0.5)
+    axes[0, 0].set_yscale("log")
+    axes[1, 0].set_yscale("log")
+    axes[0, 0].set_ylabel("error")
+    axes[1, 0].set_ylabel("wall time (s)")
+    fig.suptitle(title, fontsize=10)
     fig.tight_layout()
     savefig(fig, name)
 
