@@ -202,6 +202,10 @@ def targets(rows) -> dict:
         n = n20[0]
         sp = _get(rows, n, "ref")["step_s"] / _get(rows, n, "fast", tmax)["step_s"]
         out["speedup_step_20k"] = {"value": sp, "target": 50.0, "met": sp >= 50.0, "threads": tmax}
+        # the same in CPU time with one thread each (robust on a shared machine)
+        sc = _get(rows, n, "ref")["step_cpu_s"] / _get(rows, n, "fast", 1)["step_cpu_s"]
+        out["speedup_step_20k_cpu_1thread"] = {"value": sc, "target": 50.0, "met": sc >= 50.0,
+                                               "threads": 1}
     # per-particle cost flat within 25% from 20k to 320k
     big = [n for n in sizes if n >= 15000]
     if len(big) >= 2:
@@ -209,6 +213,10 @@ def targets(rows) -> dict:
         spread = max(c) / min(c) - 1.0
         out["per_particle_flatness"] = {"value": spread, "target": 0.25, "met": spread <= 0.25,
                                         "sizes": big, "threads": tmax}
+        c = [_get(rows, n, "fast", 1)["step_cpu_s"] / n for n in big]
+        spread = max(c) / min(c) - 1.0
+        out["per_particle_flatness_cpu_1thread"] = {"value": spread, "target": 0.25,
+                                                    "met": spread <= 0.25, "sizes": big, "threads": 1}
     # 2 threads >= 1.7x 1 thread (on the largest size)
     if tmax >= 2 and sizes:
         n = sizes[-1]
@@ -219,6 +227,9 @@ def targets(rows) -> dict:
         n = sizes[-1]
         v = _get(rows, n, "fast", tmax)["ns_per_pair"]
         out["ns_per_pair"] = {"value": v, "target": 10.0, "met": v <= 10.0, "N": n, "threads": tmax}
+        v = _get(rows, n, "fast", 1)["cpu_ns_per_pair"]
+        out["ns_per_pair_cpu_1thread"] = {"value": v, "target": 10.0, "met": v <= 10.0, "N": n,
+                                          "threads": 1}
     return out
 
 
@@ -244,15 +255,21 @@ def markdown(res: dict) -> str:
     for r in res["rows"]:
         ref = _get(res["rows"], r["N"], "ref")
         sp = f"{ref['step_s'] / r['step_s']:.0f}x" if ref and r["backend"] == "fast" else ""
+        if ref and r["backend"] == "fast" and r["threads"] == 1:
+            sp += f" (CPU {ref['step_cpu_s'] / r['step_cpu_s']:.0f}x)"
         L.append(f"| {r['N']} | {r['neighbours']:.1f} | {r['backend']} | {r['threads']} | "
                  f"{r['rhs_s'] * 1e3:.1f} | {r['step_s'] * 1e3:.1f} | {r['us_per_particle_step']:.2f} | "
                  f"{r['ns_per_pair']:.1f} | {r['cpu_ns_per_pair']:.1f} | {sp} |")
     L += ["", "## Targets (issue 3 item 5)", "", "| target | measured | goal | met |", "|---|---:|---:|---|"]
-    names = {"speedup_step_20k": "fast / ref per step at 20k", "per_particle_flatness":
-             "per-particle cost spread 20k-320k", "threads_2_vs_1": "2 threads vs 1",
-             "ns_per_pair": "ns per directed pair per rhs"}
+    names = {"speedup_step_20k": "fast / ref per step at 20k (wall, most threads)",
+             "speedup_step_20k_cpu_1thread": "fast / ref per step at 20k (CPU, 1 thread each)",
+             "per_particle_flatness": "per-particle cost spread 20k-320k (wall)",
+             "per_particle_flatness_cpu_1thread": "per-particle cost spread 20k-320k (CPU, 1 thread)",
+             "threads_2_vs_1": "2 threads vs 1 (wall, largest N)",
+             "ns_per_pair": "ns per directed pair per rhs (wall, most threads)",
+             "ns_per_pair_cpu_1thread": "ns per directed pair per rhs (CPU, 1 thread)"}
     for k, v in res["targets"].items():
-        goal = ("<= " if k in ("per_particle_flatness", "ns_per_pair") else ">= ") + f"{v['target']:g}"
+        goal = ("<= " if k.startswith(("per_particle", "ns_per_pair")) else ">= ") + f"{v['target']:g}"
         L.append(f"| {names[k]} | {v['value']:.3g} | {goal} | {'yes' if v['met'] else 'no'} |")
     return "\n".join(L) + "\n"
 
