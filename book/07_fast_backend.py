@@ -20,7 +20,6 @@
 # *gather*, how the two backends are kept identical, and what it costs.
 
 # %%
-import time
 
 import matplotlib.pyplot as plt
 import numba
