@@ -151,7 +151,7 @@ print(table([[f"{a:.2f}", f"{b:.2e}", f"{c:.2e}"] for a, b, c in zip(jitters, ji
 # $h/\Delta x = 1.33$. The floor of $10^{-5}$..$4\times10^{-5}$ seen from $h/\Delta x\approx 1.1$
 # on comes from the cut-off at $3h$ instead: there $W'$ jumps, and a lattice sum of a
 # function with a kink converges only algebraically. At
-# $h/\Delta x \approx 0.6$ the sum is off by several per cent: that is why SPH needs
+# $h/\Delta x \approx 0.6$ the sum is off by about 10 %: that is why SPH needs
 # $h$ well above $\Delta x$.
 #
 # Disorder is far more important than $h/\Delta x$: with the particles jittered by

@@ -137,7 +137,7 @@ vtu = false
 tmp = Path(tempfile.mkdtemp(prefix="sph_book04_"))
 (tmp / "still-disc.toml").write_text(STILL)
 
-still_hdx, still_steps = pick(6, 15), pick(300, 2000)
+still_hdx, still_steps = pick(6, 10), pick(300, 1500)
 cfls = pick([1.0, 2.0, 2.5, 3.0, 3.5, 4.0], [1.0, 1.5, 2.0, 2.5, 2.75, 3.0, 3.1, 3.2, 3.3, 3.5, 4.0])
 still = []
 for cfl in cfls:
@@ -157,9 +157,11 @@ print(f"largest stable CFL measured: {cfl_stable_max}; smallest unstable: "
       f"{min(unstable_cfls) if unstable_cfls else 'none'}")
 
 # %% [markdown]
-# The measured limit agrees with the linear prediction: runs are stable up to CFL 3.0 and
-# blow up a little above — in the full-mode runs between 3.1 and 3.3, after some hundreds
-# of steps, since just past the limit the growth factor per step is barely above one. The
+# The measured limit agrees with the linear prediction: runs are stable up to CFL 3.0 (fast
+# mode, 300 steps) or 3.1 (full mode, 1500 steps) and blow up a little above — in the
+# full-mode runs at CFL 3.2 after about 600 steps, since just past the limit the growth
+# factor per step is barely above one. That is 95 % of the linear prediction; the free
+# surface, the disorder and the $\delta$, viscous and anti-clumping terms make up the rest. The
 # project's scenes use CFL = 1.0, a safety factor of three, which also covers the flows
 # with violent free-surface motion where $|\mathbf u|_{max}$ and the particle disorder
 # change quickly.
@@ -275,7 +277,8 @@ for n in res_list:
     wall = time.perf_counter() - t0
     runs[n] = (ts, a, b, res, x0, s)
     conv.append((n, len(x0), res.steps, wall / res.steps * 1e3, a[-1] / a_ode(res.t) - 1, b[-1] / b_ode(res.t) - 1))
-print(f"elliptic drop at t = {ODE_T} s, h = 1.33 dx, fast backend, threads = {THREADS or 'numba default'}:")
+import numba
+print(f"elliptic drop at t = {ODE_T} s, h = 1.33 dx, fast backend, {numba.get_num_threads()} numba thread(s):")
 print(table([[n, N, st, f"{ms:.1f}", f"{ea:+.4f}", f"{eb:+.4f}"] for n, N, st, ms, ea, eb in conv],
             ["R/dx", "particles", "steps", "ms/step", "a/a_ode - 1", "b/b_ode - 1"]))
 
