@@ -10,11 +10,13 @@
 
 How it is fast (one :func:`rhs` call = a few NumPy copies + one njit call):
 
-* one cell list (sph_fast.cells) over the sources [fluid; boundary] per call,
-  shared by the density-gradient pass and the main pass;
-* the sources are copied into cell order, so the three index ranges of a
-  neighbour visit read contiguous memory; outputs are written back at the
-  original index (each target writes only its own row);
+* one cell list (sph_fast.cells, cells of 3h/NSUB, x-sorted inside) over the
+  sources [fluid; boundary] per call, and one set of x-windows per target
+  (sph_fast.cells.x_window), shared by the density-gradient pass and the main
+  pass: about 1.4 candidates are examined per real pair;
+* the sources are copied into cell order, so each row of a neighbour visit
+  reads contiguous memory; outputs are written back at the original index
+  (each target writes only its own row);
 * every term of eq. 5 is fused in one pair loop, W and grad W share one
   exp(-r^2/h^2), and exp(-8 r^2/h^2) of F_ij is that exp to the 8th power
   (three squarings), so a pair costs one exp, itself a polynomial
@@ -22,7 +24,9 @@ How it is fast (one :func:`rhs` call = a few NumPy copies + one njit call):
 * the inner loops are branch-free: the support cut r <= 3h is the exact
   mask r^2 <= T (sph_fast.cells.r2_cut) applied to V_j, and a zero
   coefficient zeroes its term (0 * finite = 0; the density-gradient pass is
-  skipped entirely when xi = 0);
+  skipped entirely when xi = 0); error_model="numpy" removes the
+  zero-divisor check of the guarded 1/|r|^2, which otherwise blocks
+  vectorisation;
 * ``prange`` over targets with private accumulators (a gather, no atomics):
   bitwise the same result for any number of threads.
 """
