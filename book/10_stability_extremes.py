@@ -39,7 +39,6 @@ from sph_fast import scheme as fast_scheme
 from sph_ref import analysis, io, run, scene, study
 from sph_ref import scheme as ref_scheme
 from sph_ref.kernel import SUPPORT, W
-from sph_ref.neighbors import pairs
 
 OUT = BOOK / "_build" / "stability"
 shutil.rmtree(OUT, ignore_errors=True)
@@ -78,9 +77,6 @@ for k, (ph, rho_, v) in cases.items():
         u = np.array([[v / 2, 0.0], [-v / 2, 0.0]])
         rho = np.full(2, rho_)
         for b, f in RHS.items():
-            if b == "ref" and len(pairs(x, ph.h)) == 0:
-                acc[k][b].append(0.0)  # sph_ref: no pair at all (see the note in the summary)
-                continue
             _, du, _, _ = f(x, u, rho, rho * DX * DX, ph)
             acc[k][b].append(du[0, 0])
 for k in acc:
@@ -120,17 +116,18 @@ print("anti-clumping pushes particle 0 away (to -x) for 0 < r < 3h:",
 # Then a thousand random configurations (80 in fast mode) of the kind that break SPH codes: clusters of 1-8
 # particles with spreads from 0 (exact duplicates) through $10^{-9}h$ to $h$, densities
 # $0.5$-$2\rho_0$, speeds up to $10c_0$, both density-gradient kinds. Every result must be
-# finite; the fast backend must agree with the reference.
+# finite on both backends, and the two must agree.
 
 # %%
 ph_g = dataclasses.replace(PHYS0, g=(0.0, -9.81))
-drho, du, dx_, info = fast_scheme.rhs(np.array([[0.3, 0.7]]), np.array([[1.0, 2.0]]),
-                                      np.array([1010.0]), np.array([10.0]), ph_g)
-print("isolated particle (fast): drho", drho, "du", du, "dx", dx_, info)
-assert drho[0] == 0 and np.allclose(du, [[0, -9.81]]) and info["grad_fallback"] == 1
+for b, f in RHS.items():
+    drho, du, dx_, info = f(np.array([[0.3, 0.7]]), np.array([[1.0, 2.0]]),
+                            np.array([1010.0]), np.array([10.0]), ph_g)
+    print(f"isolated particle ({b}): drho", drho, "du", du, "dx", dx_, info)
+    assert drho[0] == 0 and np.allclose(du, [[0, -9.81]]) and info["grad_fallback"] == 1
 
 rng = np.random.default_rng(7)
-n_cfg, n_bad, n_cmp, worst = pick(80, 1000), 0, 0, 0.0
+n_cfg, n_bad, worst = pick(80, 1000), 0, 0.0
 t0 = time.perf_counter()
 for trial in range(n_cfg):
     k = rng.integers(1, 6)
@@ -145,13 +142,12 @@ for trial in range(n_cfg):
     ph = dataclasses.replace(PHYS0, grad_kind=str(rng.choice(["mls", "renorm"])))
     out_f = fast_scheme.rhs(x, u, rho, rho * DX * DX, ph)
     n_bad += not all(np.isfinite(a).all() for a in out_f[:3])
-    if len(np.unique(pairs(x, ph.h).i)) == n:          # every particle has a neighbour
-        out_r = ref_scheme.rhs(x, u, rho, rho * DX * DX, ph)
-        for a, b in zip(out_r[:3], out_f[:3]):
-            worst = max(worst, float(np.abs(a - b).max() / (np.abs(a).max() + 1.0)))
-        n_cmp += 1
+    out_r = ref_scheme.rhs(x, u, rho, rho * DX * DX, ph)
+    n_bad += not all(np.isfinite(a).all() for a in out_r[:3])
+    for a, b in zip(out_r[:3], out_f[:3]):
+        worst = max(worst, float(np.abs(a - b).max() / (np.abs(a).max() + 1.0)))
 print(f"{n_cfg} extreme configurations in {time.perf_counter() - t0:.1f} s: {n_bad} with a "
-      f"non-finite result; {n_cmp} compared with sph_ref, largest relative difference {worst:.2g}")
+      f"non-finite result (either backend); ref against fast: largest relative difference {worst:.2g}")
 assert n_bad == 0 and worst < 1e-7
 
 # %% [markdown]
@@ -461,7 +457,6 @@ assert DMAX[-1] < DMAX_BOUND
 # | float32 far from 0 | degrades once ulp(X) is a few % of dx | `test_float32_*` |
 # | long still water | speeds ~$10^{-3}\sqrt{gH}$, slow creep of the lattice | `test_still_water_short_run_drift` (short), here (long) |
 #
-# One defect found on the way: `sph_ref.scheme.rhs` raises `ValueError` when some
-# particle has no neighbour at all (`sph_ref.operators.gather` cannot reshape an empty
-# pair list with trailing dimensions); the fast backend handles it. The test is marked
-# as a strict expected failure until the reference is fixed.
+# One defect was found on the way and fixed: `sph_ref.scheme.rhs` raised `ValueError`
+# when a particle had no neighbour at all (`sph_ref.operators.gather` could not reshape an
+# empty pair list); the isolated-particle test and the random clusters above cover it.

@@ -24,19 +24,6 @@ PHYS0 = ref_scheme.Physics(h=1.33 * H, c0=20.0, rho0=1000.0, g=(0.0, 0.0))
 RHS = {"ref": ref_scheme.rhs, "fast": fast_scheme.rhs}
 NOOUT = {"output.figures": False, "output.vtu": False, "output.snapshots": False}
 
-# sph_ref.operators.gather cannot reshape an empty pair list with trailing dimensions
-# (term.reshape(0, -1) is ambiguous): sph_ref.scheme.rhs raises ValueError for a particle
-# with no neighbour at all. Reported to the owner; strict, so the fix shows up here.
-REF_NO_PAIRS = pytest.mark.xfail(strict=True, raises=ValueError,
-                                 reason="sph_ref.operators.gather: empty pair list (reported)")
-
-
-def _has_lone(x, h) -> bool:
-    """True when some particle has no neighbour (sph_ref.scheme.rhs then hits the bug)."""
-    from sph_ref.neighbors import pairs
-    return len(np.unique(pairs(x, h).i)) < len(x)
-
-
 def _rhs(name, *a):
     drho, du, dx, info = RHS[name](*a)
     return np.asarray(drho), np.asarray(du), np.asarray(dx), info
@@ -66,7 +53,7 @@ def test_coincident_particles_are_finite_and_feel_no_mutual_force(name):
     assert np.allclose(dx, expect, rtol=1e-12, atol=1e-12)
 
 
-@pytest.mark.parametrize("name", [pytest.param("ref", marks=REF_NO_PAIRS), "fast"])
+@pytest.mark.parametrize("name", ["ref", "fast"])
 def test_isolated_particle_falls_freely(name):
     # no neighbour: no pressure, no diffusion, no XSPH; the density gradient falls back
     # (the MLS moment matrix of a lone particle is singular) and that fallback is counted
@@ -91,8 +78,7 @@ def test_two_particles_conserve_momentum_and_agree(r, ang, u, rho):
     u = np.array(u, float).reshape(2, 2)
     rho = np.array(rho, float)
     m = rho * H * H
-    out = {k: _rhs(k, x, u, rho, m, PHYS0) for k in RHS
-           if not (k == "ref" and _has_lone(x, PHYS0.h))}  # REF_NO_PAIRS
+    out = {k: _rhs(k, x, u, rho, m, PHYS0) for k in RHS}
     for drho, du, dx, _ in out.values():
         assert np.isfinite(drho).all() and np.isfinite(du).all() and np.isfinite(dx).all()
         # pairwise antisymmetric forces (DESIGN.md section 3): sum m du = 0 to round-off
@@ -100,8 +86,6 @@ def test_two_particles_conserve_momentum_and_agree(r, ang, u, rho):
         assert np.abs((m[:, None] * du).sum(0)).max() <= 1e-12 * scale
         if r > SUPPORT * PHYS.h * (1 + 1e-9):     # out of the support: no interaction
             assert np.array_equal(du, np.zeros((2, 2))) and np.array_equal(dx, u)
-    if "ref" not in out:
-        return
     # the two backends agree (the fast one uses a polynomial exp: ~1e-13 relative)
     (a0, a1, a2, _), (b0, b1, b2, _) = out["ref"], out["fast"]
     for a, b in ((a0, b0), (a1, b1), (a2, b2)):
@@ -153,18 +137,14 @@ def test_extreme_configurations_give_finite_rhs(cfg):
     import dataclasses
     x, u, rho, m, kind = cfg
     phys = dataclasses.replace(PHYS, grad_kind=kind)
-    lone = _has_lone(x, phys.h)
     res = {}
     for k, f in RHS.items():
-        if k == "ref" and lone:
-            continue   # sph_ref.operators.gather bug with empty pair lists (see REF_NO_PAIRS)
         drho, du, dx, info = _rhs(k, x, u, rho, m, phys)
         assert np.isfinite(drho).all() and np.isfinite(du).all() and np.isfinite(dx).all(), k
         assert 0 <= info["grad_fallback"] <= len(x)
         res[k] = (drho, du, dx)
-    if len(res) == 2:
-        for a, b in zip(res["ref"], res["fast"]):
-            assert np.allclose(a, b, rtol=1e-7, atol=1e-7 * (np.abs(a).max() + 1.0))
+    for a, b in zip(res["ref"], res["fast"]):
+        assert np.allclose(a, b, rtol=1e-7, atol=1e-7 * (np.abs(a).max() + 1.0))
 
 
 # ---------------------------------------------------------------------------
