@@ -274,7 +274,7 @@ savefig(fig, "05_elliptic_drop")
 # flagged; the surge front and the falling column are.
 
 # %%
-scd = scene.load("dam-break", H_dx=pick(10, 30))
+scd = scene.load("dam-break", H_dx=pick(10, 20))
 tnd = pick(1.0, 2.0)
 t0 = time.perf_counter()
 outd = run.simulate(scd, backend="fast", t_end=tnd * scd.t_ref)
