@@ -378,7 +378,7 @@ assert not (R_[-1, 3] < 3 * R_[0, 2])                      # far away float32 br
 
 # %%
 N_STEPS = pick(1500, 100_000)
-DMAX_BOUND = pick(1.0, 8.0)   # see the discussion below the figure
+DMAX_BOUND = pick(1.0, 6.0)   # measured 0.30 / 3.9 dx (fast / full), see below the figure
 sc = scene.load("hydrostatic", H_dx=6, overrides={
     "output.vtu": False, "output.figures": False, "time.t_end": 1e6,
     "output.every": pick(2.0, 10.0) * 0.31928, "output.probe_every": 0.31928})
@@ -427,20 +427,25 @@ rows = [["max |u|/sqrt(gH), t* > 20", U[late].max() if late.any() else np.nan],
 print(table(rows, ["quantity", "value"]))
 assert res.steps == N_STEPS
 if late.any():
-    assert U[late].max() < 0.02
-    assert np.abs(p1[tp / sc.t_ref > 20]).max() < 0.02
+    assert U[late].max() < 0.02                           # measured 0.0058 / 0.0038
+    assert np.abs(p1[tp / sc.t_ref > 20]).max() < 0.025   # measured 0.0074 / 0.0176
 assert max(RHO) < 0.015
 assert DMAX[-1] < DMAX_BOUND
 
 # %% [markdown]
 # The speeds die out after the start-up wave (the initial lattice is not the discrete
 # equilibrium next to the free surface and the walls) and stay around $10^{-3}\sqrt{gH}$;
-# the pressure at the floor stays within a per cent of $\rho_0gH$. The particles are not
-# frozen, though: they creep. Over $10^5$ steps the median displacement reaches about one
-# particle spacing and the largest a few (the top corners, where the free surface meets
-# the walls), growing roughly linearly in time: a slow rearrangement of the lattice, not
-# an instability (the speeds and the density do not grow). The stated bound
-# (`DMAX_BOUND`) is the measured end value with a margin.
+# the pressure at the floor stays within 2 % of $\rho_0gH$. The particles are not frozen,
+# though: they creep. Measured over $10^5$ steps ($t\sqrt{g/H} = 2212$; 23 min on one
+# thread of the loaded 2-core build machine): largest speed after the start-up
+# $0.004\sqrt{gH}$, P1 within 1.8 %, density deviation never above the hydrostatic
+# $gH/c_0^2 = 1\,\%$; median displacement 0.25 / 0.79 / 0.92 $\Delta x$ at
+# $t\sqrt{g/H}$ = 200 / 1000 / 2212, largest 0.6 / 2.4 / 3.9 $\Delta x$ (the particles next
+# to the top corners, where the free surface meets the walls), levelling off after
+# $t\sqrt{g/H} \approx 1600$. A slow rearrangement of the lattice, not an instability:
+# the speeds and the density do not grow. The stated bounds are these values with a
+# margin: $|u| < 0.02\sqrt{gH}$, $|P1/\rho_0gH - 1| < 2.5\,\%$, largest displacement
+# $< 6\,\Delta x$ after $10^5$ steps.
 #
 # ## Summary
 #

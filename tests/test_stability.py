@@ -332,6 +332,8 @@ def test_still_water_short_run_drift():
     # 0.006 / 0.003 / 0.0015 / 0.013 sqrt(gH) (the start-up wave, damped, then slowly
     # growing noise), largest displacement 0.28 / 0.28 / 0.30 / 0.38 dx, P1 within 0.7 % of
     # rho0 g H throughout. Bounds: twice the worst of these over 4x the tested duration.
+    # (The 10^5-step run, t* = 2212, in chapter 10: |u| < 0.004 sqrt(gH) after the start-up,
+    # P1 within 1.8 %, largest displacement 3.9 dx: a slow creep that levels off.)
     sc = scene.load("hydrostatic", H_dx=6, overrides=dict(NOOUT, **{"time.t_end": 20 * 0.31928}))
     x0 = sc.particles().fluid.x
     res = run.simulate(sc, backend="fast", threads=1)
