@@ -64,7 +64,8 @@ RHS = {"ref": ref_scheme.rhs, "fast": fast_scheme.rhs}
 # * Beyond $3h$ nothing acts.
 
 # %%
-r = np.linspace(0.0, 1.15 * SUPPORT * PHYS0.h, pick(70, 400))
+r = np.unique(np.concatenate([np.linspace(0.0, 0.6, pick(40, 200)),
+                             np.linspace(0.6, 1.15 * SUPPORT, pick(30, 200))])) * PHYS0.h
 cases = {
     "anti-clumping": (dataclasses.replace(PHYS0), 1000.0, 0.0),
     "pressure": (dataclasses.replace(PHYS0, chi=0.0, alpha=0.0), 1000.0 * 1.01, 0.0),
@@ -85,15 +86,15 @@ for k in acc:
     assert np.allclose(a, b, rtol=1e-9, atol=1e-9 * np.abs(a).max())
     assert a[0] == 0.0 and b[0] == 0.0          # coincident: exactly no force
 
-fig, axes = plt.subplots(1, 3, figsize=(12, 3.2))
-for ax, k in zip(axes[:2], ["anti-clumping", "pressure"]):
+fig, axes = plt.subplots(1, 4, figsize=(15, 3.2))
+for ax, k in zip(axes[:3], ["anti-clumping", "pressure", "viscosity"]):
     ax.plot(r / PHYS0.h, acc[k]["fast"], label="fast")
     ax.plot(r / PHYS0.h, acc[k]["ref"], "--", label="ref")
     ax.axvline(SUPPORT, color="0.6", lw=0.8)
     ax.set_title(f"{k}: $a_{{0,x}}$ (m/s$^2$)", fontsize=9)
     ax.set_xlabel("r / h")
     ax.legend(fontsize=8)
-ax = axes[2]
+ax = axes[3]
 q = np.linspace(1e-3, 1.5, 300)
 ax.semilogy(q, ref_scheme.F_clump(q * PHYS0.h, PHYS0.h), label="guarded $F_{ij}$ (code)")
 ax.semilogy(q, np.exp(-8 * q * q) / (q * q), "--", label="unguarded $h^2/r^2\\,e^{-8r^2/h^2}$")
