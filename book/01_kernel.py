@@ -155,7 +155,7 @@ print(table([[f"{a:.2f}", f"{b:.2e}", f"{c:.2e}"] for a, b, c in zip(jitters, ji
 # $h$ well above $\Delta x$.
 #
 # Disorder is far more important than $h/\Delta x$: with the particles jittered by
-# 10 % of $\Delta x$ the sum is off by about 2 % (rms) and up to 6 %, growing linearly with
+# 10 % of $\Delta x$ the sum is off by about 2 % (rms) and up to 6-7 %, growing linearly with
 # the jitter (see the table).
 # This is the error that *renormalisation* and *MLS* (chapter 02) correct for
 # gradients, and the reason the scheme carries the XSPH and anti-clumping terms that

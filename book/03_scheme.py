@@ -129,7 +129,7 @@ savefig(fig, "03_terms")
 #   $\nabla\cdot\mathbf u$. With $\nabla\mathbf u = A_0\,\mathrm{diag}(-1, 1)$ and $M_i \ne I$
 #   near the surface (chapter 02) the continuity term reaches about $0.2\,\rho A_0$ there:
 #   surface particles are compressed or expanded although the flow is incompressible;
-# * the pressure term is off by up to ~40 % of $A_0^2R$: in the symmetric form
+# * the pressure term is off by up to 40-50 % of $A_0^2R$: in the symmetric form
 #   $(p_i+p_j)$ a particle's own pressure pushes it out of the fluid wherever
 #   $\sum_j\nabla_iW_{ij}V_j\ne 0$ (a truncated support). This is the price of exact
 #   momentum conservation, and the reason SPH imposes $p = 0$ at a free surface only weakly;
