@@ -116,34 +116,48 @@ savefig(fig, "09_drop_pareto")
 sweep_panels(drop, "09_drop_sweeps", "elliptic drop")
 
 # %% [markdown]
-# What the drop says (numbers in the table above; the full book uses $R/\Delta x = 16$,
-# $A_0 t = 0.8$):
+# What the drop says. Measured in the full book ($R/\Delta x = 16$ base, to $A_0t = 0.8$,
+# one thread per run on the loaded 2-core build machine; the fast mode runs a much smaller
+# drop to $A_0t = 0.2$ only, where the picture is similar but the numbers are not these):
 #
-# * **Resolution** is the only knob that buys accuracy here, and it is expensive: the
-#   error falls roughly like $\Delta x$ (the free-surface layer of the symmetric pressure
-#   form, tests/test_elliptic_drop.py) while the cost grows like $(H/\Delta x)^3$
-#   (particles $\times$ steps).
-# * **CFL** is nearly free accuracy-wise up to the stability limit (about 3 for RK4 on this
-#   flow; 4 blows up), so the cost falls as 1/CFL: the cheap end of the Pareto front.
-# * **c0**: a lower sound speed is cheaper ($\Delta t \propto 1/c_0$) and here even more
-#   accurate, because $\alpha h c_0$ and $\xi h c_0$ (viscosity, diffusion) grow with
-#   $c_0$; the price is compressibility, $\delta\rho/\rho_0 \sim (U/c_0)^2$.
-# * **float32 storage** changes the semi-axes in the 5th-7th digit: invisible next to the
-#   discretisation error for a drop at the origin.
-# * **grad** (MLS or renormalised) and the **terms** change the error a little on this
-#   smooth, short flow; they matter for stability over long runs (chapter 10).
+# | sweep | error | wall time |
+# |---|---|---|
+# | $R/\Delta x$ = 8 / 11.3 / 16 / 22.6 | 3.1 / 3.2 / 3.0 / 2.8 % | 0.5 / 1.4 / 4.1 / 11.9 s |
+# | $c_0/U$ = 3.5 / 7 / 14 / 28 | 3.3 / 2.6 / 3.0 / 4.6 % | 1.7 / 2.4 / 4.1 / 7.9 s |
+# | CFL = 0.5 / 1 / 2 / 3 / 4 | 3.0 % for all stable / **unstable at 4** | 7.5 / 4.1 / 1.9 / 1.1 / - s |
+# | float32 storage, renormalised gradient | 3.0 % (change in the 4th digit) | about the same |
+# | $\delta$ / $\alpha$ / $\chi$ / $\epsilon$ off, all off | 2.4 / 2.8 / 2.3 / 2.6 / 1.9 % | about the same |
+#
+# * **Resolution does not buy accuracy on this measure.** The semi-axis error is ~3 % at
+#   every $R/\Delta x$ from 8 to 22.6 while the cost grows like $(R/\Delta x)^3$
+#   (particles $\times$ steps): the error is the known free-surface layer of the symmetric
+#   pressure form, which makes $a$ too large by 2.5-2.8 % at any resolution
+#   (tests/test_elliptic_drop.py), not a discretisation error that converges.
+# * **CFL is free accuracy up to the stability limit** (3 passes, 4 blows up, chapter 10),
+#   so the cost falls as 1/CFL: the cheap end of the Pareto front is CFL = 3.
+# * **c0** has an optimum: too low and the fluid is compressible,
+#   $\delta\rho/\rho_0 \sim (U/c_0)^2$; too high and it is over-viscous and over-diffused,
+#   because $\alpha h c_0$ and $\xi h c_0$ grow with $c_0$ (and the run costs more,
+#   $\Delta t \propto 1/c_0$).
+# * **Every stabilising term costs accuracy on this smooth, short flow** (all off: 1.9 %):
+#   their benefit is long-run stability and noise control (chapter 10), not accuracy here.
+# * **float32 storage** and the choice of density gradient change the error in the 4th
+#   digit: invisible next to the model error for a drop at the origin.
 
 # %%
 ok = {(r["param"], r["value"]): r for r in drop if r["status"] == "ok"}
 res_rows = sorted((r for r in drop if r["param"] == "H_dx"), key=lambda r: float(r["H_dx"]))
 assert all(r["status"] == "ok" for r in res_rows)
-# the coarsest resolution is the least accurate
-assert float(res_rows[0]["error"]) > float(res_rows[-1]["error"])
+if FAST:   # at A0 t = 0.2 the coarsest drop is the least accurate
+    assert float(res_rows[0]["error"]) > float(res_rows[-1]["error"])
+# at every resolution the error is the few-per-cent surface-layer error, not more
+assert max(float(r["error"]) for r in res_rows) < 0.05
 e64, e32 = float(ok["float", "float64"]["error"]), float(ok["float", "float32"]["error"])
 print(f"float64 error {e64:.6g}, float32 storage {e32:.6g}: difference {abs(e32 - e64):.2g}")
 assert abs(e32 - e64) < 1e-3 * max(e64, 1e-3) + 1e-5
 if not FAST:
-    assert ok.get(("cfl", "3.0")) is not None, "CFL 3 should be stable on the drop"
+    assert ("cfl", "3.0") in ok, "CFL 3 should be stable on the drop"
+    assert ("cfl", "4.0") not in ok, "CFL 4 should be past the limit"
 
 # %% [markdown]
 # ## Still water: the hydrostatic tank

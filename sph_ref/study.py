@@ -207,11 +207,11 @@ def _warm_up(spec: Spec):
         return
     from . import run
     for kind in ("mls", "renorm"):
-        sc = _load(Spec(spec.scene, "", "", 4.0, backend=spec.backend),
-                   {"output.snapshots": False, "physics.grad_kind": kind})
-        try:
+        try:   # a tiny copy of the scene, one step; any failure here only costs timing accuracy
+            sc = _load(Spec(spec.scene, "", "", 6.0, backend=spec.backend),
+                       {"output.snapshots": False, "physics.grad_kind": kind})
             run.simulate(sc, backend=spec.backend, max_steps=1)
-        except run.Unstable:
+        except Exception:  # noqa: BLE001
             pass
     _WARM.add(k)
 
