@@ -15,12 +15,15 @@ dry where no fluid particle lies within 3h) and writes only its own outputs
     rho_b = rho0 + p_b / c0^2
     u_b   = u~ - 2 ((u~ - u_wall).n) n  (free slip)   or   2 u_wall - u~  (no slip)
     grad_rho_b = MLS gradient of rho at the node
+
+The conditioning test follows ``sph_ref.boundary.MIRROR_CONDITION`` (read at every call).
 """
 from __future__ import annotations
 
 import numpy as np
 from numba import njit, prange
 
+import sph_ref.boundary as _ref
 from sph_ref.boundary import build, NLAYERS  # noqa: F401  (geometry: shared, not hot)
 from sph_ref.operators import DET_MLS_MIN
 from sph_ref.scheme import Physics
@@ -32,7 +35,7 @@ from .operators import _f1, _f2, _mls, sym3_adjugate
 
 
 @njit(cache=True, parallel=True)
-def _mirror(xb, node, normal, slip, u_wall, x, u, rho, m, h, c0, rho0, gx, gy):
+def _mirror(xb, node, normal, slip, u_wall, x, u, rho, m, h, c0, rho0, gx, gy, normalised):
     """Mirroring gather (DESIGN section 3): one boundary particle per prange iteration."""
     nf = x.shape[0]
     V = np.empty(nf)
@@ -122,7 +125,8 @@ def _mirror(xb, node, normal, slip, u_wall, x, u, rho, m, h, c0, rho0, gx, gy):
             ub[b, 1] = u_wall[b, 1]
             continue
         i00, i01, i02, i11, i12, i22, det = sym3_adjugate(a00, a01, a02, a11, a12, a22)
-        if det > DET_MLS_MIN:
+        thr = DET_MLS_MIN * a00 * a00 * a00 if normalised else DET_MLS_MIN
+        if det > thr and a00 > 0.0:
             pt = (i00 * sp0 + i01 * sp1 + i02 * sp2) / det
             rt = (i00 * sr0 + i01 * sr1 + i02 * sr2) / det
             ux = (i00 * sx0 + i01 * sx1 + i02 * sx2) / det
@@ -161,11 +165,14 @@ def mirror(bnd: Boundary, x, u, rho, m, phys: Physics, info: dict | None = None)
     if M == 0:
         return bnd.with_fields(np.zeros((0, 2)), np.zeros(0), np.zeros(0), np.zeros((0, 2)))
     g = np.asarray(phys.g, float)
+    cond = _ref.MIRROR_CONDITION
+    if cond not in ("design", "normalised"):
+        raise ValueError(f"MIRROR_CONDITION must be 'design' or 'normalised', got {cond!r}")
     ub, rb, pb, grb, nbad, ndry = _mirror(
         _f2(bnd.x), _f2(bnd.node), _f2(bnd.normal),
         np.ascontiguousarray(bnd.slip, dtype=np.bool_), _f2(bnd.u_wall),
         _f2(x), _f2(u), _f1(rho), _f1(m), float(phys.h), float(phys.c0), float(phys.rho0),
-        float(g[0]), float(g[1]))
+        float(g[0]), float(g[1]), cond == "normalised")
     if info is not None:
         info["mls_fallback"] = int(nbad)
         info["dry"] = int(ndry)

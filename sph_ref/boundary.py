@@ -67,6 +67,17 @@ from .state import Boundary
 NLAYERS = 4
 #: dense samples per ds used to measure offset lengths and find the cuts
 DENSE = 8
+#: conditioning test of the mirroring MLS fit (read at every call, both backends):
+#: "design": Shepard where the h-scaled determinant of the moment matrix A is
+#: <= DET_MLS_MIN (DESIGN section 3, as sph_ref.operators.mls_fit);
+#: "normalised": the same test on A / A_00 (A_00 = sum W V, the fluid's kernel sum at
+#: the node), i.e. det A <= DET_MLS_MIN A_00^3. It is scale-free: a node above a
+#: free surface, whose support is only partly filled, keeps its linear fit (and so
+#: the pressure continued through the surface) while a degenerate cloud (a line of
+#: particles) still falls back. Measured on still water (book chapter 06, report of
+#: issue 5): max |u| over t sqrt(g/H) <= 1.5 drops from 0.035 to 0.014 sqrt(gH) at
+#: H/dx = 30. Off by default (it departs from DESIGN's criterion).
+MIRROR_CONDITION = "design"
 
 
 # ---------------------------------------------------------------------------
@@ -347,10 +358,14 @@ def mirror(bnd: Boundary, x, u, rho, m, phys: Physics, info: dict | None = None)
     V = m / rho
     P = pairs(bnd.node, h, y=x)
     F = np.column_stack([eos(rho, c0, rho0), rho, u])
-    if len(P):
-        val, grad, bad = mls_fit(P, F, V, h, M)
-    else:  # all dry (operators.gather cannot take an empty pair list)
+    if not len(P):  # all dry
         val, grad, bad = np.zeros((M, 4)), np.zeros((M, 4, 2)), np.ones(M, bool)
+    elif MIRROR_CONDITION == "design":
+        val, grad, bad = mls_fit(P, F, V, h, M)
+    elif MIRROR_CONDITION == "normalised":
+        val, grad, bad = _mls_fit_normalised(P, F, V, h, M)
+    else:
+        raise ValueError(f"MIRROR_CONDITION must be 'design' or 'normalised', got {MIRROR_CONDITION!r}")
     dry = np.bincount(P.i, minlength=M) == 0
     p_t, rho_t, u_t = val[:, 0], val[:, 1], val[:, 2:4]
     g = np.asarray(phys.g, float)
@@ -368,6 +383,25 @@ def mirror(bnd: Boundary, x, u, rho, m, phys: Physics, info: dict | None = None)
         info["mls_fallback"] = int((bad & ~dry).sum())
         info["dry"] = int(dry.sum())
     return bnd.with_fields(u_b, rho_b, p_b, gr)
+
+
+def _mls_fit_normalised(P, F, V, h, n):
+    """:func:`sph_ref.operators.mls_fit` (linear MLS, ref. [14]) with the conditioning
+    test on the weight-normalised moment matrix, det A <= DET_MLS_MIN A_00^3
+    (see MIRROR_CONDITION). F is (Ns, k); returns (value (n,k), grad (n,k,2), bad (n,))."""
+    from .kernel import W
+    from .operators import DET_MLS_MIN, gather
+    w = W(P.r, h) * V[P.j]
+    b = np.column_stack([np.ones(len(P)), -P.rij / h])
+    A = gather(P, w[:, None, None] * b[:, :, None] * b[:, None, :], n)
+    rhs = gather(P, (w[:, None] * b)[:, :, None] * F[P.j][:, None, :], n)
+    a00 = A[:, 0, 0]
+    bad = ~(np.linalg.det(A) > DET_MLS_MIN * a00**3) | ~(a00 > 0)
+    c = np.linalg.solve(np.where(bad[:, None, None], np.eye(3), A), rhs)
+    shep = rhs[:, 0, :] / np.where(a00 > 0, a00, 1.0)[:, None]
+    value = np.where(bad[:, None], shep, c[:, 0, :])
+    grad = np.where(bad[:, None, None], 0.0, np.swapaxes(c[:, 1:, :], 1, 2) / h)
+    return value, grad, bad
 
 
 def probe(points, x, rho, m, phys: Physics):

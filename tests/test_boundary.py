@@ -310,6 +310,35 @@ def test_mirror_linear_fields_exact(c, jitter, free, seed):
                                                              & ~_dry(b, x, phys.h)).sum())
 
 
+def test_mirror_normalised_condition():
+    """MIRROR_CONDITION = "normalised": fewer Shepard fallbacks (nodes above the free
+    surface keep their linear fit), still exact for linear fields wherever it fits;
+    a line of particles (degenerate cloud) still falls back."""
+    prof, b, x, dx = tank(10)
+    c = np.array([0.5, 0.1, -1.0, 0.2, 0.3, -0.1])
+    rho, u = _linear_fields(x, c)
+    m = rho * dx * dx
+    phys = Physics(h=1.33 * dx, c0=20.0, g=(0.0, -9.81))
+    i_d, i_n = {}, {}
+    md = bd.mirror(b, x, u, rho, m, phys, info=i_d)
+    bd.MIRROR_CONDITION = "normalised"
+    try:
+        mn = bd.mirror(b, x, u, rho, m, phys, info=i_n)
+        line = x[np.abs(x[:, 1] - 0.45) < 1e-9]           # one row of particles
+        il = {}
+        ml = bd.mirror(b, line, u[:len(line)], rho[:len(line)], m[:len(line)], phys, info=il)
+    finally:
+        bd.MIRROR_CONDITION = "design"
+    assert i_n["dry"] == i_d["dry"] and i_n["mls_fallback"] < i_d["mls_fallback"]
+    A = _moments(b, x, m / rho, phys.h)
+    fit = np.linalg.det(A) > 1e-3 * A[:, 0, 0] ** 3
+    rn, _ = _linear_fields(b.node, c)
+    p_ex = phys.c0**2 * (rn - phys.rho0) + rn * ((b.x - b.node) @ np.array(phys.g))
+    assert np.allclose(mn.p[fit], p_ex[fit], rtol=0, atol=1e-7 * np.abs(p_ex).max())
+    assert np.isfinite(ml.p).all()
+    assert il["mls_fallback"] + il["dry"] == b.n        # collinear sources: no linear fit
+
+
 def _moments(b, x, V, h):
     from sph_ref.neighbors import pairs
     from sph_ref.operators import gather

@@ -37,6 +37,7 @@ def fields(x, rng, rho0):
        st.floats(-1.0, 1.0), st.integers(0, 2**31 - 1))
 @example(8, 0.3, 0.5, False, 0.5, 1)
 @example(6, 0.0, 0.1, True, 0.0, 2)   # shallow: most nodes dry or Shepard
+@example(6, 0.3900788233916093, 0.375, False, 0.0, 441412)  # weakly determined fits
 def test_mirror_and_probe_match_ref(Hdx, jitter, depth, free, uw, seed):
     rng = np.random.default_rng(seed)
     b = tank(Hdx)
@@ -53,12 +54,22 @@ def test_mirror_and_probe_match_ref(Hdx, jitter, depth, free, uw, seed):
     phys = Physics(h=1.33 * dx, c0=15.0, g=(0.3, -9.81))
     rho, u = fields(x, rng, phys.rho0)
     m = rho * dx * dx * rng.uniform(0.8, 1.2, len(x))
-    ir, iF = {}, {}
-    ref = rb.mirror(b, x, u, rho, m, phys, info=ir)
-    fst = fb.mirror(b, x, u, rho, m, phys, info=iF)
-    assert ir == iF
-    assert close(fst.p, ref.p) and close(fst.rho, ref.rho, 1e-14)
-    assert close(fst.u, ref.u) and close(fst.grad_rho, ref.grad_rho)
+    for cond in ("design", "normalised"):       # both conditioning tests of the MLS fit
+        rb.MIRROR_CONDITION = cond
+        try:
+            ir, iF = {}, {}
+            ref = rb.mirror(b, x, u, rho, m, phys, info=ir)
+            fst = fb.mirror(b, x, u, rho, m, phys, info=iF)
+        finally:
+            rb.MIRROR_CONDITION = "design"
+        assert ir == iF
+        # "normalised" also fits weakly determined clouds (a few sources at the edge of
+        # the support, weights ~1e-4): the solve amplifies the different summation
+        # order to ~1e-10 there (measured 1.6e-10 on the gradient), so 1e-8 for it
+        rel = 1e-10 if cond == "design" else 1e-8
+        # rho_b = rho0 + p_b / c0^2 inherits the absolute error of p_b / c0^2 (~1e-12 of rho0)
+        assert close(fst.p, ref.p, rel) and close(fst.rho, ref.rho, 1e-12)
+        assert close(fst.u, ref.u, rel) and close(fst.grad_rho, ref.grad_rho, rel)
     pts = np.vstack([rng.uniform([-0.1, -0.1], [2.1, 1.6], (20, 2)), b.x[:5], [[50.0, 50.0]]])
     pr, pf = rb.probe(pts, x, rho, m, phys), fb.probe(pts, x, rho, m, phys)
     assert close(pf, pr)
