@@ -433,25 +433,40 @@ savefig(fig, "06_hydrostatic")
 # velocity appears in the first unit of time, at the free surface right next to the
 # walls, and then decays. It is caused by the boundary particles of the walls *above*
 # the water line: a surface particle at the wall has them as neighbours above and beside
-# it, and whatever their mirrored pressure (Shepard of the surface pressure, the MLS
-# extrapolation, or zero), the term $(p_i + p_b)\nabla W V_b$ pushes it down and away
-# from the wall, where a surface particle in the open has no neighbour at all. The same
-# tank with walls that end at the water line shows it:
+# it, and with the pressure they get by default (the Shepard mean of the surface
+# pressure, which is positive, or zero where the node is dry) the term
+# $(p_i + p_b)\nabla W V_b$ pushes it down and away from the wall, where a surface
+# particle in the open has no neighbour at all. The same tank with walls that end at
+# the water line shows it, and so does a different conditioning test of the MLS fit:
 
 # %%
-t = time.time()
 low = still_water(10, 1.0, wall_top=1.0)
 tall = still_water(10, 1.0, wall_top=1.5)
-print(table([["1.5 H (the scene)", f"{tall[1][:, 3].max():.4f}"],
-             ["1.0 H (at the water line)", f"{low[1][:, 3].max():.4f}"]],
-            ["walls up to", "max |u| / sqrt(gH), t sqrt(g/H) <= 1, H/dx = 10"]))
+bd.MIRROR_CONDITION = "normalised"      # read by both backends at every call
+try:
+    tall_n = still_water(10, 1.0, wall_top=1.5)
+finally:
+    bd.MIRROR_CONDITION = "design"
+print(table([["1.5 H (the scene)", "design", f"{tall[1][:, 3].max():.4f}"],
+             ["1.5 H (the scene)", "normalised", f"{tall_n[1][:, 3].max():.4f}"],
+             ["1.0 H (at the water line)", "design", f"{low[1][:, 3].max():.4f}"]],
+            ["walls up to", "MLS conditioning", "max |u| / sqrt(gH), t sqrt(g/H) <= 1, H/dx = 10"]))
 assert low[1][:, 3].max() < 0.2 * tall[1][:, 3].max()
+assert tall_n[1][:, 3].max() < tall[1][:, 3].max()
 
 # %% [markdown]
-# The transient shrinks with resolution (about $0.067, 0.045$ at $H/dx = 10, 20$ over
-# the first unit of time) but slowly; it is a property of the fluid–boundary pressure
-# term at a free surface, not of the construction, and is reported to the driver's
-# hydrostatic check (issue 5 item 6).
+# What the wall particles above the surface *should* carry is the fluid's pressure field
+# continued linearly through the surface: it is negative there, so that $p_i + p_b$
+# nearly vanishes for the surface particle, as if the neighbour were not there. The MLS
+# fit gives exactly that, but DESIGN's fallback test (Shepard where the $h$-scaled
+# determinant of the moment matrix is below $10^{-3}$) rejects it as soon as the node's
+# support is only partly filled, because that determinant scales with the cube of the
+# fluid's kernel sum $A_{00}$ at the node. `boundary.MIRROR_CONDITION = "normalised"`
+# applies the same test to $A/A_{00}$ instead: scale-free, it keeps the linear fit of
+# a partly filled support and still rejects a degenerate cloud (a line of particles).
+# It cuts the transient by more than half here. It is **off by default**: it departs
+# from DESIGN's criterion and fits weakly determined clouds (a few sources at the edge
+# of the support), whose effect on violent flows (the dam break) has not been measured.
 #
 # **The δ-term.** With boundary particles in the δ-term or without, the probes and
 # the velocity differ by far less than the tolerances at these resolutions (table
