@@ -44,11 +44,13 @@ from .operators import NSUB, _grad_pass, _windows, grad_kind_code
 
 
 @njit(cache=True, parallel=True, fastmath=FASTMATH, error_model="numpy")
-def _main_pass(X0, X1, U0, U1, RH, P, VV, G0, G1, DM, FL, order, WIN, n, h, c0, rho0, alpha,
+def _main_pass(X0, X1, U0, U1, RH, P, VV, G0, G1, DM, PLO, FL, order, WIN, n, h, c0, rho0, alpha,
                xi, chi, eps, L, fx, fy):
     """Every term of eq. 5 for the fluid targets, one fused pair loop (see module docstring).
 
     Outputs are written at the original index order[k] of each fluid target.
+    PLO[q]: lower bound of p_i + p_q (0 for a boundary source when walls may not pull,
+    -inf otherwise; sph_ref.scheme "Walls push, they do not pull").
     """
     ns = X0.shape[0]
     T = cells.r2_cut(h)
@@ -103,7 +105,7 @@ def _main_pass(X0, X1, U0, U1, RH, P, VV, G0, G1, DM, FL, order, WIN, n, h, c0, 
                 e2 = e * e
                 e4 = e2 * e2
                 # -(p_i + p_j) + alpha h c0 rho0 pi_ij - chi h rho0 c0^2/L F_ij
-                c = fv * (-(pi_ + P[q]) - c_visc * dur * ir2 - c_clump * h2 * ir2 * (e4 * e4))
+                c = fv * (-max(pi_ + P[q], PLO[q]) - c_visc * dur * ir2 - c_clump * h2 * ir2 * (e4 * e4))
                 ax += c * rx
                 ay += c * ry
                 w = (e - C0) * v                         # W_ij V_j / nrm
@@ -127,7 +129,7 @@ def _main_pass(X0, X1, U0, U1, RH, P, VV, G0, G1, DM, FL, order, WIN, n, h, c0, 
 
 @njit(cache=True, parallel=True)
 def _rhs_core(xs, us, rs, ps, Vs, gb, n, h, c0, rho0, alpha, xi, chi, eps, L, fx, fy,
-              kind, delta_boundary, nsub):
+              kind, delta_boundary, wall_suction, nsub):
     """Eq. 5 for the n fluid targets (the first n of the sources xs...; the rest boundary).
 
     gb (Ns-n, 2): mirrored boundary density gradients (used when xi != 0).
@@ -147,6 +149,7 @@ def _rhs_core(xs, us, rs, ps, Vs, gb, n, h, c0, rho0, alpha, xi, chi, eps, L, fx
     G0 = np.zeros(ns)
     G1 = np.zeros(ns)
     DM = np.empty(ns)
+    PLO = np.empty(ns)
     FL = np.empty(ns, dtype=np.int8)
     BAD = np.zeros(ns, dtype=np.int8)
     for k in prange(ns):
@@ -161,6 +164,7 @@ def _rhs_core(xs, us, rs, ps, Vs, gb, n, h, c0, rho0, alpha, xi, chi, eps, L, fx
         fl = j < n
         FL[k] = 1 if fl else 0
         DM[k] = 1.0 if (fl or delta_boundary) else 0.0
+        PLO[k] = -np.inf if (fl or wall_suction) else 0.0
         if not fl and xi != 0.0:
             G0[k] = gb[j - n, 0]
             G1[k] = gb[j - n, 1]
@@ -170,7 +174,7 @@ def _rhs_core(xs, us, rs, ps, Vs, gb, n, h, c0, rho0, alpha, xi, chi, eps, L, fx
                    h, kind, nsub)
     else:
         WIN = _windows(X0, X1, FL, cell_start, origin, ncx, ncy, inv_cell, h, nsub)
-    drho, du, dx = _main_pass(X0, X1, U0, U1, RH, P, VV, G0, G1, DM, FL, order, WIN, n, h, c0,
+    drho, du, dx = _main_pass(X0, X1, U0, U1, RH, P, VV, G0, G1, DM, PLO, FL, order, WIN, n, h, c0,
                               rho0, alpha, xi, chi, eps, L, fx, fy)
     nbad = 0
     for k in range(ns):
@@ -210,5 +214,6 @@ def rhs(x, u, rho, m, phys: Physics, boundary=None):
     drho, du, dx, nbad = _rhs_core(
         xs, us, rs, ps, Vs, gb, n, float(phys.h), float(phys.c0), float(phys.rho0),
         float(phys.alpha), float(phys.xi), float(phys.chi), float(phys.epsilon), float(phys.L),
-        gx, gy, grad_kind_code(phys.grad_kind), bool(phys.delta_boundary), NSUB)
+        gx, gy, grad_kind_code(phys.grad_kind), bool(phys.delta_boundary),
+        bool(phys.wall_suction), NSUB)
     return drho, du, dx, {"grad_fallback": int(nbad)}

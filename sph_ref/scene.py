@@ -19,7 +19,7 @@ Sections and keys (see the commented built-in scenes in ``sph_ref/scenes/``):
                or "elliptic"
 ``[physics]``  c0 (m/s), h_dx, alpha, xi, chi, epsilon, L (units of H),
                rho0 (kg/m^3), g (m/s^2, pointing to -y), grad_kind
-               ("mls" | "renorm"), delta_boundary (bool)
+               ("mls" | "renorm"), delta_boundary (bool), wall_suction (bool)
 ``[time]``     cfl, t_end (s), rho_min / rho_max (of rho0: the allowed range
                before a run is declared unstable), max_steps
 ``[output]``   every (s), free_surface (bool), snapshots (bool),
@@ -76,6 +76,7 @@ SCHEMA: dict[str, dict[str, tuple]] = {
         "g": (_NUM, 0.0, 1e4, 9.81, "gravity in m/s^2 (towards -y)"),
         "grad_kind": (str, None, None, "mls", "'mls' or 'renorm'"),
         "delta_boundary": (bool, None, None, True, "true or false"),
+        "wall_suction": (bool, None, None, False, "true or false (may walls pull fluid?)"),
     },
     "time": {
         "cfl": (_NUM, 1e-4, 4.0, 1.0, "CFL factor"),
@@ -182,6 +183,7 @@ class Scene:
             epsilon=float(ph["epsilon"]), L=float(ph["L"]) * self.H,
             g=(0.0, -float(ph["g"])), grad_kind=ph["grad_kind"],
             delta_boundary=bool(ph["delta_boundary"]),
+            wall_suction=bool(ph["wall_suction"]),
         )
 
     def domain(self) -> np.ndarray:

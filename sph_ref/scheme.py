@@ -24,6 +24,18 @@ GUARD = 0.01 (eta^2 = 0.01 h^2, the usual choice of Monaghan's viscosity), so
 coincident particles give finite terms. In F_ij the guard also bounds the
 repulsion at r = 0 to 100 (instead of infinity).
 
+**Walls push, they do not pull.** For a pair of a fluid particle i and a boundary
+particle b the pressure term uses max(p_i + p_b, 0) (``wall_suction = False``, the
+default). Mirroring copies the fluid pressure onto the wall, and a weakly-compressible
+fluid reaches negative pressures near free surfaces and under overhangs (the 45-degree
+undercut of the paper's obstacle: p_b = p~ + 2 d rho~ g.n < 0 there, since g.n < 0 under a
+ceiling). A negative p_i + p_b pulls the particle into the wall, where it settles on the
+first boundary layer: measured on dam-break-obstacle at H/dx = 8, 10, 12 and 20, every run
+stopped with a particle 0.51 dx behind the undercut face or the back face. A real liquid
+separates from a wall instead of sustaining tension there, so the clip removes a
+numerical artefact; it changes nothing where the wall pressure is positive (the
+hydrostatic tank, impacts). ``wall_suction = true`` restores the plain formula.
+
 A term whose coefficient is zero is not computed at all.
 """
 from __future__ import annotations
@@ -48,7 +60,8 @@ class Physics:
     alpha, xi, chi, epsilon: the coefficients of eq. 5 (paper: 0.01, 0.1, 0.1, 0.25);
     L: characteristic length of the anti-clumping term (m); g: body force (m/s^2);
     grad_kind: "mls" (paper) or "renorm" density gradient inside psi;
-    delta_boundary: whether boundary particles enter the delta term.
+    delta_boundary: whether boundary particles enter the delta term;
+    wall_suction: whether a fluid-boundary pair may pull (see "Walls push, they do not pull").
     """
 
     h: float
@@ -62,6 +75,7 @@ class Physics:
     g: tuple = (0.0, 0.0)
     grad_kind: str = "mls"
     delta_boundary: bool = True
+    wall_suction: bool = False
 
 
 def eos(rho, c0: float, rho0: float):
@@ -118,7 +132,10 @@ def rhs_pairs(P: Pairs, n: int, x, u, rho, p, V, phys: Physics, grad_rho=None,
         drho = drho + phys.xi * h * c0 * operators.gather(P, d, n)
 
     # momentum, eq. 5 second line
-    acc = -operators.gather(P, (p[i] + p[j])[:, None] * gw, n) / rho_i[:, None]
+    pp = p[i] + p[j]
+    if not phys.wall_suction:  # walls push, they do not pull (module docstring)
+        pp = np.where(j >= n, np.maximum(pp, 0.0), pp)
+    acc = -operators.gather(P, pp[:, None] * gw, n) / rho_i[:, None]
     if phys.alpha != 0.0:
         visc = operators.gather(P, pi_visc(u[i], u[j], P.rij, P.r, h)[:, None] * gw, n)
         acc += phys.alpha * h * c0 * (rho0 / rho_i)[:, None] * visc
