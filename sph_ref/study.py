@@ -87,7 +87,7 @@ QUICK = {
     "hydrostatic": dict(H_dx=6, t_end_nd=2.2),
     "elliptic-drop": dict(H_dx=6, t_end_nd=0.002),
     "dam-break": dict(H_dx=6, t_end_nd=2.8),
-    "dam-break-obstacle": dict(H_dx=5, t_end_nd=2.0),
+    "dam-break-obstacle": dict(H_dx=10, t_end_nd=2.0),
     "martin-moyce": dict(H_dx=6, t_end_nd=3.0),
 }
 RES_FACTORS = (0.5, 0.7071, 1.0, 1.4142)
@@ -340,6 +340,21 @@ def signal_error(sig, ref, t_end_nd) -> float:
 # sweeps
 # ---------------------------------------------------------------------------
 
+def fitting_resolution(sc, target: float) -> float:
+    """The H/dx nearest to ``target`` at which every fluid block is an exact number of
+    particles wide and high. Otherwise the lattice fill leaves a gap of a fraction of dx
+    at a wall or under the free surface, and the still water starts to move (measured:
+    hydrostatic at H/dx = 14.14 and 28.28 gives max|u| ~ 0.2 sqrt(gH) against 0.014 at 20)."""
+    dims = []
+    for blk in sc.data["fluid"]:
+        if blk["shape"] == "rectangle":
+            dims += [blk["x"][1] - blk["x"][0], blk["y"][1] - blk["y"][0]]
+    for n in sorted(range(max(2, int(target) - 10), int(target) + 12), key=lambda n: (abs(n - target), n)):
+        if all(abs(d * n - round(d * n)) < 1e-6 for d in dims):
+            return float(n)
+    return float(round(target))
+
+
 def make_specs(name: str, sweeps, quick=False, backend="fast", threads=1) -> tuple[list[Spec], Spec | None]:
     """The runs of the requested sweeps, and the finest run (None when the error is analytic)."""
     from . import scene
@@ -358,7 +373,8 @@ def make_specs(name: str, sweeps, quick=False, backend="fast", threads=1) -> tup
     out = []
     for sw in sweeps:
         if sw == "resolution":
-            out += [mk("H_dx", f"{H0 * f:.4g}", H=float(f"{H0 * f:.4g}")) for f in res_f]
+            Hs = list(dict.fromkeys(fitting_resolution(sc, H0 * f) for f in res_f))
+            out += [mk("H_dx", f"{H:g}", H=H) for H in Hs]
         elif sw == "c0":
             fs = (0.5, 1.0) if quick else (0.25, 0.5, 1.0, 2.0)
             out += [mk("c0", f"{c0 * f / U:.4g}", ov={"physics.c0": c0 * f}) for f in fs]
@@ -380,7 +396,7 @@ def make_specs(name: str, sweeps, quick=False, backend="fast", threads=1) -> tup
             raise ValueError(f"--sweep {sw!r}: allowed {', '.join(SWEEPS + ('all',))}")
     finest = None
     if name in ("dam-break", "dam-break-obstacle"):
-        Hf = float(f"{H0 * max(res_f):.4g}")
+        Hf = fitting_resolution(sc, H0 * max(res_f))
         finest = mk("reference", f"{Hf:g}", H=Hf)
     return out, finest
 

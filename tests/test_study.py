@@ -34,9 +34,11 @@ def test_quick_sweep_writes_csv_and_recomputes_nothing(tmp_path, monkeypatch):
         # the semi-axes of a real run never match the ODE to round-off (surface layer ~ dx/2)
         assert 0 < float(r["error"]) < 0.05
     by = {(r["param"], r["value"]): r for r in rows}
-    # coarser is worse: the error is dominated by the free-surface layer ~ dx / 2 (measured
-    # 0.0070 at H/dx = 4.5 against 0.0040 at 6 for t = 0.002 s)
-    assert float(by[("H_dx", "4.5")]["error"]) > float(by[("H_dx", "6")]["error"])
+    # the resolutions are whole numbers of particles across every block (study.fitting_resolution)
+    assert sorted(float(r["H_dx"]) for r in rows if r["param"] == "H_dx") == [4.0, 6.0]
+    # coarser is worse at this short time, t = 0.002 s (measured 0.0070 at R/dx = 4.5 against
+    # 0.0040 at 6; at t = 0.008 s the surface-layer error of ~3 % no longer converges)
+    assert float(by[("H_dx", "4")]["error"]) > float(by[("H_dx", "6")]["error"])
     # CFL 2 takes half the steps of CFL 1
     assert int(by[("cfl", "2.0")]["steps"]) < int(by[("cfl", "1.0")]["steps"])
     # float32 storage changes the numbers (or the rounding was not applied), but only a
