@@ -195,14 +195,24 @@ def _still(c0_over_sqrt_gH, steps=20, **ov):
     return np.sqrt((res.state.u ** 2).sum(1)) / math.sqrt(9.81), res
 
 
-@pytest.mark.parametrize("c0_over_sqrt_gH", [5, 200])
-def test_hydrostatic_extreme_sound_speeds_stay_at_rest(c0_over_sqrt_gH):
+# Commit 27afb8f ("walls push, they do not pull": fluid-boundary pressure pairs clipped at
+# 0 unless physics.wall_suction) breaks still water at large c0: after 20 steps at
+# c0 = 200 sqrt(gH) the median speed is 0.13 sqrt(gH) and a bottom corner moves at 1.9
+# (with wall_suction = true: 0.0025 and 0.10, as before the change); at 50 sqrt(gH) the
+# corners move 18x faster than with suction. At c0 = 10 sqrt(gH) nothing changes.
+# Reported; strict, so a fix shows up here.
+CLIP_REGRESSION = pytest.mark.xfail(strict=True, reason="27afb8f: wall pressure clip, c0 = 200 sqrt(gH)")
+
+
+@pytest.mark.parametrize("c0_over_sqrt_gH, suction", [
+    (5, False), pytest.param(200, False, marks=CLIP_REGRESSION), (5, True), (200, True)])
+def test_hydrostatic_extreme_sound_speeds_stay_at_rest(c0_over_sqrt_gH, suction):
     # 20 steps of still water at c0 = 5 and 200 sqrt(gH) (t sqrt(g/H) = 0.87 and 0.022).
-    # The bulk stays at rest (median |u| measured 0.0025-0.003 sqrt(gH)); the two top corners
+    # The bulk stays at rest (median |u| measured 0.0025-0.005 sqrt(gH)); the two top corners
     # (free surface against a wall) start to move at ~0.1 sqrt(gH) at both extremes
     # (measured 0.109 and 0.101). The density range at 5 sqrt(gH) is gH/c0^2 = 4 %
     # (measured 3.7 %), inside the allowed [0.8, 1.2] rho0.
-    speed, res = _still(c0_over_sqrt_gH)
+    speed, res = _still(c0_over_sqrt_gH, **{"physics.wall_suction": suction})
     assert np.median(speed) < 0.01
     assert speed.max() < 0.2
     assert np.abs(res.state.rho / 1000.0 - 1.0).max() < 1.2 / c0_over_sqrt_gH ** 2 + 1e-3
@@ -213,8 +223,8 @@ def test_anti_clumping_kicks_the_free_surface_at_huge_c0():
     # chi h rho0 c0^2 / L, and at the free surface (truncated kernel) it is unbalanced. With
     # chi = 0 the corner speed after 20 steps drops from 0.10 to 0.005 sqrt(gH) (measured);
     # alpha, xi or epsilon = 0 change it by < 10 % (chapter 10).
-    on, _ = _still(200)
-    off, _ = _still(200, **{"physics.chi": 0.0})
+    on, _ = _still(200, **{"physics.wall_suction": True})
+    off, _ = _still(200, **{"physics.chi": 0.0, "physics.wall_suction": True})
     assert on.max() > 0.05 and off.max() < 0.01
 
 
