@@ -50,7 +50,7 @@ def _main_pass(X0, X1, U0, U1, RH, P, VV, G0, G1, DM, PLO, FL, order, WIN, n, h,
 
     Outputs are written at the original index order[k] of each fluid target.
     PLO[q]: lower bound of p_i + p_q (0 for a boundary source when walls may not pull,
-    -inf otherwise; sph_ref.scheme "Walls push, they do not pull").
+    -inf otherwise; sph_ref.scheme "Walls that do not pull").
     """
     ns = X0.shape[0]
     T = cells.r2_cut(h)

@@ -76,7 +76,7 @@ SCHEMA: dict[str, dict[str, tuple]] = {
         "g": (_NUM, 0.0, 1e4, 9.81, "gravity in m/s^2 (towards -y)"),
         "grad_kind": (str, None, None, "mls", "'mls' or 'renorm'"),
         "delta_boundary": (bool, None, None, True, "true or false"),
-        "wall_suction": (bool, None, None, False, "true or false (may walls pull fluid?)"),
+        "wall_suction": (bool, None, None, True, "true (the paper) or false (walls never pull)"),
     },
     "time": {
         "cfl": (_NUM, 1e-4, 4.0, 1.0, "CFL factor"),

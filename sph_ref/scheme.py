@@ -24,17 +24,18 @@ GUARD = 0.01 (eta^2 = 0.01 h^2, the usual choice of Monaghan's viscosity), so
 coincident particles give finite terms. In F_ij the guard also bounds the
 repulsion at r = 0 to 100 (instead of infinity).
 
-**Walls push, they do not pull.** For a pair of a fluid particle i and a boundary
-particle b the pressure term uses max(p_i + p_b, 0) (``wall_suction = False``, the
-default). Mirroring copies the fluid pressure onto the wall, and a weakly-compressible
-fluid reaches negative pressures near free surfaces and under overhangs (the 45-degree
-undercut of the paper's obstacle: p_b = p~ + 2 d rho~ g.n < 0 there, since g.n < 0 under a
-ceiling). A negative p_i + p_b pulls the particle into the wall, where it settles on the
-first boundary layer: measured on dam-break-obstacle at H/dx = 8, 10, 12 and 20, every run
-stopped with a particle 0.51 dx behind the undercut face or the back face. A real liquid
-separates from a wall instead of sustaining tension there, so the clip removes a
-numerical artefact; it changes nothing where the wall pressure is positive (the
-hydrostatic tank, impacts). ``wall_suction = true`` restores the plain formula.
+**Walls that do not pull (an option, off by default).** With ``wall_suction = False`` a
+pair of a fluid particle i and a boundary particle b uses max(p_i + p_b, 0) in the pressure
+term. Mirroring copies the fluid pressure onto the wall, and a weakly-compressible fluid
+reaches negative pressures near free surfaces and under overhangs (the 45-degree undercut
+of the paper's obstacle: p_b = p~ + 2 d rho~ g.n < 0 there, since g.n < 0 under a
+ceiling); a negative p_i + p_b pulls particles onto the first boundary layer, where they
+stick. Measured on dam-break-obstacle (fast backend, default everything else): with the
+paper's plain formula (the default, ``wall_suction = True``) the runs at H/dx = 8, 10, 12
+stopped at t sqrt(g/H) = 6.9, 7.7, 7.4 with a particle 0.51 dx behind the undercut face;
+with the clip H/dx = 12 ran to 8, but at H/dx = 20 the clip lets particles at the knife
+edge expand to 0.48 rho0 by t sqrt(g/H) = 2.06 (the continuity equation still sees the
+separating wall while the momentum equation no longer does), so it is not the default.
 
 A term whose coefficient is zero is not computed at all.
 """
@@ -61,7 +62,8 @@ class Physics:
     L: characteristic length of the anti-clumping term (m); g: body force (m/s^2);
     grad_kind: "mls" (paper) or "renorm" density gradient inside psi;
     delta_boundary: whether boundary particles enter the delta term;
-    wall_suction: whether a fluid-boundary pair may pull (see "Walls push, they do not pull").
+    wall_suction: whether a fluid-boundary pair may pull (True: the paper; see
+    "Walls that do not pull").
     """
 
     h: float
@@ -75,7 +77,7 @@ class Physics:
     g: tuple = (0.0, 0.0)
     grad_kind: str = "mls"
     delta_boundary: bool = True
-    wall_suction: bool = False
+    wall_suction: bool = True
 
 
 def eos(rho, c0: float, rho0: float):
@@ -133,7 +135,7 @@ def rhs_pairs(P: Pairs, n: int, x, u, rho, p, V, phys: Physics, grad_rho=None,
 
     # momentum, eq. 5 second line
     pp = p[i] + p[j]
-    if not phys.wall_suction:  # walls push, they do not pull (module docstring)
+    if not phys.wall_suction:  # optional: walls do not pull (module docstring)
         pp = np.where(j >= n, np.maximum(pp, 0.0), pp)
     acc = -operators.gather(P, pp[:, None] * gw, n) / rho_i[:, None]
     if phys.alpha != 0.0:
