@@ -111,3 +111,25 @@ def test_zero_coefficients_skip_terms():
     assert np.array_equal(dx, u)
     full = scheme.rhs(x, u, rho, m, dataclasses.replace(PH, g=(0.0, -9.81)))
     assert not np.allclose(full[1], du)
+
+
+def test_wall_clip_option_removes_suction_only():
+    # one fluid particle at negative pressure above a row of boundary particles: the paper's
+    # formula (wall_suction = True) pulls it towards the wall; the clip gives no pull; with
+    # positive pressure both push it away identically
+    from sph_ref.state import Boundary
+    xb = np.column_stack([np.arange(-5, 6) * 0.5, np.full(11, -0.25)])
+    for p_sign, pulls in ((-1, True), (+1, False)):
+        rho_f = 1000.0 + p_sign * 5.0
+        bnd = Boundary(x=xb, V=np.full(11, 0.25), normal=np.tile([0.0, -1.0], (11, 1)),
+                       node=xb * [1, -1], d=np.full(11, 0.25), slip=np.ones(11, bool),
+                       u_wall=np.zeros((11, 2)), u=np.zeros((11, 2)), rho=np.full(11, rho_f),
+                       p=scheme.eos(np.full(11, rho_f), PH.c0, 1000.0), grad_rho=np.zeros((11, 2)))
+        x, u, rho = np.array([[0.0, 0.3]]), np.zeros((1, 2)), np.array([rho_f])
+        base = dataclasses.replace(PH, h=0.5, alpha=0, xi=0, chi=0, epsilon=0)
+        plain = scheme.rhs(x, u, rho, rho * 0.25, base, bnd)[1]
+        clip = scheme.rhs(x, u, rho, rho * 0.25, dataclasses.replace(base, wall_suction=False), bnd)[1]
+        if pulls:
+            assert plain[0, 1] < 0 and clip[0, 1] == 0.0
+        else:
+            assert plain[0, 1] > 0 and np.array_equal(plain, clip)
