@@ -297,6 +297,11 @@ def simulate(scene, backend="fast", t_end=None, max_steps=None, out=None, resume
         if reason:
             if bar:
                 bar.close()
+            if out is not None:  # keep what was computed: probes up to the last good step
+                _write_probes(out)
+                if o["figures"]:
+                    from . import figures
+                    figures.run_figures(out, scene)
             run_json("unstable", reason)
             ck = (out / io.CHECKPOINT) if out is not None and (out / io.CHECKPOINT).exists() else None
             raise Unstable(step + 1, t + dt, (t + dt) / t_ref if scene.g > 0 else None, reason, ck)
