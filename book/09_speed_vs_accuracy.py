@@ -122,14 +122,14 @@ sweep_panels(drop, "09_drop_sweeps", "elliptic drop")
 #
 # | sweep | error | wall time |
 # |---|---|---|
-# | $R/\Delta x$ = 8 / 11.3 / 16 / 22.6 | 3.1 / 3.2 / 3.0 / 2.8 % | 0.5 / 1.4 / 4.1 / 11.9 s |
+# | $R/\Delta x$ = 8 / 11 / 16 / 23 | 3.1 / 3.1 / 3.0 / 2.8 % | 0.4 / 1.1 / 3.2 / 6.0 s |
 # | $c_0/U$ = 3.5 / 7 / 14 / 28 | 3.3 / 2.6 / 3.0 / 4.6 % | 1.7 / 2.4 / 4.1 / 7.9 s |
 # | CFL = 0.5 / 1 / 2 / 3 / 4 | 3.0 % for all stable / **unstable at 4** | 7.5 / 4.1 / 1.9 / 1.1 / - s |
 # | float32 storage, renormalised gradient | 3.0 % (change in the 4th digit) | about the same |
 # | $\delta$ / $\alpha$ / $\chi$ / $\epsilon$ off, all off | 2.4 / 2.8 / 2.3 / 2.6 / 1.9 % | about the same |
 #
 # * **Resolution does not buy accuracy on this measure.** The semi-axis error is ~3 % at
-#   every $R/\Delta x$ from 8 to 22.6 while the cost grows like $(R/\Delta x)^3$
+#   every $R/\Delta x$ from 8 to 23 while the cost grows like $(R/\Delta x)^3$
 #   (particles $\times$ steps): the error is the known free-surface layer of the symmetric
 #   pressure form, which makes $a$ too large by 2.5-2.8 % at any resolution
 #   (tests/test_elliptic_drop.py), not a discretisation error that converges.
@@ -177,6 +177,30 @@ fig, ax = plt.subplots(figsize=(7, 4.5))
 study.plot(hyd, ax=ax, title="hydrostatic: error against cost")
 savefig(fig, "09_hydrostatic_pareto")
 sweep_panels(hyd, "09_hydrostatic_sweeps", "hydrostatic")
+
+# %% [markdown]
+# Measured in the full book ($H/\Delta x = 20$ base, $t\sqrt{g/H} \in [2, 4]$; error =
+# pressure part + speed part):
+#
+# | sweep | error (p + u) | wall time |
+# |---|---|---|
+# | $H/\Delta x$ = 10 / 14 / 20 / 28 | 0.032 / 0.020 / 0.019 / 0.018 | 4.8 / 10 / 23 / 36 s |
+# | $c_0/\sqrt{gH}$ = 2.5 / 5 / 10 / 20 | 0.102 / 0.032 / 0.019 / 0.031 | 4.9 / 10 / 23 / 45 s |
+# | CFL = 0.5 / 1 / 2 / 3 / 4 | 0.019 for all stable / **unstable at 4** | 45 / 23 / 12 / 8.5 / - s |
+# | float32 storage, renormalised gradient | 0.019 | about the same |
+# | $\delta$ / $\alpha$ / $\chi$ / $\epsilon$ off, all off | 0.021 / 0.024 / 0.017 / 0.018 / 0.036 | 15 / 17 / 16 / 17 / 7.9 s |
+#
+# * Here resolution does converge, from 3.2 % to 1.8 %, most of it in the speed part (the
+#   start-up wave is smaller on a finer lattice); the pressure part is below 1 % from
+#   $H/\Delta x = 10$ on.
+# * $c_0 = 10\sqrt{gH}$ (the scene's value) is the optimum: at $2.5\sqrt{gH}$ the water is
+#   compressed by $gH/c_0^2 = 16\,\%$ at the floor and the pressure error is 7 %; at
+#   $20\sqrt{gH}$ the run is twice as expensive and noisier.
+# * CFL 3 is a free factor 2.7 in speed against CFL 1; 4 is past the limit, as on the drop.
+# * Unlike on the drop, switching all stabilising terms off costs accuracy (0.036): the
+#   $\delta$-term keeps the pressure smooth, the viscosity damps the start-up wave.
+# * Timings are single-thread wall times on the shared, loaded 2-core build machine; they
+#   vary by tens of per cent between identical runs.
 
 # %% [markdown]
 # ## Martin & Moyce: the surge front against the experiment
