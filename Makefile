@@ -3,12 +3,16 @@ PY     ?= $(shell command -v python3.11 || command -v python3)
 VENV   := .venv
 BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.installed
-# the default scene and the resolution that finishes in about 10 minutes on 2 cores
+# the default scene, at a resolution that finishes in a few minutes on 2 cores
 DEMO_SCENE ?= dam-break-obstacle
 DEMO_HDX   ?= 20
+# t sqrt(g/H) = 3.5: the ejection at the knife edge and the landing on the roof; longer runs
+# at this resolution stop at t sqrt(g/H) ~ 4.3 (a splash particle crosses the left wall,
+# see book chapter 08)
+DEMO_TEND  ?= 1.1175
 DEMO_OUT   ?= results/demo
 
-.PHONY: demo test test-fast book bench clean
+.PHONY: demo test book bench clean
 
 $(STAMP): pyproject.toml
 	$(PY) -m venv $(VENV)
@@ -17,7 +21,7 @@ $(STAMP): pyproject.toml
 	touch $(STAMP)
 
 demo: $(STAMP)
-	$(BIN)/sph run $(DEMO_SCENE) --H-dx $(DEMO_HDX) --backend fast --out $(DEMO_OUT)
+	$(BIN)/sph run $(DEMO_SCENE) --H-dx $(DEMO_HDX) --t-end $(DEMO_TEND) --backend fast --out $(DEMO_OUT)
 	@echo "figures: $(DEMO_OUT)/*.png"
 
 test: $(STAMP)
