@@ -27,6 +27,7 @@ from pathlib import Path
 
 BOOK = Path(__file__).resolve().parent
 CHAPTER_RE = re.compile(r"^(\d\d)_[A-Za-z0-9_]+\.py$")
+ANSI_RE = re.compile(r"\x1b\[[0-9;]*m")  # colour codes in kernel tracebacks
 
 
 def chapters(src: Path, only=None) -> list[Path]:
@@ -142,7 +143,7 @@ def main(argv=None) -> int:
         print(f"{'ok' if ok else 'FAILED'} ({dt:.1f} s)", flush=True)
         if not ok:
             failed.append(p.name)
-            tail = "\n".join(err.strip().splitlines()[-15:])
+            tail = "\n".join(ANSI_RE.sub("", err).strip().splitlines()[-15:])
             print(f"[book] {p.name} failed:\n{tail}", file=sys.stderr)
     status_file.write_text(json.dumps(status, indent=1))
     index = write_index(html_dir, src, status, not a.full)
