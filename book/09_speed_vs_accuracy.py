@@ -233,10 +233,29 @@ if not FAST:
                          log=print)
     print(f"{len(db)} runs in {time.perf_counter() - t0:.1f} s")
     show(db)
+    fig, ax = plt.subplots(figsize=(7, 3.2))
+    for r in sorted(db, key=lambda r: float(r["H_dx"])):
+        f = OUT / "dam-break" / "signals" / f"{r['key']}.npz"
+        if f.exists():
+            with np.load(f) as z:
+                b = study.binned(z["t"], z["p"], float(r["t_end"]) / scene.load("dam-break").t_ref)
+            ax.step(np.arange(len(b)) * 0.1, b, where="post", label=f"H/dx = {r['H_dx']}")
+    ax.set_xlabel("t sqrt(g/H)")
+    ax.set_ylabel("P1 / (rho0 g H), bins of 0.1")
+    ax.legend(fontsize=8)
+    savefig(fig, "09_dam_break_P1")
 else:
     print("fast mode: the dam-break sweep runs in the full book (python book/build.py --full)")
 
 # %% [markdown]
+# Measured (full book): the rms difference to the finest run ($H/\Delta x = 28$) is
+# 0.56 / 0.54 / 0.34 $\rho_0gH$ at $H/\Delta x$ = 10 / 14 / 20. The signals do not
+# converge yet: the surge reaches the wall at $t\sqrt{g/H} \approx 2.4$ at
+# $H/\Delta x = 20$ but $\approx 2.8$ at 10, 14 and 28, and the binned wall pressure
+# still swings by $\pm\rho_0gH$ after the impact. A probe on a wall hit by a breaking
+# front needs more resolution (and probably a longer averaging window) than the sweep can
+# afford here; the metric says so honestly rather than hiding it.
+#
 # ## Results are not recomputed
 #
 # Running the same study again reads every row from `study.csv`:
