@@ -101,3 +101,16 @@ def test_binned_signal_error_is_a_distance():
     assert study.signal_error((t, p), (t, p), 4.0) == 0.0
     # a constant offset of 0.1 gives exactly 0.1 whatever the binning
     assert study.signal_error((t, p + 0.1), (t, p), 4.0) == pytest.approx(0.1, rel=1e-12)
+
+
+@given(st.floats(3.0, 60.0))
+def test_fitting_resolution_fills_every_block_exactly(target):
+    from sph_ref import scene
+    for name in ("hydrostatic", "dam-break-obstacle", "martin-moyce"):
+        sc = scene.load(name)
+        n = study.fitting_resolution(sc, target)
+        for blk in sc.data["fluid"]:
+            for lo, hi in (blk["x"], blk["y"]):
+                assert abs((hi - lo) * n - round((hi - lo) * n)) < 1e-6
+        # the nearest such resolution: the blocks of these scenes fit at every multiple of 5
+        assert abs(n - target) <= 2.5 + 1e-9
