@@ -204,21 +204,23 @@ assert np.all(R_[:, 2] <= R_[:, 3] + 2.5e-3)
 # over-stiff fluid is also an over-viscous one. Nothing becomes unstable over the range.
 #
 # **Still water** at $c_0$ from 5 to 200 $\sqrt{gH}$, 20 steps each, three ways: the
-# default scheme; with `physics.wall_suction = true` (fluid-wall pressure pairs may pull,
-# the plain formula of eq. 5); and, with suction, $\chi = 0$.
+# default scheme (the paper's formula, `physics.wall_suction = true`: a fluid-wall pressure
+# pair may pull); the same with $\chi = 0$; and with the wall clip option
+# (`physics.wall_suction = false`).
 #
-# With suction the bulk stays at rest. The two top corners, where the free surface meets a
+# With the default the bulk stays at rest. The two top corners, where the free surface meets a
 # wall, start to move at once, and at large $c_0$ the cause is the anti-clumping term: its
 # coefficient is $\chi h\rho_0c_0^2/L$, and at a free surface the kernel is truncated, so
 # the term does not balance. At $200\sqrt{gH}$ it accelerates the corner particles to
 # $0.1\sqrt{gH}$ within $t\sqrt{g/H} = 0.02$; without it they stay below $0.005\sqrt{gH}$.
 #
-# The default clips fluid-wall pairs at $p_i + p_b \ge 0$ ("walls push, they do not
-# pull", `sph_ref.scheme`), which cures particles sticking under the paper's overhang. At
-# large $c_0$ it breaks still water: tiny density errors times $c_0^2$ make negative
-# pressures next to the walls, the clip removes only the pulling half of the pairs, and the
-# corners are pushed out of balance. The table shows it: from $50\sqrt{gH}$ on the default
-# moves far more than the plain formula, at $200\sqrt{gH}$ the whole tank moves.
+# The option `wall_suction = false` clips fluid-wall pairs at $p_i + p_b \ge 0$ ("walls
+# push, they do not pull", `sph_ref.scheme`), meant against particles sticking under the
+# paper's overhang. At large $c_0$ it breaks still water: tiny density errors times
+# $c_0^2$ make negative pressures next to the walls, the clip removes only the pulling
+# half of the pairs, and the corners are pushed out of balance. The table shows it: from
+# $50\sqrt{gH}$ on the clipped scheme moves more than the plain formula, at
+# $200\sqrt{gH}$ the whole tank moves.
 
 # %%
 def still(c0_f, steps=20, **ov):
@@ -231,24 +233,24 @@ def still(c0_f, steps=20, **ov):
 c0s_still = pick([5, 50, 200], [5, 10, 20, 50, 100, 200])
 rows = []
 for f in c0s_still:
-    spd, _, _ = still(f)
+    spd, _, _ = still(f, **{"physics.wall_suction": False})
     sp, res, sc = still(f, **{"physics.wall_suction": True})
     sp0, _, _ = still(f, **{"physics.wall_suction": True, "physics.chi": 0.0})
     rows.append([f, res.t / sc.t_ref, np.median(spd), spd.max(), np.median(sp), sp.max(), sp0.max(),
                  np.abs(res.state.rho / 1000 - 1).max()])
-print(table(rows, ["c0/sqrt(gH)", "t*", "median|u| default", "max|u| default", "median|u| suction",
-                   "max|u| suction", "max|u| suction chi=0", "max|rho/rho0-1|"]))
+print(table(rows, ["c0/sqrt(gH)", "t*", "median|u| clip", "max|u| clip", "median|u| default",
+                   "max|u| default", "max|u| default chi=0", "max|rho/rho0-1|"]))
 R_ = np.array(rows, float)
 fig, ax = plt.subplots(figsize=(5.5, 3.4))
-ax.loglog(R_[:, 0], R_[:, 3], "o-", label="max |u|, default (clipped wall pairs)")
-ax.loglog(R_[:, 0], R_[:, 5], "s-", label="max |u|, wall_suction = true")
-ax.loglog(R_[:, 0], R_[:, 6], "^--", label="max |u|, suction, $\\chi = 0$")
-ax.loglog(R_[:, 0], R_[:, 4], "v:", label="median |u|, suction")
+ax.loglog(R_[:, 0], R_[:, 3], "o-", label="max |u|, wall_suction = false (clip)")
+ax.loglog(R_[:, 0], R_[:, 5], "s-", label="max |u|, default (paper)")
+ax.loglog(R_[:, 0], R_[:, 6], "^--", label="max |u|, default, $\\chi = 0$")
+ax.loglog(R_[:, 0], R_[:, 4], "v:", label="median |u|, default")
 ax.set_xlabel("$c_0/\\sqrt{gH}$")
 ax.set_ylabel("$|u|/\\sqrt{gH}$ after 20 steps")
 ax.legend(fontsize=7)
 savefig(fig, "10_still_c0")
-assert np.all(R_[:, 4] < 0.01) and np.all(R_[:, 5] < 0.2)      # with suction: at rest
+assert np.all(R_[:, 4] < 0.01) and np.all(R_[:, 5] < 0.2)      # default: at rest
 assert R_[-1, 6] < 0.1 * R_[-1, 5]                              # chi is the corner kick
 
 # %% [markdown]
@@ -470,7 +472,7 @@ assert DMAX[-1] < DMAX_BOUND
 # | isolated particle | free fall, gradient fallback counted | `test_isolated_particle_falls_freely` |
 # | two particles, any $r$ | momentum conserved to round-off; anti-clumping repels | `test_two_particles_*` |
 # | random extreme clusters | finite on both backends, equal to $10^{-13}$ | `test_extreme_configurations_*` |
-# | $c_0 = 5$-$200\,U$ | stable; $\delta\rho \sim (U/c_0)^2$; large $c_0$ is also viscous; $\chi\propto c_0^2$ kicks free-surface corners; the default wall-pressure clip breaks still water from $\sim 50\sqrt{gH}$ on | `test_sound_speed_*`, `test_hydrostatic_*`, `test_anti_clumping_*` |
+# | $c_0 = 5$-$200\,U$ | stable; $\delta\rho \sim (U/c_0)^2$; large $c_0$ is also viscous; $\chi\propto c_0^2$ kicks free-surface corners; the wall clip option (`wall_suction = false`) breaks still water from $\sim 50\sqrt{gH}$ on | `test_sound_speed_*`, `test_hydrostatic_*`, `test_anti_clumping_*` |
 # | CFL | 3 (3.5) stable, 4 stops: step, time, reason, exit 3 | `test_cfl_*` |
 # | particle through a wall | "left the domain" / "entered a body" | `test_particle_*` |
 # | NaN in the state | stopped at the next step | `test_nan_*` |

@@ -195,13 +195,13 @@ def _still(c0_over_sqrt_gH, steps=20, **ov):
     return np.sqrt((res.state.u ** 2).sum(1)) / math.sqrt(9.81), res
 
 
-# Commit 27afb8f ("walls push, they do not pull": fluid-boundary pressure pairs clipped at
-# 0 unless physics.wall_suction) breaks still water at large c0: after 20 steps at
-# c0 = 200 sqrt(gH) the median speed is 0.13 sqrt(gH) and a bottom corner moves at 1.9
-# (with wall_suction = true: 0.0025 and 0.10, as before the change); at 50 sqrt(gH) the
-# corners move 18x faster than with suction. At c0 = 10 sqrt(gH) nothing changes.
-# Reported; strict, so a fix shows up here.
-CLIP_REGRESSION = pytest.mark.xfail(strict=True, reason="27afb8f: wall pressure clip, c0 = 200 sqrt(gH)")
+# The wall clip option (physics.wall_suction = false: fluid-boundary pressure pairs
+# clipped at 0, "walls push, they do not pull", commits 27afb8f / 6c778eb) breaks still
+# water at large c0: after 20 steps at c0 = 200 sqrt(gH) the median speed is 0.13 sqrt(gH)
+# and a bottom corner moves at 1.9 (the default, the paper's formula: 0.0025 and 0.10); at
+# 50 sqrt(gH) the corners move 3x faster than with the default. At c0 = 10 sqrt(gH)
+# nothing changes. Reported; strict, so a fix of the option shows up here.
+CLIP_REGRESSION = pytest.mark.xfail(strict=True, reason="wall_suction = false at c0 = 200 sqrt(gH)")
 
 
 @pytest.mark.parametrize("c0_over_sqrt_gH, suction", [
