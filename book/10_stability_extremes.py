@@ -281,7 +281,8 @@ except run.Unstable as e:
     print("the message:", e)
 
 # %% [markdown]
-# The limit sits between 3.5 and 4 for this flow (the table above). RK4's stability
+# The limit sits between 3.75 and 4 for this flow (measured in the full book; the fast
+# mode's coarser list brackets it between 3.5 and 4). RK4's stability
 # region reaches $2\sqrt2 \approx 2.8$ on the imaginary axis; the rule's $h/c_0$ is
 # not the exact largest acoustic frequency of the discrete operator (that is smaller by
 # a kernel-dependent factor), hence a CFL above 2.8 can still pass. The scenes use CFL = 1: a factor 3
@@ -473,7 +474,7 @@ assert DMAX[-1] < DMAX_BOUND
 # | two particles, any $r$ | momentum conserved to round-off; anti-clumping repels | `test_two_particles_*` |
 # | random extreme clusters | finite on both backends, equal to $10^{-13}$ | `test_extreme_configurations_*` |
 # | $c_0 = 5$-$200\,U$ | stable; $\delta\rho \sim (U/c_0)^2$; large $c_0$ is also viscous; $\chi\propto c_0^2$ kicks free-surface corners; the wall clip option (`wall_suction = false`) breaks still water from $\sim 50\sqrt{gH}$ on | `test_sound_speed_*`, `test_hydrostatic_*`, `test_anti_clumping_*` |
-# | CFL | 3 (3.5) stable, 4 stops: step, time, reason, exit 3 | `test_cfl_*` |
+# | CFL | up to 3.75 stable on the drop, 4 stops: step, time, reason, exit 3 | `test_cfl_*` |
 # | particle through a wall | "left the domain" / "entered a body" | `test_particle_*` |
 # | NaN in the state | stopped at the next step | `test_nan_*` |
 # | float32 far from 0 | degrades once ulp(X) is a few % of dx | `test_float32_*` |
