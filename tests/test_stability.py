@@ -6,11 +6,12 @@ numbers: the fast backend's gathers are bitwise thread-independent).
 """
 from __future__ import annotations
 
+import contextlib
 import math
 
 import numpy as np
 import pytest
-from hypothesis import assume, example, given
+from hypothesis import example, given
 from hypothesis import strategies as st
 
 from sph_fast import scheme as fast_scheme
@@ -317,7 +318,7 @@ def test_float32_storage_and_large_coordinate_offsets():
         for f32 in (False, True):
             sc = _drop(off=off)
             x0 = sc.particles().fluid.x
-            with (study.float32_storage() if f32 else _null()):
+            with (study.float32_storage() if f32 else contextlib.nullcontext()):
                 res = run.simulate(sc, backend="fast", t_end=0.002, threads=1)
             assert np.isfinite(res.state.x).all()
             out[off, f32] = np.array(_drop_error(sc, res, x0))
@@ -326,14 +327,6 @@ def test_float32_storage_and_large_coordinate_offsets():
     assert np.abs(out[1e5, True] - out[0.0, False]).max() > 3e-3
     # the context manager restores the driver
     assert run.rk4_step is __import__("sph_ref.integrate", fromlist=["rk4_step"]).rk4_step
-
-
-class _null:
-    def __enter__(self):
-        return self
-
-    def __exit__(self, *a):
-        return False
 
 
 def test_still_water_short_run_drift():
