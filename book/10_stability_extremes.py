@@ -38,7 +38,7 @@ from _common import BOOK, FAST, pick, savefig, table
 from sph_fast import scheme as fast_scheme
 from sph_ref import analysis, io, run, scene, study
 from sph_ref import scheme as ref_scheme
-from sph_ref.kernel import SUPPORT, W
+from sph_ref.kernel import SUPPORT
 
 OUT = BOOK / "_build" / "stability"
 shutil.rmtree(OUT, ignore_errors=True)
