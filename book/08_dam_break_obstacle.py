@@ -1,0 +1,307 @@
+# ---
+# jupyter:
+#   jupytext:
+#     formats: py:percent
+#     text_representation:
+#       extension: .py
+#       format_name: percent
+# ---
+
+# %% [markdown]
+# # 08 · The paper's case: a dam break against a sharp-edged obstacle
+#
+# Section 5 of the paper puts every piece together: a water column collapses, runs along
+# the floor, climbs a 45° undercut face, is thrown off a **knife edge**, lands on the
+# obstacle's roof and on the far side, and runs up a **concave fillet** into the right
+# wall. The geometry has every configuration that troubles SPH boundaries: convex corners
+# (the 90° back edge and the 315° knife edge), concave corners (the tank, the back face
+# meeting the floor), an acute fluid wedge of 45° (the toe of the undercut), and a curved
+# wall joined smoothly to straight ones.
+#
+# The scene is `sph_ref/scenes/dam-break-obstacle.toml` (commented; lengths in units of
+# the obstacle height $H$). This chapter
+#
+# 1. draws the geometry with its boundary particles and the nine probes,
+# 2. runs the case (fast mode: small resolutions here and now; full mode: it loads the
+#    runs of `benchmarks/paper_runs.py` from `results/paper/` when they are present),
+# 3. shows the paper's figures from our runs: the flow at $t\sqrt{g/H} = 2.02$ and $7.32$ at
+#    several resolutions (Fig. 4), $P_1$ converging (Fig. 5 left), the velocity at the knife
+#    edge (Fig. 5 right), $P_1$-$P_3$ for two sound speeds (Fig. 6) and the other probes
+#    (the SPH side of Fig. 8),
+# 4. and, first, checks the scheme on the two classical dam breaks that have reference
+#    data: the surge front of Martin & Moyce (1952) and the impact pressure on the wall.
+
+# %%
+import json
+from pathlib import Path
+
+import matplotlib.pyplot as plt
+import numpy as np
+
+from _common import FAST, ROOT, pick, savefig, table
+from sph_ref import analysis, figures, io, run, scene
+
+PAPER = ROOT / "results" / "paper"
+WORK = ROOT / "book" / "_build" / "runs"
+
+
+def get_run(name, scene_name, H_dx, overrides=None):
+    """A run folder: results/paper/NAME if benchmarks/paper_runs.py made it (full mode),
+    else computed now into book/_build/runs/NAME on the fast backend. A run that became
+    unstable is shown as far as it got (the driver keeps its snapshots and probes)."""
+    for d in (PAPER / name, WORK / name):
+        rj = d / "run.json"
+        if rj.exists() and json.loads(rj.read_text()).get("status") in ("ok", "unstable"):
+            break
+    else:
+        sc = scene.load(scene_name, H_dx=H_dx, overrides=overrides or {})
+        d = WORK / name
+        try:  # one thread in fast mode: small runs gain nothing from two (chapter 07)
+            run.simulate(sc, backend="fast", out=d, threads=pick(1, None))
+        except run.Unstable:
+            pass
+    info = json.loads((d / "run.json").read_text())
+    if info["status"] != "ok":
+        print(f"{name}: stopped at t sqrt(g/H) = {info['t_nd']:.2f}: {info['reason']}")
+    return d
+
+
+def load(d):
+    """(scene, run.json, probes dict, snapshot files) of a run folder."""
+    info = json.loads((Path(d) / "run.json").read_text())
+    sc = scene.load(Path(d) / "scene.toml")
+    pr = io.read_probes_csv(Path(d) / "probes.csv") if (Path(d) / "probes.csv").exists() else {}
+    return sc, info, pr, figures.snapshot_files(d)
+
+
+def snapshot_at(files, t):
+    ts = np.array([float(np.load(f)["t"]) for f in files])
+    with np.load(files[int(np.argmin(np.abs(ts - t)))]) as z:
+        return dict(z)
+
+# %% [markdown]
+# ## The geometry
+#
+# One closed chain, walked with the fluid on its left, carries the tank, the obstacle and
+# the fillet (the `[[bodies]]` table of the scene). `scene.particles()` builds the four
+# layers of boundary particles and their interpolation nodes (chapter 06). Probes P1-P3 sit
+# on the 45° face, P4-P6 on the roof, P7-P9 on the fillet.
+
+# %%
+H_dx_geo = pick(10, 20)
+sc = scene.load("dam-break-obstacle", H_dx=H_dx_geo)
+parts = sc.particles()
+names, pts = sc.probe_points()
+fig, ax = plt.subplots(figsize=(10, 5))
+ax.scatter(*parts.boundary.x.T, s=1.5, c="0.55", lw=0, label="boundary particles")
+ax.scatter(*parts.fluid.x.T, s=1.5, c="tab:blue", lw=0, label="fluid particles")
+ax.scatter(*pts.T, s=25, c="red", marker="x", label="probes")
+for n, p in zip(names, pts):
+    ax.annotate(n, p, xytext=(4, 4), textcoords="offset points", fontsize=8, color="red")
+ax.set_aspect("equal"), ax.set_xlabel("x / H"), ax.set_ylabel("y / H")
+ax.set_title(f"dam-break-obstacle at H/dx = {H_dx_geo}: {parts.fluid.n} fluid, "
+             f"{parts.boundary.n} boundary particles")
+ax.legend(loc="upper right", markerscale=6)
+savefig(fig, "08_geometry")
+
+# %% [markdown]
+# ## Before the obstacle: two classical dam breaks
+#
+# **Martin & Moyce (1952).** A column $a$ wide and $2a$ high collapses on a dry floor. The
+# surge front $Z = x/a$ against $T = t\sqrt{2g/a}$ is the classical check of the early
+# dynamics (data: `../shared/data/MM1952_n2_2_a2.25in_front_Table2.csv`). The front is the
+# largest $x$ of the fluid particles plus $dx/2$ (`sph_ref.analysis.surge_front`).
+
+# %%
+a_dx = pick(15, 40)
+d_mm = get_run(f"martin-moyce-adx{a_dx}", "martin-moyce", a_dx)
+sc_mm, info_mm, _, files_mm = load(d_mm)
+a = sc_mm.H
+T_sph, Z_sph = [], []
+for f in files_mm:
+    with np.load(f) as z:
+        T_sph.append(float(z["t"]) * np.sqrt(2 * sc_mm.g / a))
+        Z_sph.append(analysis.surge_front(z["x"], sc_mm.dx, y_max=0.5 * a) / a)
+T_sph, Z_sph = np.array(T_sph), np.array(Z_sph)
+T_ex, Z_ex = analysis.martin_moyce_front()
+win = (T_ex >= 1) & (T_ex <= 3)
+Z_at = np.interp(T_ex[win], T_sph, Z_sph)
+rel = Z_at / Z_ex[win] - 1
+print(f"a/dx = {a_dx}: front within {100 * np.abs(rel).max():.1f} % of Martin & Moyce for 1 <= T <= 3 "
+      f"(mean {100 * rel.mean():+.1f} %)")
+fig, ax = plt.subplots(figsize=(6, 4))
+ax.plot(T_sph, Z_sph, "-", label=f"SPH, a/dx = {a_dx}")
+ax.plot(T_ex, Z_ex, "ko", ms=4, label="Martin & Moyce (1952)")
+ax.fill_between([1, 3], 0, 5, color="0.9", zorder=0, label="1 ≤ T ≤ 3")
+ax.set_xlabel("T = t sqrt(2g/a)"), ax.set_ylabel("Z = x / a"), ax.set_ylim(1, 4.5), ax.set_xlim(0, 3.5)
+ax.legend(), ax.grid(alpha=0.3)
+savefig(fig, "08_martin_moyce")
+
+# %% [markdown]
+# The SPH front runs slightly ahead of the experiment, as every inviscid free-slip model does:
+# the experiment has a no-slip floor, surface tension and a gate that takes time to lift.
+#
+# **The standard dam break.** A column $2H \times H$ in a tank $5.366H$ long; probe $P_1$
+# on the right wall at $y = 0.2H$ records the impact of the surge at
+# $t\sqrt{g/H}\approx 2.5$ and the later plunging-wave impact near $6$.
+
+# %%
+res_db = pick([10, 15], [20, 40, 80])
+fig, ax = plt.subplots(figsize=(7, 4))
+rows = []
+for hdx in res_db:
+    sc_db, info, pr, _ = load(get_run(f"dam-break-Hdx{hdx}", "dam-break", hdx))
+    ax.plot(pr["t_nd"], pr["P1_nd"], lw=0.9, label=f"H/dx = {hdx}")
+    rows.append([hdx, info["particles"]["fluid"], info["particles"]["boundary"], info["steps"],
+                 round(info["wall_s"], 1)])
+ax.set_xlim(0, 7), ax.set_xlabel("t sqrt(g/H)"), ax.set_ylabel("p / (rho0 g H)")
+ax.set_title("dam break: P1 on the right wall, y = 0.2 H"), ax.legend(), ax.grid(alpha=0.3)
+savefig(fig, "08_dam_break_P1")
+print(table(rows, ["H/dx", "fluid", "boundary", "steps", "wall s"]))
+
+# %% [markdown]
+# ## The paper's case
+#
+# Resolutions $H/dx = 33.5, 67, 134$ and sound speeds $c_0 = 10\sqrt{8gH}\approx 28.3\sqrt{gH}$
+# and twice that. In fast mode the chapter runs much coarser resolutions (the trends are
+# already visible; the numbers are not the paper's).
+
+# %%
+C1 = scene.load("dam-break-obstacle").physics().c0
+resolutions = pick([6, 9], [33.5, 67, 134])
+runs = {}
+for hdx in resolutions:
+    runs[(hdx, 1)] = get_run(f"obstacle-Hdx{hdx:g}-c1", "dam-break-obstacle", hdx)
+hdx_c = resolutions[0] if FAST else 67
+runs[(hdx_c, 2)] = get_run(f"obstacle-Hdx{hdx_c:g}-c2", "dam-break-obstacle", hdx_c,
+                           {"physics.c0": 2 * C1})
+rows = []
+for (hdx, c), d in runs.items():
+    _, info, _, _ = load(d)
+    rows.append([hdx, f"{c} c0", info["particles"]["fluid"], info["particles"]["boundary"],
+                 info["steps"], round(info["t_nd"], 2), info["status"], round(info["wall_s"], 1),
+                 info["threads"]])
+print(table(rows, ["H/dx", "sound speed", "fluid", "boundary", "steps", "t sqrt(g/H)", "status",
+                   "wall s", "threads"]))
+
+# %% [markdown]
+# ### Every particle stays in the fluid region
+#
+# The driver stops a run (exit 3) when a particle is more than $dx/2$ behind a wall, so no
+# saved snapshot has one. We check the snapshots independently with the signed distance of
+# `sph_ref.geometry`.
+#
+# **What we found.** With the paper's formulation, coarse runs ($H/dx$ = 8 to 20) stop
+# before $t\sqrt{g/H} = 8$: at $H/dx$ = 8, 10, 12 a particle ends up $0.51\,dx$ behind the
+# undercut face, on the first boundary layer, after the wall's mirrored *negative* pressure
+# under the overhang has pulled it there; at $H/dx = 20$ a splash particle crosses the left
+# wall at $t\sqrt{g/H}\approx 4.3$. The option `physics.wall_suction = false` (walls push but
+# never pull, `sph_ref/scheme.py`) lets $H/dx = 12$ finish, but at $H/dx = 20$ it lets particles
+# at the knife edge expand to $0.48\rho_0$. This is the open problem of this implementation;
+# the table above shows how far each run got.
+
+# %%
+for (hdx, c), d in runs.items():
+    sc_k, _, _, files = load(d)
+    profs = sc_k.profiles()
+    worst = -np.inf
+    for f in files:
+        with np.load(f) as z:
+            depth = np.max([p.signed_distance(z["x"]) for p in profs], axis=0)
+        worst = max(worst, depth.max() / sc_k.dx)
+    print(f"H/dx = {hdx:g}, {c} c0: deepest particle {worst:+.2f} dx on the solid side "
+          f"({'inside the fluid' if worst <= 0 else 'within the first boundary layer'})")
+    assert worst <= 0.5
+
+# %% [markdown]
+# ### Fig. 4: the flow at $t\sqrt{g/H} = 2.02$ and $7.32$
+#
+# Particles coloured by $p/(\rho_0 g H)$, free-surface particles (chapter 05) in red.
+
+# %%
+instants = (2.02, 7.32)
+res1 = [k for k in runs if k[1] == 1]
+fig, axes = plt.subplots(len(instants), len(res1), figsize=(4.6 * len(res1), 3.0 * len(instants)),
+                         squeeze=False, layout="constrained")
+for col, key in enumerate(res1):
+    sc_k, _, _, files = load(runs[key])
+    bx = sc_k.particles().boundary.x
+    for row, tn in enumerate(instants):
+        snap = snapshot_at(files, tn * sc_k.t_ref)
+        sca = figures.plot_snapshot(axes[row, col], snap, sc_k, vmax=2.0, boundary=bx,
+                                    size=max(0.2, 60.0 / key[0]))
+        axes[row, col].set_xlim(0, 10), axes[row, col].set_ylim(0, 5)
+        axes[row, col].set_title(f"H/dx = {key[0]:g}, t sqrt(g/H) = {float(snap['t']) / sc_k.t_ref:.2f}")
+fig.colorbar(sca, ax=axes, shrink=0.7, label="p / (rho0 g H)")
+savefig(fig, "08_fig4_snapshots")
+
+# %% [markdown]
+# ### Fig. 5: $P_1$ against resolution, and the velocity at the knife edge
+
+# %%
+fig, ax = plt.subplots(figsize=(7, 4))
+for key in res1:
+    _, _, pr, _ = load(runs[key])
+    ax.plot(pr["t_nd"], pr["P1_nd"], lw=0.9, label=f"H/dx = {key[0]:g}")
+ax.set_xlabel("t sqrt(g/H)"), ax.set_ylabel("P1 / (rho0 g H)"), ax.set_xlim(0, 8)
+ax.legend(), ax.grid(alpha=0.3), ax.set_title("P1 on the 45° face (paper Fig. 5 left)")
+savefig(fig, "08_fig5_P1_convergence")
+
+finest = runs[res1[-1]]
+sc_f, _, _, _ = load(finest)
+vel = figures.velocity_figure(finest, sc_f, 2.02, [4.0, 6.5, 0.0, 2.5],
+                              path=ROOT / "book" / "_build" / "figures" / "08_fig5_velocity.png")
+if not FAST:
+    from IPython.display import Image, display  # noqa: E402
+    display(Image(filename=str(vel)))
+print("velocity figure:", vel.name)
+
+# %% [markdown]
+# The flow turns around the knife edge and leaves it as a thin jet along the extension of
+# the 45° face: at the edge the fluid cannot follow a 135° turn, which is why the paper calls
+# this configuration a test of the boundary treatment.
+#
+# ### Fig. 6: $P_1$-$P_3$ for two sound speeds
+
+# %%
+fig, axes = plt.subplots(1, 3, figsize=(13, 3.6), sharey=True)
+for c in (1, 2):
+    _, _, pr, _ = load(runs[(hdx_c, c)])
+    for ax, n in zip(axes, ("P1", "P2", "P3")):
+        ax.plot(pr["t_nd"], pr[f"{n}_nd"], lw=0.9, label=f"c0 = {c} x 28.3 sqrt(gH)")
+for ax, n in zip(axes, ("P1", "P2", "P3")):
+    ax.set_title(f"{n}, H/dx = {hdx_c:g}"), ax.set_xlabel("t sqrt(g/H)"), ax.grid(alpha=0.3)
+    ax.set_xlim(0, 8)
+axes[0].set_ylabel("p / (rho0 g H)"), axes[0].legend(fontsize=8)
+savefig(fig, "08_fig6_sound_speed")
+
+# %% [markdown]
+# ### All nine probes (the SPH side of the paper's Fig. 8)
+
+# %%
+_, _, pr, _ = load(finest)
+fig, axes = plt.subplots(3, 1, figsize=(8, 8), sharex=True)
+for ax, group in zip(axes, (("P1", "P2", "P3"), ("P4", "P5", "P6"), ("P7", "P8", "P9"))):
+    for n in group:
+        ax.plot(pr["t_nd"], pr[f"{n}_nd"], lw=0.8, label=n)
+    ax.legend(ncol=3, fontsize=8), ax.grid(alpha=0.3), ax.set_ylabel("p / (rho0 g H)")
+axes[-1].set_xlabel("t sqrt(g/H)"), axes[-1].set_xlim(0, 8)
+axes[0].set_title(f"probes at H/dx = {res1[-1][0]:g}: face, roof, fillet")
+savefig(fig, "08_fig8_probes")
+
+# %% [markdown]
+# ## What the figures show
+#
+# * At $t\sqrt{g/H} = 2.02$ the surge has run under the undercut and is climbing the 45°
+#   face, just before the ejection at the knife edge, as in the paper. The timing is what
+#   Martin & Moyce's scaling predicts for a column $3H$ wide and $2.4H$ high: their
+#   $Z(T = 1.65) \approx 1.9$ puts the front at $x \approx 5.7H$ then.
+# * The face probes rise in turn from the toe up (P3, P2, P1, measured at $H/dx = 12$:
+#   $t\sqrt{g/H}\approx$ 1.9, 2.0, 2.05) as the water climbs; P4 next to the edge wets as the
+#   jet leaves, P5 and P6 only when the water lands on the roof ($t\sqrt{g/H}\approx 6$).
+#   The first peaks are acoustic water-hammer spikes of order $\rho_0 c_0 U$: at these
+#   coarse resolutions each impact is carried by a handful of particles.
+# * Whether $P_1$ converges and whether doubling $c_0$ leaves $P_1$-$P_3$ unchanged (the
+#   paper's Figs. 5 and 6) can only be judged from the full-resolution runs of
+#   `benchmarks/paper_runs.py`; in fast mode the resolutions are far too coarse, and the
+#   runs stop early (see "What we found" above).
