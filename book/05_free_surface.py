@@ -398,9 +398,9 @@ import sys
 import numba
 
 numba.set_num_threads(1)
-from pathlib import Path
+from _common import ROOT
 
-sys.path.insert(0, str(Path.cwd().parent / "benchmarks"))
+sys.path.insert(0, str(ROOT / "benchmarks"))
 import bench_free_surface
 
 rows = []
