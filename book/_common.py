@@ -18,6 +18,7 @@ from pathlib import Path
 
 import numpy as np
 
+
 BOOK = Path(__file__).resolve().parent
 ROOT = BOOK.parent
 FIGURES = BOOK / "_build" / "figures"
@@ -25,6 +26,8 @@ FAST = os.environ.get("SPH_BOOK_FAST") == "1"
 
 if str(ROOT) not in sys.path:  # chapters run from anywhere import the project
     sys.path.insert(0, str(ROOT))
+
+from sph_ref.scene import lattice  # noqa: F401  (the cell-centred lattice of the scene fills)
 
 
 def pick(fast, full):
@@ -57,17 +60,6 @@ def savefig(fig, name: str, dpi: int = 110) -> Path:
         display(fig)
     plt.close(fig)
     return path
-
-
-def lattice(nx: int, ny: int, dx: float = 1.0, jitter: float = 0.0, seed: int = 0, origin=(0.0, 0.0)):
-    """nx*ny cell-centred lattice points of spacing dx, each moved by up to jitter*dx (uniform)."""
-    gx = origin[0] + (np.arange(nx) + 0.5) * dx
-    gy = origin[1] + (np.arange(ny) + 0.5) * dx
-    X, Y = np.meshgrid(gx, gy)
-    x = np.column_stack([X.ravel(), Y.ravel()])
-    if jitter:
-        x = x + np.random.default_rng(seed).uniform(-jitter, jitter, x.shape) * dx
-    return x
 
 
 def interior(x, lo, hi, margin):

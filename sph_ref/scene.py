@@ -215,6 +215,18 @@ class Scene:
         return dumps_toml(self.data)
 
 
+def lattice(nx: int, ny: int, dx: float = 1.0, jitter: float = 0.0, seed: int = 0, origin=(0.0, 0.0)):
+    """nx*ny cell-centred square-lattice points of spacing dx (as the scene fills make them),
+    each moved by up to ``jitter*dx`` (uniform, seeded): the particle sets of tests and book."""
+    gx = origin[0] + (np.arange(nx) + 0.5) * dx
+    gy = origin[1] + (np.arange(ny) + 0.5) * dx
+    X, Y = np.meshgrid(gx, gy)
+    x = np.column_stack([X.ravel(), Y.ravel()])
+    if jitter:
+        x = x + np.random.default_rng(seed).uniform(-jitter, jitter, x.shape) * dx
+    return x
+
+
 def _lattice(lo, hi, dx):
     n = int(round((hi - lo) / dx))
     return lo + (np.arange(n) + 0.5) * dx
