@@ -283,6 +283,7 @@ def simulate(scene, backend="fast", t_end=None, max_steps=None, out=None, resume
     if progress:
         from tqdm import tqdm
         bar = tqdm(total=round(t_end / t_ref, 4), initial=round(t / t_ref, 4), unit="t*",
+                   mininterval=1.0,  # at most one refresh a second (logs stay small)
                    bar_format="{l_bar}{bar}| {n:.3f}/{total:.3f} t* [{elapsed}<{remaining}{postfix}]")
     while t < t_end * (1 - 1e-12) and step < max_steps:
         k1 = deriv(fluid, t)
