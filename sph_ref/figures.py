@@ -134,13 +134,17 @@ def run_figures(out: Path, scene) -> list[Path]:
     o = scene.data["output"]
     if files:
         pick = pick_snapshots(files, scene)
+        # colour scale from the first snapshot (impact peaks would wash out the flow)
+        with np.load(files[0]) as z:
+            p0 = float(np.percentile(z["p"], 99.5)) / _pref(scene)
+        vmax = 1.2 * p0 if p0 > 0 else None
         fig, axes = plt.subplots(1, len(pick), figsize=(4.2 * len(pick), 4), squeeze=False)
         bnd = None
         if scene.bodies:
             bnd = scene.particles().boundary.x
         for ax, f in zip(axes[0], pick):
             with np.load(f) as z:
-                sc = plot_snapshot(ax, dict(z), scene, boundary=bnd)
+                sc = plot_snapshot(ax, dict(z), scene, vmax=vmax, boundary=bnd)
         fig.colorbar(sc, ax=axes[0].tolist(), shrink=0.8,
                      label="p / (rho0 g H)" if scene.g > 0 else "p (Pa)")
         written.append(_save(fig, out / "snapshots.png"))
