@@ -274,6 +274,20 @@ def markdown(res: dict) -> str:
     return "\n".join(L) + "\n"
 
 
+def free_surface_cost(n: int):
+    """benchmarks/bench_free_surface.run(n) (detection vs one rhs) when the benchmarks
+    folder is present (a source checkout), else None."""
+    import importlib.util
+
+    path = Path(__file__).resolve().parents[1] / "benchmarks" / "bench_free_surface.py"
+    if not path.exists():
+        return None
+    spec = importlib.util.spec_from_file_location("bench_free_surface", path)
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod.run(n)
+
+
 def main(argv=None) -> int:
     """``sph bench [--sizes 5000,20000,...] [--threads 1,2] [--out DIR]``."""
     ap = argparse.ArgumentParser(prog="sph bench", description=__doc__.split("\n\n")[0])
@@ -284,6 +298,9 @@ def main(argv=None) -> int:
     ap.add_argument("--repeats", type=int, default=3, help="best of this many calls (default %(default)s)")
     ap.add_argument("--ref-max", type=int, default=20000, help="largest N run on ref (default %(default)s)")
     ap.add_argument("--no-compile", action="store_true", help="skip the cold-compile measurement")
+    ap.add_argument("--free-surface", type=int, default=80000, metavar="N",
+                    help="time free-surface detection against one rhs at N particles (0: skip; "
+                         "default %(default)s)")
     a = ap.parse_args(argv)
     try:
         sizes = [int(s) for s in a.sizes.split(",") if s.strip()]
@@ -295,11 +312,20 @@ def main(argv=None) -> int:
               f"got {a.sizes!r} and {a.threads!r}", file=sys.stderr)
         return 2
     res = run_bench(sizes, threads, a.repeats, a.ref_max, not a.no_compile)
+    md = markdown(res)
+    if a.free_surface > 0:
+        fs = free_surface_cost(a.free_surface)
+        if fs is not None:
+            res["free_surface"] = fs
+            md += (f"\nFree-surface detection (eq. 6-7 + scan region, sph_fast, {fs['n_fluid']} "
+                   f"particles, {fs['threads']} thread(s)): {fs['detect_s'] * 1e3:.1f} ms against "
+                   f"{fs['rhs_s'] * 1e3:.1f} ms for one rhs, ratio {fs['ratio']:.3f} "
+                   f"(CPU time {fs['ratio_cpu']:.3f}; the paper claims about 0.1).\n")
+    from sph_ref import io
     out = Path(a.out)
-    out.mkdir(parents=True, exist_ok=True)
-    (out / "bench.json").write_text(json.dumps(res, indent=1))
-    (out / "bench.md").write_text(markdown(res))
-    print(markdown(res))
+    io.write_text(out / "bench.json", json.dumps(res, indent=1))
+    io.write_text(out / "bench.md", md)
+    print(md)
     print(f"wrote {out / 'bench.md'} and {out / 'bench.json'}")
     return 0
 

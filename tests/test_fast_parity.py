@@ -350,7 +350,7 @@ def test_bench_writes_table_and_json(tmp_path):
     from sph_fast import bench
 
     assert bench.main(["--sizes", "300", "--threads", "1", "--repeats", "1", "--no-compile",
-                       "--out", str(tmp_path)]) == 0
+                       "--free-surface", "2000", "--out", str(tmp_path)]) == 0
     res = json.loads((tmp_path / "bench.json").read_text())
     rows = {(r["backend"], r["threads"]): r for r in res["rows"]}
     assert set(rows) == {("ref", 1), ("fast", 1)}
@@ -360,4 +360,6 @@ def test_bench_writes_table_and_json(tmp_path):
         # a step is four rhs: compare CPU times (wall times suffer from the shared machine)
         assert 20 < r["neighbours"] < 50 and r["rhs_s"] > 0 and r["step_cpu_s"] > r["rhs_cpu_s"]
     assert "| N | neighbours |" in (tmp_path / "bench.md").read_text()
+    fs = res["free_surface"]  # detection against one rhs on the same particles (issue 4)
+    assert fs["detect_s"] > 0 and fs["rhs_s"] > 0 and "Free-surface detection" in (tmp_path / "bench.md").read_text()
     assert bench.main(["--sizes", "abc", "--out", str(tmp_path)]) == 2
