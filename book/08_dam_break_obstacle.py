@@ -197,8 +197,10 @@ print(table(rows, ["H/dx", "sound speed", "fluid", "boundary", "steps", "t sqrt(
 # under the overhang has pulled it there; at $H/dx = 20$ a splash particle crosses the left
 # wall at $t\sqrt{g/H}\approx 4.3$. The option `physics.wall_suction = false` (walls push but
 # never pull, `sph_ref/scheme.py`) lets $H/dx = 12$ finish, but at $H/dx = 20$ it lets particles
-# at the knife edge expand to $0.48\rho_0$. This is the open problem of this implementation;
-# the table above shows how far each run got.
+# at the knife edge expand to $0.48\rho_0$. At the paper's $H/dx = 33.5$ the plain formula
+# stops at $t\sqrt{g/H} = 3.69$ (isolated droplets of the backward jet, at negative pressure,
+# are sucked through the left wall) and the clip reaches $7.31$. This is the open problem of
+# this implementation; the table above shows how far each run got.
 
 # %%
 for (hdx, c), d in runs.items():

@@ -35,7 +35,10 @@ paper's plain formula (the default, ``wall_suction = True``) the runs at H/dx = 
 stopped at t sqrt(g/H) = 6.9, 7.7, 7.4 with a particle 0.51 dx behind the undercut face;
 with the clip H/dx = 12 ran to 8, but at H/dx = 20 the clip lets particles at the knife
 edge expand to 0.48 rho0 by t sqrt(g/H) = 2.06 (the continuity equation still sees the
-separating wall while the momentum equation no longer does), so it is not the default.
+separating wall while the momentum equation no longer does), and it disturbs still water at
+c0 = 200 sqrt(gH), so it is not the default. At the paper's H/dx = 33.5 the plain formula
+stops at t sqrt(g/H) = 3.69 (an isolated splash droplet at negative pressure sucked through
+the left wall) and the clip reaches 7.31 (a particle again 0.51 dx behind the undercut).
 
 A term whose coefficient is zero is not computed at all.
 """
