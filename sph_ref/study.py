@@ -35,8 +35,15 @@ Results go to ``DIR/study.csv`` (one row per run, appended as runs finish) and
 ``DIR/study.png`` (error against wall time, with the Pareto front: the runs that no other
 run beats in both). A run whose parameters (scene, H/dx, overrides, float width, backend,
 t_end) are already in study.csv is not recomputed. Runs go to a pool of worker processes
-(``--workers``, default 2) or, with ``--scheduler ADDRESS``, to an existing Dask cluster
-(``pip install 'sph2d[dask]'``).
+(``--workers``, default 2) or, with ``--scheduler ADDRESS`` (``tcp://host:8786``), to an
+existing Dask cluster (``pip install 'sph2d[dask]'``; every worker needs sph2d installed):
+one task per run, the rows come back to the calling process, which alone writes
+study.csv. An address that answers nothing within DASK_CONNECT_TIMEOUT_S, a malformed one,
+or a missing dask is one error line (exit 2). When every run is already in study.csv no
+pool is started and no scheduler is contacted. Threaded Dask workers are safe (float32
+storage is per thread), but a run's wall time then includes waiting for the other threads
+of its worker: for timings, use one thread per worker process (``dask worker
+--nthreads 1``), as the process pool does.
 
 The fast backend needs ``sph_fast.boundary`` for scenes with bodies; while it is missing,
 such scenes run on the reference backend (the ``backend`` column says which ran).
@@ -53,6 +60,7 @@ import os
 import shutil
 import sys
 import tempfile
+import threading
 import time
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
@@ -109,6 +117,20 @@ def _round32(f):
     return Fluid(c(f.x), c(f.u), c(f.rho), f.m)
 
 
+_F32 = threading.local()          # per thread: inside float32_storage() or not
+_F32_LOCK = threading.Lock()
+_F32_USERS = [0, None]            # threads inside the context, the driver's own rk4_step
+
+
+def _rk4_dispatch(f, t, dt, deriv, k1=None):
+    """The driver's RK4 step, with float32 storage in the threads that asked for it."""
+    from . import integrate
+    if getattr(_F32, "on", 0):
+        d32 = lambda g, tt: deriv(_round32(g), tt)
+        return _round32(integrate.rk4_step(_round32(f), t, dt, d32, k1))
+    return _F32_USERS[1](f, t, dt, deriv, k1)
+
+
 @contextlib.contextmanager
 def float32_storage():
     """Run sph_ref.run.simulate with the state (x, u, rho) stored in float32.
@@ -120,22 +142,28 @@ def float32_storage():
     the sums of eq. 5. Round-off of float32 *arithmetic* would add to this; storage alone
     already shows the main failure, positions far from the origin (chapter 10).
 
-    Implementation: the driver calls ``sph_ref.run.rk4_step``; it is replaced for the
-    duration of the context (one process; the study's workers are separate processes).
+    Implementation: the driver calls ``sph_ref.run.rk4_step``; while any thread is inside
+    this context it is replaced by a dispatcher that rounds only in the threads inside
+    it (a thread-local flag). Runs in other threads of the same process, as on a threaded
+    Dask worker, keep float64 storage.
     """
-    from . import integrate, run
+    from . import run
 
-    orig = run.rk4_step
-
-    def step32(f, t, dt, deriv, k1=None):
-        d32 = lambda g, tt: deriv(_round32(g), tt)
-        return _round32(integrate.rk4_step(_round32(f), t, dt, d32, k1))
-
-    run.rk4_step = step32
+    with _F32_LOCK:
+        if _F32_USERS[0] == 0:
+            _F32_USERS[1] = run.rk4_step
+            run.rk4_step = _rk4_dispatch
+        _F32_USERS[0] += 1
+    _F32.on = getattr(_F32, "on", 0) + 1
     try:
         yield
     finally:
-        run.rk4_step = orig
+        _F32.on -= 1
+        with _F32_LOCK:
+            _F32_USERS[0] -= 1
+            if _F32_USERS[0] == 0:
+                run.rk4_step = _F32_USERS[1]
+                _F32_USERS[1] = None
 
 
 # ---------------------------------------------------------------------------
@@ -424,16 +452,36 @@ def _append(path: Path, row: dict):
         w.writerow({k: _fmt(row.get(k, "")) for k in CSV_COLUMNS})
 
 
+#: seconds allowed to reach the Dask scheduler of ``--scheduler`` before the study gives up
+DASK_CONNECT_TIMEOUT_S = 20.0
+
+
+def _connect_dask(address: str):
+    """A ``dask.distributed`` Client connected to ``address``, and dask's ``as_completed``.
+
+    Raises StudyError (one line: the CLI exits 2) when dask.distributed is not installed,
+    the address is malformed, or no scheduler answers within DASK_CONNECT_TIMEOUT_S."""
+    try:
+        from dask.distributed import Client, as_completed
+    except ImportError:
+        raise StudyError(f"--scheduler {address}: needs dask.distributed, which is not "
+                         "installed: pip install 'sph2d[dask]'") from None
+    try:
+        client = Client(address, timeout=DASK_CONNECT_TIMEOUT_S)
+    except (OSError, ValueError, TypeError) as e:   # refused / timed out / malformed
+        msg = " ".join(str(e).split()) or type(e).__name__
+        raise StudyError(f"--scheduler {address}: no Dask scheduler reached ({msg})") from None
+    return client, as_completed
+
+
 def _executor(workers: int, scheduler: str | None):
-    """(submit, as_completed, close) over a process pool or a Dask cluster."""
+    """(submit, as_completed, close) over a process pool, in-process (workers = 1), or the
+    Dask cluster of ``scheduler`` (every run is one task; its row comes back to this process,
+    which alone writes study.csv)."""
     if scheduler:
-        try:
-            from dask.distributed import Client, as_completed
-        except ImportError:
-            raise StudyError("--scheduler needs dask.distributed, which is not installed: "
-                             "pip install 'sph2d[dask]'") from None
-        client = Client(scheduler)
-        return (lambda fn, a: client.submit(fn, a, pure=False)), (lambda fs: as_completed(fs)), client.close
+        client, as_completed = _connect_dask(scheduler)
+        return ((lambda fn, a: client.submit(fn, a, pure=False)), (lambda fs: as_completed(fs)),
+                client.close)
     if workers <= 1:
         class _Done:
             def __init__(self, v):
@@ -446,6 +494,18 @@ def _executor(workers: int, scheduler: str | None):
     import multiprocessing as mp
     pool = cf.ProcessPoolExecutor(max_workers=workers, mp_context=mp.get_context("spawn"))
     return pool.submit, cf.as_completed, pool.shutdown
+
+
+def _result(fut, scheduler):
+    """A run's row from its future; a Dask worker without the project installed is a
+    StudyError naming the fix, not a remote traceback."""
+    try:
+        return fut.result()
+    except ModuleNotFoundError as e:
+        if scheduler:
+            raise StudyError(f"--scheduler {scheduler}: a worker cannot import {e.name!r}: "
+                             "install sph2d on every Dask worker") from None
+        raise
 
 
 def run_study(name: str, out, sweeps=("all",), workers=2, scheduler=None, quick=False,
@@ -471,16 +531,19 @@ def run_study(name: str, out, sweeps=("all",), workers=2, scheduler=None, quick=
         if s.key() not in have and s.key() not in todo:
             todo[s.key()] = s
     n_cached = len({s.key() for s in specs + ([finest] if finest else [])} & set(have))
+    where = f"on the Dask cluster at {scheduler}" if scheduler else f"{workers} worker processes"
     log(f"sph study {name}: {len(specs)} runs, {n_cached} distinct already in {csv_path}, "
-        f"{len(todo)} to compute ({workers if not scheduler else 'dask'} workers)")
-    submit, as_done, close = _executor(workers, scheduler)
+        f"{len(todo)} to compute" + (f" ({where})" if todo else ""))
+    # nothing to compute: no pool is started and no scheduler contacted
+    submit, as_done, close = _executor(workers, scheduler) if todo else (None, None, lambda: None)
     try:
         ref_sig = None
         if finest is not None:
             sig_file = sig_dir / f"{finest.key()}.npz"
             if finest.key() in todo:   # first, alone: every other error needs it
-                row = submit(run_spec, asdict(finest)).result()
+                row = _result(submit(run_spec, asdict(finest)), scheduler)
                 ref_sig = _signal_row(row, sig_dir, None, None, is_ref=True)
+                log(f"  reference H_dx={finest.value}: {row['status']}, {_fmt(row.get('wall_s'))} s")
                 _append(csv_path, row)
                 have[finest.key()] = {k: _fmt(row.get(k, "")) for k in CSV_COLUMNS}
                 todo.pop(finest.key())
@@ -488,8 +551,8 @@ def run_study(name: str, out, sweeps=("all",), workers=2, scheduler=None, quick=
                 with np.load(sig_file) as z:
                     ref_sig = (z["t"], z["p"])
         futs = {submit(run_spec, asdict(s)): k for k, s in todo.items()}
-        for f in as_done(list(futs)):
-            row = f.result()
+        for f in (as_done(list(futs)) if futs else ()):
+            row = _result(f, scheduler)
             if "_signal" in row:
                 t_end_nd = row["t_end"] / scene_t_ref(name, _load(todo[futs[f]]))
                 _signal_row(row, sig_dir, ref_sig, t_end_nd)

@@ -1,8 +1,15 @@
 """``sph study`` (issue 7, item 1): a --quick sweep on the elliptic drop (the tiny scene:
 no walls, fast backend) writes study.csv and study.png, the second call recomputes nothing,
-runs shared by two sweeps are computed once, and the Pareto front is the non-dominated set."""
+runs shared by two sweeps are computed once, and the Pareto front is the non-dominated set.
+
+The Dask path (``--scheduler ADDRESS``): a fake client proves every run is one task sent to
+the scheduler, the finest run first, and that nothing is sent when all is cached (runs
+always); a real in-process LocalCluster gives the same rows as the in-process runs (runs
+where dask.distributed is installed); a bad address or a missing dask is one error line,
+exit 2."""
 import csv
-import importlib.util
+import pickle
+import sys
 
 import numpy as np
 import pytest
@@ -72,11 +79,6 @@ def test_cli_study_bad_arguments(tmp_path, capsys):
     with pytest.raises(SystemExit) as e:
         cli.main(["study", "elliptic-drop", "--sweep", "colour"])
     assert e.value.code == 2
-    if importlib.util.find_spec("dask") is None:
-        code = cli.main(["study", "elliptic-drop", "--quick", "--sweep", "grad", "--scheduler",
-                         "tcp://127.0.0.1:1", "--out", str(tmp_path / "d")])
-        assert code == 2
-        assert "dask" in capsys.readouterr().err.splitlines()[-1]
 
 
 @given(st.lists(st.tuples(st.floats(1e-3, 1e3), st.floats(1e-6, 1.0)), min_size=1, max_size=30))
@@ -114,3 +116,143 @@ def test_fitting_resolution_fills_every_block_exactly(target):
                 assert abs((hi - lo) * n - round((hi - lo) * n)) < 1e-6
         # the nearest such resolution: the blocks of these scenes fit at every multiple of 5
         assert abs(n - target) <= 2.5 + 1e-9
+
+
+# ---------------------------------------------------------------------------
+# the Dask path
+# ---------------------------------------------------------------------------
+
+def _err_lines(err):
+    lines = [ln for ln in err.splitlines() if ln.strip()]
+    assert "Traceback" not in err
+    bad = [ln for ln in lines if "error" in ln.lower()]
+    assert len(bad) == 1 and bad[0] == lines[-1] and bad[0].startswith("sph: error:"), lines
+    return bad[0]
+
+
+class _FakeFuture:
+    def __init__(self, log, fn, arg):
+        self.log, self.fn, self.arg = log, fn, arg
+
+    def result(self):
+        self.log.append(("result", self.arg["H_dx"], self.arg["value"]))
+        return self.fn(self.arg)
+
+
+class _FakeClient:
+    """Stands in for dask.distributed.Client: records what is submitted, runs it lazily."""
+
+    def __init__(self):
+        self.log, self.closed = [], False
+
+    def submit(self, fn, arg, pure=True):
+        assert fn is study.run_spec and pure is False   # pure=True would let dask merge runs
+        assert pickle.loads(pickle.dumps(arg)) == arg   # what a real cluster must ship
+        self.log.append(("submit", arg["H_dx"], arg["value"]))
+        return _FakeFuture(self.log, fn, arg)
+
+    def close(self):
+        self.closed = True
+
+
+T_ND = np.linspace(0.0, 2.8, 281)   # the quick dam-break window, t sqrt(g/H) in [0, 2.8]
+
+
+def _fake_run(arg):
+    """A run without physics: P1 = sin(t) + 1/(H/dx), so that a run's error against the
+    finest run is exactly |1/H - 1/H_f| (a constant offset, test_binned_signal_error...)."""
+    spec = study.Spec(**arg)
+    return {"scene": spec.scene, "param": spec.param, "value": spec.value, "H_dx": spec.H_dx,
+            "t_end": spec.t_end, "backend": spec.backend, "status": "ok", "steps": 10,
+            "n_fluid": 100, "wall_s": 1.0 / spec.H_dx, "particle_steps_per_s": 1000.0,
+            "key": spec.key(), "_signal": T_ND.tolist(),
+            "_signal_p": (np.sin(T_ND) + 1.0 / spec.H_dx).tolist()}
+
+
+def test_scheduler_dispatch_with_a_fake_client(tmp_path, monkeypatch):
+    import concurrent.futures as cf
+
+    clients = []
+
+    def connect(address):
+        assert address == "tcp://fake:8786"
+        clients.append(_FakeClient())
+        # dask's as_completed yields in completion order: give them back reversed
+        return clients[-1], lambda fs: reversed(list(fs))
+
+    def no_pool(*a, **k):
+        raise AssertionError("a local process pool was started despite --scheduler")
+
+    monkeypatch.setattr(study, "_connect_dask", connect)
+    monkeypatch.setattr(study, "run_spec", _fake_run)
+    monkeypatch.setattr(cf, "ProcessPoolExecutor", no_pool)
+    out = tmp_path / "db"
+    kw = dict(sweeps=("resolution", "cfl"), scheduler="tcp://fake:8786", quick=True, log=lambda m: None)
+    rows = study.run_study("dam-break", out, **kw)
+    specs, finest = study.make_specs("dam-break", ("resolution", "cfl"), quick=True)
+    distinct = {s.key() for s in specs} | {finest.key()}
+    (client,) = clients
+    subs = [e for e in client.log if e[0] == "submit"]
+    # one task per distinct run (H/dx = 6 with CFL 1 is also the finest run: sent once)
+    assert len(subs) == len(distinct) == 3
+    # the finest run goes first and alone: every other error needs its signal
+    assert client.log[:2] == [("submit", finest.H_dx, finest.value), ("result", finest.H_dx, finest.value)]
+    assert client.closed
+    csv_rows = _rows(out / "study.csv")
+    assert len(csv_rows) == 3 and {r["key"] for r in csv_rows} == distinct
+    for r in rows:   # study.csv keeps 6 significant digits
+        assert float(r["error"]) == pytest.approx(abs(1 / float(r["H_dx"]) - 1 / finest.H_dx),
+                                                  rel=1e-5, abs=1e-12)
+    assert any(float(r["error"]) > 0 for r in rows)   # the coarse run differs from the finest
+
+    def refuse(address):
+        raise AssertionError("scheduler contacted although every run is cached")
+
+    monkeypatch.setattr(study, "_connect_dask", refuse)
+    again = study.run_study("dam-break", out, **kw)
+    assert [r["error"] for r in again] == [r["error"] for r in rows]
+    assert len(_rows(out / "study.csv")) == 3
+
+
+def test_scheduler_without_dask_is_one_error_line(tmp_path, capsys, monkeypatch):
+    monkeypatch.setitem(sys.modules, "dask.distributed", None)   # import now fails
+    code = cli.main(["study", "elliptic-drop", "--quick", "--sweep", "grad", "--scheduler",
+                     "tcp://127.0.0.1:8786", "--out", str(tmp_path / "d")])
+    assert code == 2
+    line = _err_lines(capsys.readouterr().err)
+    assert "pip install 'sph2d[dask]'" in line and "tcp://127.0.0.1:8786" in line
+    assert not (tmp_path / "d" / "study.csv").exists()
+
+
+@pytest.mark.parametrize("address", ["tcp://127.0.0.1:1", "no-port-here"])
+def test_bad_scheduler_address_is_one_error_line(tmp_path, capsys, monkeypatch, address):
+    pytest.importorskip("distributed")
+    monkeypatch.setattr(study, "DASK_CONNECT_TIMEOUT_S", 1.0)   # port 1: refused until timeout
+    code = cli.main(["study", "elliptic-drop", "--quick", "--sweep", "grad", "--scheduler",
+                     address, "--out", str(tmp_path / "d")])
+    assert code == 2
+    line = _err_lines(capsys.readouterr().err)
+    assert f"--scheduler {address}: no Dask scheduler reached" in line
+    assert not (tmp_path / "d" / "study.csv").exists()
+
+
+def test_study_on_a_local_dask_cluster(tmp_path, capsys):
+    distributed = pytest.importorskip("distributed")
+    ref = study.run_study("elliptic-drop", tmp_path / "local", sweeps=("float",), workers=1,
+                          quick=True, log=lambda m: None)
+    # two threads in one worker: the float64 and the float32 run execute at the same time
+    # in one process (float32 storage must stay in its own thread)
+    with distributed.LocalCluster(n_workers=1, threads_per_worker=2, processes=False,
+                                  dashboard_address=None) as cluster:
+        args = ["study", "elliptic-drop", "--quick", "--sweep", "float", "--scheduler",
+                cluster.scheduler_address, "--out", str(tmp_path / "dask")]
+        assert cli.main(args) == 0
+        assert "2 to compute (on the Dask cluster at" in capsys.readouterr().err
+        rows = _rows(tmp_path / "dask" / "study.csv")
+        # the numbers do not depend on where the runs ran (numba, one thread: deterministic)
+        got = {r["float"]: r["error"] for r in rows}
+        assert got == {r["float"]: r["error"] for r in ref}
+        assert got["float32"] != got["float64"]
+        assert cli.main(args) == 0
+        assert "0 to compute" in capsys.readouterr().err
+        assert len(_rows(tmp_path / "dask" / "study.csv")) == 2
