@@ -542,6 +542,7 @@ def run_study(name: str, out, sweeps=("all",), workers=2, scheduler=None, quick=
             sig_file = sig_dir / f"{finest.key()}.npz"
             if finest.key() in todo:   # first, alone: every other error needs it
                 row = _result(submit(run_spec, asdict(finest)), scheduler)
+                row["key"] = finest.key()   # this process's identity of the run (see below)
                 ref_sig = _signal_row(row, sig_dir, None, None, is_ref=True)
                 log(f"  reference H_dx={finest.value}: {row['status']}, {_fmt(row.get('wall_s'))} s")
                 _append(csv_path, row)
@@ -553,6 +554,10 @@ def run_study(name: str, out, sweeps=("all",), workers=2, scheduler=None, quick=
         futs = {submit(run_spec, asdict(s)): k for k, s in todo.items()}
         for f in (as_done(list(futs)) if futs else ()):
             row = _result(f, scheduler)
+            # the cache key is the one this process computed: a worker whose sph2d differs
+            # (a scene schema default added meanwhile, another install on a Dask worker)
+            # resolves the scene differently and would hash it to a key no spec asks for
+            row["key"] = futs[f]
             if "_signal" in row:
                 t_end_nd = row["t_end"] / scene_t_ref(name, _load(todo[futs[f]]))
                 _signal_row(row, sig_dir, ref_sig, t_end_nd)

@@ -165,7 +165,9 @@ def _fake_run(arg):
     return {"scene": spec.scene, "param": spec.param, "value": spec.value, "H_dx": spec.H_dx,
             "t_end": spec.t_end, "backend": spec.backend, "status": "ok", "steps": 10,
             "n_fluid": 100, "wall_s": 1.0 / spec.H_dx, "particle_steps_per_s": 1000.0,
-            "key": spec.key(), "_signal": T_ND.tolist(),
+            # a worker with another sph2d version hashes its scene differently: the study
+            # must file the row under the key of the spec it sent
+            "key": "resolved-elsewhere", "_signal": T_ND.tolist(),
             "_signal_p": (np.sin(T_ND) + 1.0 / spec.H_dx).tolist()}
 
 
