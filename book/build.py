@@ -12,7 +12,9 @@ every chapter with its title (the first ``# `` heading), its status and run time
 Without ``--full`` the chapters run in fast mode (``SPH_BOOK_FAST=1``: small
 resolutions, short runs). A chapter that raises is still rendered (up to the
 failing cell, with the traceback) and marked "failed" in the index; the build
-then exits with status 1 and names the failed chapters.
+then exits with status 1 and names the failed chapters. At the end it prints one line per
+built chapter (status, seconds, number of embedded figures); an image linked from a page
+that does not exist also fails the build.
 """
 from __future__ import annotations
 
@@ -76,6 +78,19 @@ def run_chapter(path: Path, html_dir: Path, nb_dir: Path, timeout: int) -> tuple
     body, _ = exporter.from_notebook_node(nb, resources={"metadata": {"name": title_of(path)}})
     (html_dir / f"{path.stem}.html").write_text(body, encoding="utf-8")
     return not err, dt, err
+
+
+IMG_RE = re.compile(r'<img\s[^>]*src="([^"]+)"')
+
+
+def check_html(page: Path) -> tuple[int, list[str]]:
+    """(number of embedded PNG figures, linked images that do not exist) of a rendered page."""
+    text = page.read_text(encoding="utf-8")
+    srcs = IMG_RE.findall(text)
+    embedded = sum(s.startswith("data:image/") for s in srcs)
+    missing = [s for s in srcs if not s.startswith(("data:", "http://", "https://"))
+               and not (page.parent / s).exists()]
+    return embedded, missing
 
 
 def write_index(html_dir: Path, src: Path, status: dict, fast: bool) -> Path:
@@ -148,6 +163,13 @@ def main(argv=None) -> int:
     status_file.write_text(json.dumps(status, indent=1))
     index = write_index(html_dir, src, status, not a.full)
     print(f"[book] index: {index}")
+    for p in todo:   # what each page holds: a chapter without figures or with a dead link shows
+        n_img, missing = check_html(html_dir / f"{p.stem}.html")
+        st = status[p.stem]
+        print(f"[book]   {p.stem:<28} {'ok' if st['ok'] else 'FAILED':<6} {st['seconds']:8.1f} s"
+              f"  {n_img} figures" + (f", missing images: {', '.join(missing)}" if missing else ""))
+        if missing and p.name not in failed:
+            failed.append(p.name)
     if failed:
         print(f"[book] failed chapters: {', '.join(failed)}", file=sys.stderr)
         return 1
