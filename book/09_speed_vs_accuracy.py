@@ -54,7 +54,7 @@ import matplotlib.pyplot as plt
 from _common import BOOK, FAST, pick, savefig, table
 from sph_ref import run, scene, study
 
-OUT = BOOK / "_build" / "study"
+OUT = BOOK / "_build" / pick("study-fast", "study")   # fast (tests) and full runs never share a folder
 shutil.rmtree(OUT, ignore_errors=True)   # fresh timings on every build of the book
 WORKERS = pick(1, 2)
 print("fast mode" if FAST else "full mode", "| worker processes:", WORKERS)

@@ -40,7 +40,7 @@ from sph_ref import analysis, io, run, scene, study
 from sph_ref import scheme as ref_scheme
 from sph_ref.kernel import SUPPORT
 
-OUT = BOOK / "_build" / "stability"
+OUT = BOOK / "_build" / pick("stability-fast", "stability")   # fast (tests) and full never share
 shutil.rmtree(OUT, ignore_errors=True)
 DX = 0.1
 PHYS0 = ref_scheme.Physics(h=1.33 * DX, c0=20.0, rho0=1000.0, g=(0.0, 0.0))
