@@ -475,3 +475,47 @@ def coverage(points, bnd: Boundary, h: float):
     """Sum_b W(|x - x_b|) V_b at points (eq. 1 with f = 1 over boundary particles only)."""
     from .operators import sum_W
     return sum_W(points, bnd.x, bnd.V, h)
+
+
+# ---------------------------------------------------------------------------
+# wall contact: a kinematic safeguard (not in the paper)
+# ---------------------------------------------------------------------------
+
+def reflect_through_walls(x, u, profiles, candidates=None, max_depth=np.inf):
+    """Specular reflection of fluid particles that crossed a body surface (not in the paper).
+
+    The fixed boundary particles repel a fluid particle only through its own compression
+    (p_b is mirrored from the fluid), so an isolated splash droplet that hits a wall fast
+    can cross the body surface before its pressure stops it; once on a boundary particle
+    it feels no force at all (every pair force of eq. 5 goes as grad W ~ r_ij -> 0).
+    A particle whose centre lies behind a profile (signed distance d > 0) is put back at
+    its mirror image through its nearest wall point r_s, x <- 2 r_s - x (the same point
+    symmetry that makes the interpolation nodes), and its velocity into the wall is
+    reversed, u <- u - 2 (u.n) n (free slip, energy conserving). A particle in front of
+    every wall is never touched, nor is one deeper than ``max_depth`` (it did not cross
+    the surface, it jumped into the body: the driver reports that as an instability).
+
+    ``candidates``: indices to test (default all). Returns (x, u, indices reflected,
+    signed distances of the candidates after the reflection).
+    """
+    x = np.array(x, float, copy=True)
+    u = np.array(u, float, copy=True)
+    cand = np.arange(len(x)) if candidates is None else np.asarray(candidates, np.int64)
+    depth = np.full(len(cand), -np.inf)
+    if not len(cand) or not profiles:
+        return x, u, np.zeros(0, np.int64), depth
+    best_r = np.zeros((len(cand), 2))
+    best_n = np.zeros((len(cand), 2))
+    for prof in profiles:
+        r, d, n = prof.closest(x[cand])
+        sd = np.where(np.einsum("pk,pk->p", x[cand] - r, n) > 0, d, -d)
+        m = sd > depth
+        depth[m], best_r[m], best_n[m] = sd[m], r[m], n[m]
+    hit = (depth > 0) & (depth <= max_depth)
+    k = cand[hit]
+    if len(k):
+        x[k] = 2.0 * best_r[hit] - x[k]
+        un = np.einsum("pk,pk->p", u[k], best_n[hit])
+        u[k] -= 2.0 * np.maximum(un, 0.0)[:, None] * best_n[hit]
+        depth[hit] = -depth[hit]
+    return x, u, k, depth

@@ -5,7 +5,10 @@ Per RK4 stage (DESIGN.md section 3):
 1. ``boundary``      mirror fluid fields onto the boundary particles (only with bodies)
 2. ``rhs``           eq. 4-5 (neighbour search, density gradient when xi > 0, all terms)
 
-Per step: ``integrate`` (the RK4 updates), ``checks`` (NaN, density range,
+Per step: ``integrate`` (the RK4 updates), ``splash`` (only when ``[physics]
+splash_reset``: :func:`sph_ref.scheme.splash_reset` after each step), ``wall_contact``
+(only with bodies and ``[physics] wall_contact``:
+:func:`sph_ref.boundary.reflect_through_walls` after each step), ``checks`` (NaN, density range,
 domain, bodies), ``probes`` (only with probes). At output times: ``free_surface``
 (only when the scene asks for it) and ``output`` (snapshots, checkpoint).
 ``run.json`` lists the seconds spent in each stage that ran, and only those.
@@ -26,9 +29,11 @@ from pathlib import Path
 
 import numpy as np
 
+from . import boundary as boundary_mod
 from . import io
 from .integrate import rk4_step, time_step
-from .scheme import eos
+from .free_surface import LAM_SURFACE, min_eigenvalue
+from .scheme import eos, splash_reset
 from .state import Fluid
 
 BACKENDS = {"ref": "sph_ref", "fast": "sph_fast"}
@@ -152,6 +157,7 @@ def simulate(scene, backend="fast", t_end=None, max_steps=None, out=None, resume
     probe_p: list[np.ndarray] = []
     pvd: list[tuple[float, str]] = []
     dt_min, dt_max = math.inf, 0.0
+    counts0 = [0, 0, 0]  # grad_fallback, splash resets, wall reflections
     if resume is not None:
         ck = io.load_checkpoint(out)
         fluid = Fluid(ck["x"], ck["u"], ck["rho"], ck["m"])
@@ -160,11 +166,56 @@ def simulate(scene, backend="fast", t_end=None, max_steps=None, out=None, resume
         probe_p = list(ck["probe_p"].reshape(len(probe_t), len(probe_names)))
         pvd = [(float(a), str(b)) for a, b in zip(ck["pvd_t"], ck["pvd_name"])]
         dt_min, dt_max = float(ck["dt_min"]), float(ck["dt_max"])
+        counts0 = [int(c) for c in ck["counts"]] if "counts" in ck else [0, 0, 0]
     elif out is not None:
         out.mkdir(parents=True, exist_ok=True)
         io.write_text(out / "scene.toml", scene.to_toml())
 
-    grad_fallback = [0]
+    grad_fallback = [counts0[0]]   # running totals, carried by the checkpoint
+    splash = bool(scene.data["physics"]["splash_reset"])
+    n_reset = [counts0[1]]
+
+    reflect = has_bodies and bool(scene.data["physics"]["wall_contact"])
+    n_reflect = [counts0[2]]
+
+    def wall_depth(f: Fluid, reflect_now: bool = False):
+        """Signed distance behind the walls (-inf far from them); reflects when asked."""
+        # a particle behind a wall lies within dx of a boundary particle (the layers are dx
+        # apart and a particle moves less than dx per step): only those are measured exactly
+        near, _ = btree.query(f.x, distance_upper_bound=scene.dx)
+        cand = np.flatnonzero(np.isfinite(near))
+        depth = np.full(f.n, -np.inf)
+        if reflect_now:
+            x, u, k, dc = boundary_mod.reflect_through_walls(f.x, f.u, profiles, cand, scene.dx)
+            n_reflect[0] += len(k)
+            depth[cand] = dc
+            return Fluid(x, u, f.rho, f.m) if len(k) else f, depth
+        if len(cand):
+            depth[cand] = np.max([p.signed_distance(f.x[cand]) for p in profiles], axis=0)
+        return depth
+
+    def reflect_walls(f: Fluid):
+        """The ``wall_contact`` stage: sph_ref.boundary.reflect_through_walls after each step."""
+        t0 = time.perf_counter()
+        out_ = wall_depth(f, reflect_now=True)
+        timer.add("wall_contact", time.perf_counter() - t0)
+        return out_
+
+    def reset_splash(f: Fluid) -> Fluid:
+        """The ``splash`` stage: splash particles at p < 0 go back to rho0 (see scheme.splash_reset)."""
+        t0 = time.perf_counter()
+        # only particles in tension can be reset: eq. 6 at those, over all fluid sources
+        # (fluid neighbours only, see splash_reset)
+        tense = f.rho < phys.rho0
+        lam = np.ones(f.n)
+        if tense.any():
+            V = f.V
+            M = B.operators.matrix_M(f.x[tense], V[tense], phys.h, (f.x[~tense], V[~tense]))
+            lam[tense] = min_eigenvalue(np.asarray(M))
+        rho, k = splash_reset(f.rho, lam, phys.rho0, LAM_SURFACE)
+        n_reset[0] += k
+        timer.add("splash", time.perf_counter() - t0)
+        return Fluid(f.x, f.u, rho, f.m) if k else f
 
     def deriv(f: Fluid, tt: float):
         b = None
@@ -214,7 +265,8 @@ def simulate(scene, backend="fast", t_end=None, max_steps=None, out=None, resume
                                probe_p=np.asarray(probe_p, float).reshape(-1),
                                pvd_t=np.asarray([a for a, _ in pvd], float),
                                pvd_name=np.asarray([b for _, b in pvd], dtype="U64"),
-                               dt_min=dt_min, dt_max=dt_max)
+                               dt_min=dt_min, dt_max=dt_max,
+                               counts=np.array([grad_fallback[0], n_reset[0], n_reflect[0]]))
         timer.add("output", time.perf_counter() - t0)
 
     def _write_probes(d: Path):
@@ -234,11 +286,13 @@ def simulate(scene, backend="fast", t_end=None, max_steps=None, out=None, resume
             "H": H, "H_dx": scene.H_dx, "dx": scene.dx, "h": phys.h, "c0": phys.c0, "cfl": cfl,
             "dt_min": dt_min if step else None, "dt_max": dt_max if step else None,
             "grad_fallback": grad_fallback[0], "snapshots": snap_k,
+            "splash_resets": n_reset[0] if splash else None,
+            "wall_reflections": n_reflect[0] if reflect else None,
             "threads": _threads(name), "versions": _versions(),
         }
         io.write_json(out / "run.json", info)
 
-    def check(f: Fluid) -> str:
+    def check(f: Fluid, wall_contact=None) -> str:
         t0 = time.perf_counter()
         try:
             if not (np.isfinite(f.x).all() and np.isfinite(f.u).all() and np.isfinite(f.rho).all()):
@@ -257,14 +311,10 @@ def simulate(scene, backend="fast", t_end=None, max_steps=None, out=None, resume
                 return f"particle {k} left the domain at ({f.x[k, 0]:.4g}, {f.x[k, 1]:.4g}) m"
             if profiles:
                 # a particle has entered a body when its centre is more than dx/2 on the solid
-                # side of a wall: past the plane where the first boundary layer begins. Such a
-                # particle lies within dx of a boundary particle (the layers are dx apart and
-                # a particle moves less than dx per step), so only those are measured exactly.
-                near, _ = btree.query(f.x, distance_upper_bound=scene.dx)
-                cand = np.flatnonzero(np.isfinite(near))
-                depth = np.full(f.n, -np.inf)
-                if len(cand):
-                    depth[cand] = np.max([p.signed_distance(f.x[cand]) for p in profiles], axis=0)
+                # side of a wall: past the plane where the first boundary layer begins (with
+                # the wall-contact stage on, only a particle that jumped more than that in one
+                # step; see reflect_walls)
+                depth = wall_depth(f) if wall_contact is None else wall_contact
                 if (depth > 0.5 * scene.dx).any():
                     k = int(np.argmax(depth))
                     return (f"particle {k} entered a body at ({f.x[k, 0]:.4g}, {f.x[k, 1]:.4g}) m, "
@@ -294,7 +344,12 @@ def simulate(scene, backend="fast", t_end=None, max_steps=None, out=None, resume
             dt = target - t
         timer.add("integrate", time.perf_counter() - t0)
         new = rk4_step(fluid, t, dt, deriv, k1)
-        reason = check(new)
+        if splash:
+            new = reset_splash(new)
+        depth = None
+        if reflect:
+            new, depth = reflect_walls(new)
+        reason = check(new, depth)
         if reason:
             if bar:
                 bar.close()

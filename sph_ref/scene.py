@@ -77,6 +77,10 @@ SCHEMA: dict[str, dict[str, tuple]] = {
         "grad_kind": (str, None, None, "mls", "'mls' or 'renorm'"),
         "delta_boundary": (bool, None, None, True, "true or false"),
         "wall_suction": (bool, None, None, True, "true (the paper) or false (walls never pull)"),
+        "splash_reset": (bool, None, None, True,
+                         "true (splash particles at p < 0 reset to rho0 each step) or false (the paper)"),
+        "wall_contact": (bool, None, None, True,
+                         "true (particles that cross a wall are reflected back) or false (the paper)"),
     },
     "time": {
         "cfl": (_NUM, 1e-4, 4.0, 1.0, "CFL factor"),

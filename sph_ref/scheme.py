@@ -113,6 +113,24 @@ def F_clump(r, h: float):
     return h * h * inv_r2(r, h) * np.exp(-8.0 * r * r / (h * h))
 
 
+def splash_reset(rho, lam, rho0: float, lam_splash: float = 0.2):
+    """Splash particles carry no tension (a driver stage, not in the paper; sph_ref.run).
+
+    A particle whose eq. 6 matrix over FLUID neighbours has min eigenvalue lam <= 0.2
+    (the paper's class "splashes and isolated particles", section 3, here without the
+    boundary particles, so that a droplet or a one-particle film on a wall counts too) and
+    whose density is below rho0 gets rho = rho0, i.e. p = 0 (eq. 4), the ambient pressure
+    a detached droplet must have. Without it a droplet torn off in tension keeps its
+    negative pressure for ever (no neighbours, no delta-diffusion), and at a wall the
+    mirrored p_b ~ p_i < 0 pulls it in. Bulk particles next to a wall (lam ~ 0.5 over
+    fluid alone, a half-space) and compressed splash particles are never touched.
+    Returns (new rho, number reset).
+    """
+    rho = np.asarray(rho, float)
+    reset = (np.asarray(lam) <= lam_splash) & (rho < rho0)
+    return np.where(reset, rho0, rho), int(reset.sum())
+
+
 def rhs_pairs(P: Pairs, n: int, x, u, rho, p, V, phys: Physics, grad_rho=None,
               delta_mask=None):
     """Time derivatives of eq. 5 from a pair list over sources ``[fluid; boundary]``.

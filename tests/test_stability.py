@@ -266,8 +266,9 @@ def test_particle_kicked_through_the_floor_is_detected(tmp_path):
     # still water; the particle nearest the middle of the floor gets 1000 m/s downwards. The
     # wall pushes back (pressure, viscosity) and the time step shrinks with |u| and |a|, but it
     # still crosses the floor (measured: at the 2nd step, also at 100 m/s; at the 1st with
-    # 1e4 m/s); the check must name it.
-    sc = scene.load("hydrostatic", H_dx=6, overrides=NOOUT)
+    # 1e4 m/s); the check must name it. The wall-contact stage (which would reflect it back,
+    # tests/test_wall_contact.py) is off: this tests the check itself.
+    sc = scene.load("hydrostatic", H_dx=6, overrides=dict(NOOUT, **{"physics.wall_contact": False}))
 
     def kick(ck):
         x = ck["x"]

@@ -1,0 +1,124 @@
+"""The two driver stages that are not in the paper (issue 6): ``splash`` (splash particles
+in tension go back to rho0) and ``wall_contact`` (a particle that crossed a wall is
+reflected back). Both are on by default in the scenes and off in the paper's scheme; the
+dam-break-obstacle runs of book chapter 08 show why they are needed.
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from hypothesis import example, given
+from hypothesis import strategies as st
+
+from sph_ref import boundary, io, run, scene
+from sph_ref.scheme import splash_reset
+
+NOOUT = {"output.figures": False, "output.vtu": False, "output.snapshots": False}
+
+
+def test_splash_reset_touches_only_splash_particles_in_tension():
+    lam = np.array([0.0, 0.2, 0.21, 0.9, 0.1, 0.1])
+    rho = np.array([990.0, 995.0, 980.0, 970.0, 1010.0, 1000.0])
+    new, k = splash_reset(rho, lam, 1000.0, 0.2)
+    # lam <= 0.2 and rho < rho0: reset; lam > 0.2 (bulk, surface rows) or rho >= rho0: kept
+    assert new.tolist() == [1000.0, 1000.0, 980.0, 970.0, 1010.0, 1000.0] and k == 2
+
+
+OBSTACLE = scene.load("dam-break-obstacle", H_dx=10)
+PROFILES = OBSTACLE.profiles()
+DX = OBSTACLE.dx
+
+
+def _depth(x):
+    return np.max([p.signed_distance(x) for p in PROFILES], axis=0)
+
+
+@given(st.lists(st.tuples(st.floats(0.0, 10.0), st.floats(0.0, 8.0)), min_size=1, max_size=30),
+       st.floats(-5.0, 5.0), st.floats(-5.0, 5.0))
+@example([(6.5, 1.0 + 0.02), (5.5, 0.5), (0.01, 0.5)], 1.0, -2.0)
+def test_reflection_puts_crossed_particles_back_and_keeps_their_speed(pts, ux, uy):
+    # points anywhere in the tank of the paper's case; only those behind a wall by at most
+    # dx are moved, to their mirror image through the nearest wall point: same distance to
+    # the wall, now on the fluid side, same speed (specular reflection), velocity no longer
+    # into the wall. Points within 2 dx of the acute toe (6, 0) are left out of the side
+    # check: mirroring across one face of a 45-degree fluid wedge can land behind the other.
+    x = np.array(pts, float) * OBSTACLE.H
+    u = np.tile([ux, uy], (len(x), 1))
+    d0 = _depth(x)
+    x1, u1, k, d1 = boundary.reflect_through_walls(x, u, PROFILES, max_depth=DX)
+    hit = (d0 > 0) & (d0 <= DX)
+    assert sorted(k.tolist()) == np.flatnonzero(hit).tolist()
+    assert np.array_equal(x1[~hit], x[~hit]) and np.array_equal(u1[~hit], u[~hit])
+    assert np.allclose(np.hypot(*u1.T), np.hypot(*u.T), rtol=1e-12)
+    far = hit & (np.hypot(x[:, 0] - 6.0, x[:, 1]) > 2 * DX)
+    assert np.all(_depth(x1[far]) <= 1e-9 * OBSTACLE.H)
+    assert np.allclose(_depth(x1[far]), -d0[far], atol=1e-9)
+    assert np.allclose(d1[hit], -d0[hit])
+
+
+def _edited(tmp_path, edit, **ov):
+    """Still water at H/dx = 8 (fast backend), its t = 0 checkpoint edited by ``edit``."""
+    sc = scene.load("hydrostatic", H_dx=8, overrides=dict(NOOUT, **ov))
+    d = tmp_path / "ck"
+    run.simulate(sc, backend="fast", max_steps=0, out=d, threads=1)
+    ck = {k: np.array(v) for k, v in io.load_checkpoint(d).items()}
+    edit(sc, ck)
+    io.save_checkpoint(d, **ck)
+    return sc, d
+
+
+def _droplet(sc, ck):
+    # one particle of the bulk becomes a droplet in tension (rho = 0.97 rho0: p = -24 rho0 g H
+    # at c0 = 10 sqrt(gH)), at rest 1 dx from the left wall, well above the water: a wet
+    # spot left on the wall by a splash. Its boundary neighbours make its eq. 6 matrix
+    # well conditioned (lam ~ 0.5 with them), over fluid alone lam = 0.
+    ck["x"][0] = [1.0 * sc.dx, 1.3 * sc.H]
+    ck["u"][0] = [0.0, 0.0]
+    ck["rho"][0] = 970.0
+
+
+@pytest.mark.parametrize("splash", [True, False])
+def test_splash_stage_stops_the_wall_from_sucking_a_droplet_in(tmp_path, splash):
+    # step 1: the wall pulls the droplet (mirrored p_b ~ p_i < 0; measured u_x = -0.52 m/s).
+    # With the splash stage its density is then rho0 (p = 0) and the pull stops: by step 3
+    # it moves towards the wall more slowly than after step 1 (measured -0.19 m/s); without,
+    # faster (measured -0.91 m/s; it bounces only once its own compression repels it).
+    sc, d = _edited(tmp_path, _droplet, **{"physics.splash_reset": splash})
+    one = run.simulate(sc, backend="fast", max_steps=1, resume=d, threads=1).state
+    three = run.simulate(sc, backend="fast", max_steps=3, resume=d, threads=1).state
+    assert one.u[0, 0] < -0.1                           # sucked at first, in both cases
+    if splash:
+        assert one.rho[0] == 1000.0
+        assert abs(three.u[0, 0]) < 0.5 * abs(one.u[0, 0])
+    else:
+        assert one.rho[0] < 990.0
+        assert abs(three.u[0, 0]) > 1.5 * abs(one.u[0, 0])
+
+
+def _bottom_particle_behind_floor(sc, ck):
+    # the bottom-row particle nearest the middle of the floor (at y = dx/2) is put 0.55 dx
+    # behind the floor: past the first boundary layer, where a particle feels no force from
+    # the boundary particle it sits on (every pair force of eq. 5 goes as r_ij)
+    x = ck["x"]
+    k = int(np.argmin((x[:, 0] - sc.H) ** 2 + x[:, 1] ** 2))
+    ck["x"][k, 1] = -0.55 * sc.dx
+    ck["u"][k] = [0.0, -0.1]
+
+
+def test_particle_behind_a_wall_stops_the_papers_scheme(tmp_path):
+    sc, d = _edited(tmp_path, _bottom_particle_behind_floor, **{"physics.wall_contact": False})
+    with pytest.raises(run.Unstable) as e:
+        run.simulate(sc, backend="fast", max_steps=3, resume=d, threads=1)
+    assert e.value.step == 1
+    assert "left the domain" in e.value.reason or "entered a body" in e.value.reason
+
+
+def test_particle_behind_a_wall_is_reflected_back_and_the_water_stays_still(tmp_path):
+    sc, d = _edited(tmp_path, _bottom_particle_behind_floor)
+    res = run.simulate(sc, backend="fast", max_steps=50, resume=d, threads=1)
+    x = res.state.x
+    assert x[:, 1].min() > 0.0                         # every particle in front of the floor
+    speed = np.hypot(*res.state.u.T) / math.sqrt(9.81 * sc.H)
+    assert np.median(speed) < 0.01                      # the bulk did not notice
