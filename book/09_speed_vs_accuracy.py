@@ -297,6 +297,7 @@ prof = {
                                   **{"output.every": pick(0.05, 0.15965)}),
 }
 stages = ["rhs", "boundary", "probes", "free_surface", "checks", "integrate", "output"]
+stages += sorted({s for info in prof.values() for s in info["stages"]} - set(stages))  # newer stages
 rows = []
 for name, info in prof.items():
     st = info["stages"]

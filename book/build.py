@@ -13,8 +13,10 @@ Without ``--full`` the chapters run in fast mode (``SPH_BOOK_FAST=1``: small
 resolutions, short runs). A chapter that raises is still rendered (up to the
 failing cell, with the traceback) and marked "failed" in the index; the build
 then exits with status 1 and names the failed chapters. At the end it prints one line per
-built chapter (status, seconds, number of embedded figures); an image linked from a page
-that does not exist also fails the build.
+built chapter (status, seconds, figures embedded in its page against figures it saved);
+a page that shows fewer figures than its chapter saved (``NN_*.png`` written by
+``_common.savefig`` during the run), or links an image that does not exist, fails the
+build too.
 """
 from __future__ import annotations
 
@@ -105,6 +107,8 @@ def write_index(html_dir: Path, src: Path, status: dict, fast: bool) -> Path:
             note = "built earlier" if page.exists() else "not built"
         else:
             note = ("ok" if st["ok"] else '<b style="color:#b00">failed</b>') + f", {st['seconds']:.1f} s"
+            if st.get("why"):
+                note += f" ({html.escape(st['why'])})"
         rows.append(f"<tr><td>{p.name[:2]}</td><td>{link}</td><td>{note}</td></tr>")
     mode = "fast mode (SPH_BOOK_FAST=1: small resolutions)" if fast else "full mode"
     doc = f"""<!DOCTYPE html>
@@ -151,25 +155,37 @@ def main(argv=None) -> int:
     status_file = out / "status.json"
     status = json.loads(status_file.read_text()) if status_file.exists() else {}
     failed = []
+    fig_dir = src / "_build" / "figures"   # where _common.savefig of this book writes
+    saved = {}
     for p in todo:
         print(f"[book] {p.name} ...", end=" ", flush=True)
+        t_start = time.time() - 1.0
         ok, dt, err = run_chapter(p, html_dir, nb_dir, a.timeout)
+        saved[p.stem] = sorted(f.name for f in fig_dir.glob(f"{p.name[:2]}_*.png")
+                               if f.stat().st_mtime >= t_start) if fig_dir.is_dir() else []
         status[p.stem] = {"ok": ok, "seconds": round(dt, 2), "full": bool(a.full)}
         print(f"{'ok' if ok else 'FAILED'} ({dt:.1f} s)", flush=True)
         if not ok:
             failed.append(p.name)
             tail = "\n".join(ANSI_RE.sub("", err).strip().splitlines()[-15:])
             print(f"[book] {p.name} failed:\n{tail}", file=sys.stderr)
+    for p in todo:   # what each page holds: a figure saved but not shown, a dead link
+        n_img, missing = check_html(html_dir / f"{p.stem}.html")
+        st = status[p.stem]
+        hidden = st["ok"] and n_img < len(saved[p.stem])
+        st["figures"] = n_img
+        if missing or hidden:
+            st["ok"] = False
+            st["why"] = "missing images" if missing else "saved figures not shown in the page"
+            if p.name not in failed:
+                failed.append(p.name)
+        print(f"[book]   {p.stem:<28} {'ok' if st['ok'] else 'FAILED':<6} {st['seconds']:8.1f} s"
+              f"  {n_img} figures in the page, {len(saved[p.stem])} saved"
+              + (f", missing images: {', '.join(missing)}" if missing else "")
+              + (" (saved figures missing from the page)" if hidden else ""), flush=True)
     status_file.write_text(json.dumps(status, indent=1))
     index = write_index(html_dir, src, status, not a.full)
     print(f"[book] index: {index}")
-    for p in todo:   # what each page holds: a chapter without figures or with a dead link shows
-        n_img, missing = check_html(html_dir / f"{p.stem}.html")
-        st = status[p.stem]
-        print(f"[book]   {p.stem:<28} {'ok' if st['ok'] else 'FAILED':<6} {st['seconds']:8.1f} s"
-              f"  {n_img} figures" + (f", missing images: {', '.join(missing)}" if missing else ""))
-        if missing and p.name not in failed:
-            failed.append(p.name)
     if failed:
         print(f"[book] failed chapters: {', '.join(failed)}", file=sys.stderr)
         return 1

@@ -610,15 +610,14 @@ def plot(rows, path=None, title="", ax=None):
 
     Draws on ``ax`` (a new figure when None); saves to ``path`` when given. Returns the axes.
     """
-    import matplotlib
-    if ax is None:
-        matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    # a Figure of its own, without pyplot: no backend switch (matplotlib.use("Agg") inside a
+    # notebook kernel, before its first pyplot figure, stops every later figure from showing)
+    from matplotlib.figure import Figure
 
     ok = [r for r in rows if r.get("status") == "ok" and r.get("error") not in ("", "nan")]
     own = ax is None
     if own:
-        fig, ax = plt.subplots(figsize=(7, 4.5))
+        ax = Figure(figsize=(7, 4.5)).subplots()
     markers = dict(zip(("H_dx", "c0", "cfl", "float", "grad", "terms"), "osD^vP"))
     for p in dict.fromkeys(r["param"] for r in ok):
         sel = [r for r in ok if r["param"] == p]
@@ -645,8 +644,6 @@ def plot(rows, path=None, title="", ax=None):
     ax.legend(fontsize=8)
     if path is not None:
         ax.figure.savefig(path, dpi=110, bbox_inches="tight")
-    if own:
-        plt.close(ax.figure)
     return ax
 
 

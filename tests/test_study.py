@@ -97,6 +97,20 @@ def test_pareto_front_is_the_non_dominated_set(pts):
             assert dominated or any(c[j] == c[i] and e[j] == e[i] for j in front)
 
 
+def test_plot_leaves_the_matplotlib_backend_alone(tmp_path, monkeypatch):
+    # book chapter 09 runs in a notebook kernel: a backend switch there hid all its figures
+    import matplotlib
+
+    def no_switch(*a, **k):
+        raise AssertionError("study.plot switched the matplotlib backend")
+
+    monkeypatch.setattr(matplotlib, "use", no_switch)
+    rows = [{"param": "cfl", "value": v, "status": "ok", "wall_s": w, "error": e, "error_kind": "e"}
+            for v, w, e in (("1", "2.0", "0.1"), ("2", "1.0", "0.2"), ("3", "3.0", "0.3"))]
+    study.plot(rows, tmp_path / "p.png", title="t")
+    assert (tmp_path / "p.png").stat().st_size > 0
+
+
 def test_binned_signal_error_is_a_distance():
     t = np.linspace(0, 4, 401)
     p = np.sin(t)
