@@ -117,16 +117,17 @@ sweep_panels(drop, "09_drop_sweeps", "elliptic drop")
 
 # %% [markdown]
 # What the drop says. Measured in the full book ($R/\Delta x = 16$ base, to $A_0t = 0.8$,
-# one thread per run on the loaded 2-core build machine; the fast mode runs a much smaller
+# one thread per run, two runs at a time on the shared 2-core build machine, build of
+# 2026-12-12; the fast mode runs a much smaller
 # drop to $A_0t = 0.2$ only, where the picture is similar but the numbers are not these):
 #
 # | sweep | error | wall time |
 # |---|---|---|
-# | $R/\Delta x$ = 8 / 11 / 16 / 23 | 3.1 / 3.1 / 3.0 / 2.8 % | 0.4 / 1.1 / 3.2 / 6.0 s |
-# | $c_0/U$ = 3.5 / 7 / 14 / 28 | 3.3 / 2.6 / 3.0 / 4.6 % | 1.7 / 2.4 / 4.1 / 7.9 s |
-# | CFL = 0.5 / 1 / 2 / 3 / 4 | 3.0 % for all stable / **unstable at 4** | 7.5 / 4.1 / 1.9 / 1.1 / - s |
+# | $R/\Delta x$ = 8 / 11 / 16 / 23 | 3.1 / 3.1 / 3.0 / 2.8 % | 0.25 / 0.63 / 1.9 / 5.6 s |
+# | $c_0/U$ = 3.5 / 7 / 14 / 28 | 3.3 / 2.6 / 3.0 / 4.6 % | 0.59 / 1.1 / 1.9 / 3.7 s |
+# | CFL = 0.5 / 1 / 2 / 3 / 4 | 3.0 % for all stable / **unstable at 4** | 3.9 / 1.9 / 0.95 / 0.64 / - s |
 # | float32 storage, renormalised gradient | 3.0 % (change in the 4th digit) | about the same |
-# | $\delta$ / $\alpha$ / $\chi$ / $\epsilon$ off, all off | 2.4 / 2.8 / 2.3 / 2.6 / 1.9 % | about the same |
+# | $\delta$ / $\alpha$ / $\chi$ / $\epsilon$ off, all off | 2.4 / 2.8 / 2.3 / 2.6 / 1.9 % | 1.4 / 2.0 / 1.9 / 1.9 / 1.2 s |
 #
 # * **Resolution does not buy accuracy on this measure.** The semi-axis error is ~3 % at
 #   every $R/\Delta x$ from 8 to 23 while the cost grows like $(R/\Delta x)^3$
@@ -184,11 +185,11 @@ sweep_panels(hyd, "09_hydrostatic_sweeps", "hydrostatic")
 #
 # | sweep | error (p + u) | wall time |
 # |---|---|---|
-# | $H/\Delta x$ = 10 / 14 / 20 / 28 | 0.032 / 0.020 / 0.019 / 0.018 | 4.8 / 10 / 23 / 36 s |
-# | $c_0/\sqrt{gH}$ = 2.5 / 5 / 10 / 20 | 0.102 / 0.032 / 0.019 / 0.031 | 4.9 / 10 / 23 / 45 s |
-# | CFL = 0.5 / 1 / 2 / 3 / 4 | 0.019 for all stable / **unstable at 4** | 45 / 23 / 12 / 8.5 / - s |
+# | $H/\Delta x$ = 10 / 14 / 20 / 28 | 0.032 / 0.020 / 0.019 / 0.018 | 2.7 / 5.9 / 13 / 29 s |
+# | $c_0/\sqrt{gH}$ = 2.5 / 5 / 10 / 20 | 0.102 / 0.032 / 0.019 / 0.031 | 3.2 / 6.5 / 13 / 25 s |
+# | CFL = 0.5 / 1 / 2 / 3 / 4 | 0.019 for all stable / **unstable at 4** | 25 / 13 / 6.4 / 6.8 / - s |
 # | float32 storage, renormalised gradient | 0.019 | about the same |
-# | $\delta$ / $\alpha$ / $\chi$ / $\epsilon$ off, all off | 0.021 / 0.024 / 0.017 / 0.018 / 0.036 | 15 / 17 / 16 / 17 / 7.9 s |
+# | $\delta$ / $\alpha$ / $\chi$ / $\epsilon$ off, all off | 0.021 / 0.024 / 0.017 / 0.018 / 0.036 | 13 / 17 / 16 / 15 / 8.3 s |
 #
 # * Here resolution does converge, from 3.2 % to 1.8 %, most of it in the speed part (the
 #   start-up wave is smaller on a finer lattice); the pressure part is below 1 % from
@@ -196,7 +197,8 @@ sweep_panels(hyd, "09_hydrostatic_sweeps", "hydrostatic")
 # * $c_0 = 10\sqrt{gH}$ (the scene's value) is the optimum: at $2.5\sqrt{gH}$ the water is
 #   compressed by $gH/c_0^2 = 16\,\%$ at the floor and the pressure error is 7 %; at
 #   $20\sqrt{gH}$ the run is twice as expensive and noisier.
-# * CFL 3 is a free factor 2.7 in speed against CFL 1; 4 is past the limit, as on the drop.
+# * CFL 3 takes 2.7 times fewer steps than CFL 1 at the same error (the measured wall time
+#   gained a factor 2 only: timing noise); 4 is past the limit, as on the drop.
 # * Unlike on the drop, switching all stabilising terms off costs accuracy (0.036): the
 #   $\delta$-term keeps the pressure smooth, the viscosity damps the start-up wave.
 # * Timings are single-thread wall times on the shared, loaded 2-core build machine; they
@@ -216,6 +218,16 @@ print(f"{len(mm)} runs in {time.perf_counter() - t0:.1f} s")
 show(mm)
 assert all(r["status"] == "ok" for r in mm)
 assert max(float(r["error"]) for r in mm) < 0.15
+
+# %% [markdown]
+# Measured (full book): 8.2 / 10.1 / 11.6 / 12.7 % at $a/\Delta x$ = 10 / 14 / 20 / 28. The
+# error *grows* with resolution, and it has one sign: the SPH front runs ahead of the
+# experiment at every $T$ in $[1, 3]$ (by 7-10 % at $a/\Delta x = 10$, 9-16 % at 20, most
+# at early $T$). The model converges to a front faster than the measured one, probably
+# because the experiment's gate takes time to open and its floor has friction, neither of
+# which is modelled; a finer run is then closer to the model and further from the data. Against this
+# reference the cheapest run is the "most accurate": the metric measures the model
+# error, not the discretisation error, and a study must say which of the two it reports.
 
 # %% [markdown]
 # ## The dam break: P1 against the finest run
@@ -249,7 +261,7 @@ else:
 
 # %% [markdown]
 # Measured (full book): the rms difference to the finest run ($H/\Delta x = 28$) is
-# 0.56 / 0.54 / 0.34 $\rho_0gH$ at $H/\Delta x$ = 10 / 14 / 20. The signals do not
+# 0.56 / 0.51 / 0.30 $\rho_0gH$ at $H/\Delta x$ = 10 / 14 / 20. The signals do not
 # converge yet: the surge reaches the wall at $t\sqrt{g/H} \approx 2.4$ at
 # $H/\Delta x = 20$ but $\approx 2.8$ at 10, 14 and 28, and the binned wall pressure
 # still swings by $\pm\rho_0gH$ after the impact. A probe on a wall hit by a breaking
@@ -320,6 +332,10 @@ assert set(prof["elliptic-drop"]["stages"]).isdisjoint({"boundary", "probes", "f
 assert {"boundary", "probes"} <= set(prof["hydrostatic"]["stages"])
 assert "free_surface" not in prof["hydrostatic"]["stages"]
 assert {"boundary", "probes", "free_surface"} <= set(prof["dam-break-obstacle"]["stages"])
+for s in stages[7:]:   # driver stages that are not in the paper, where a scene turned them on
+    print(f"stage {s!r}: " + ", ".join(
+        f"{name} {100 * info['stages'][s] / sum(info['stages'].values()):.1f} %"
+        for name, info in prof.items() if s in info["stages"]) + " of the stage time")
 
 # %% [markdown]
 # A scene without bodies or free-surface output spends nothing on them: those stages do
@@ -333,3 +349,9 @@ assert {"boundary", "probes", "free_surface"} <= set(prof["dam-break-obstacle"][
 # The `probes` (MLS at nine wall points every step) and `checks` (NaN, density range,
 # domain and the point-in-body test of every particle each step) are visible at this
 # small size and become negligible as the particle count grows.
+#
+# Stages that are not in the paper (`splash`: splash particles in tension reset to
+# $\rho_0$; `wall_contact`: particles that crossed a wall reflected back; chapter 08)
+# appear in the table only for the scenes that turn them on, with their share printed
+# under it: they are the price of robustness in the paper's case, and a scene that does
+# not need them can switch them off in its `[physics]` table.

@@ -445,18 +445,22 @@ rows = [["max |u|/sqrt(gH), t* > 20", U[late].max() if late.any() else np.nan],
 print(table(rows, ["quantity", "value"]))
 assert res.steps == N_STEPS
 if late.any():
-    assert U[late].max() < 0.02                           # measured 0.0058 / 0.0038
+    assert U[late].max() < 0.02                           # measured 0.0058 / 0.0127
     assert np.abs(p1[tp / sc.t_ref > 20]).max() < 0.025   # measured 0.0074 / 0.0176
 assert max(RHO) < 0.015
 assert DMAX[-1] < DMAX_BOUND
 
 # %% [markdown]
 # The speeds die out after the start-up wave (the initial lattice is not the discrete
-# equilibrium next to the free surface and the walls) and stay around $10^{-3}\sqrt{gH}$;
+# equilibrium next to the free surface and the walls) and stay around $10^{-3}\sqrt{gH}$
+# with rare bursts;
 # the pressure at the floor stays within 2 % of $\rho_0gH$. The particles are not frozen,
-# though: they creep. Measured over $10^5$ steps ($t\sqrt{g/H} = 2212$; 23 min on one
-# thread of the loaded 2-core build machine): largest speed after the start-up
-# $0.004\sqrt{gH}$, P1 within 1.8 %, density deviation never above the hydrostatic
+# though: they creep. Measured over $10^5$ steps ($t\sqrt{g/H} = 2212$; 6.6 min on one
+# thread of the shared 2-core build machine, build of 2026-12-12, 23 min in an earlier
+# build on a busier machine): the speed after the start-up has a median of
+# $0.0009\sqrt{gH}$ over the snapshots, 90 % of them below $0.004\sqrt{gH}$, and its
+# largest value, $0.013\sqrt{gH}$, is one burst near $t\sqrt{g/H} = 660$ that dies out
+# again; P1 within 1.8 %, density deviation never above the hydrostatic
 # $gH/c_0^2 = 1\,\%$; median displacement 0.25 / 0.79 / 0.92 $\Delta x$ at
 # $t\sqrt{g/H}$ = 200 / 1000 / 2212, largest 0.6 / 2.4 / 3.9 $\Delta x$ (the particles next
 # to the top corners, where the free surface meets the walls), levelling off after
