@@ -27,8 +27,12 @@ demo: $(STAMP)
 test: $(STAMP)
 	$(BIN)/python -m pytest -q
 
+# every chapter executed and rendered to book/_build/html (index.html); full mode by default.
+# Fast mode (small runs, a few minutes): make book BOOK_FLAGS=
+# Some chapters only:                   make book BOOK_FLAGS="--full --only 09 10"
+BOOK_FLAGS ?= --full
 book: $(STAMP)
-	$(BIN)/python book/build.py --full
+	$(BIN)/python book/build.py $(BOOK_FLAGS)
 
 bench: $(STAMP)
 	$(BIN)/sph bench
