@@ -6,23 +6,31 @@ thresholds 0.2 / 0.75, the eq. 7 normal and the scan conditions (A), (B) of
 DESIGN.md section 3, boundary particles counted as neighbours.
 
 One parallel gather over the fluid particles (``prange``: particle i writes only
-its own rows) on the cell list of :mod:`sph_fast.cells` (cells of side 3h/NSUB)
-built over the sources [fluid; boundary], sources copied into cell order. For
-each particle:
+its own outputs, so the result does not depend on the number of threads):
 
-1. :func:`_sums`: one visit of its neighbours, a branch-free loop (the support
-   cut r^2 <= T is a 0/1 factor) summing e V_j r_ij (x) r_ij and e V_j r_ij with
-   e = exp(-r^2/h^2) from the polynomial :func:`exp_neg_lo` (cheaper than libm's);
-2. :func:`_classify`: lambda, B and the eq. 7 normal in closed form; only a
-   candidate (0.2 < lambda <= 0.75, a few per cent of the particles) visits its
-   neighbours a second time, looking for one in the scan region, stopping at
-   the first.
+1. **Cells** (:func:`build_strips`): a counting sort of the sources [fluid; boundary]
+   into cells 3h/NY tall and 3h/NX wide (thin in x), sources copied into cell
+   order. A grid row of cells is then one contiguous run sorted by cell column,
+   and in each of the 2 NY + 1 rows that can reach particle i the sources within
+   3h lie in a column window computed from the row's distance to i
+   (:func:`row_window`, integer arithmetic and one sqrt): about 1.4 candidates
+   per pair of the support, against 2 for the square 3h/2 block.
+2. **Step 1 (eq. 6)** (:func:`_msum`): M_i = cw sum_j e V_j r_ij (x) r_ij with
+   e = exp(-r^2/h^2) (M is symmetric for the radial kernel: three sums), one
+   branch-free vector loop per row. Each grid row is followed by PAD dummy sources
+   (far away, V = 0), so a window can be rounded up to a multiple of the vector
+   width (4 doubles) without reading past its row: no scalar remainder loop.
+   exp is the polynomial :func:`exp_m32` (cheaper than libm's, vectorisable).
+3. **Step 2** only where lambda <= 0.75 (a few per cent of the particles): a second
+   visit for sum_j grad W_ij V_j (eq. 7), the normal, and for candidates
+   (0.2 < lambda <= 0.75) the scan region (A), (B), stopping at the first neighbour
+   inside.
 
-Agreement with sph_ref: sums run in cell order (re-associated by the vector
-loop) and exp_neg_lo differs from exp by < 1e-11 relative, so lambda and the
-normals agree with sph_ref to ~1e-12 (tests: 1e-10); the margins of the
-reference (SCAN_MARGIN, V_MIN) keep the flags identical. Cost: see
-benchmarks/bench_free_surface.py (issue 4 item 3).
+Agreement with sph_ref: sums run in cell order (re-associated by the vector loop)
+and exp_m32 differs from exp by ~1e-12 relative, so lambda and the normals agree
+with sph_ref to ~1e-12 (tests: 1e-10); the margins of the reference (SCAN_MARGIN,
+V_MIN) keep the flags identical. Cost: see benchmarks/bench_free_surface.py
+(issue 4 item 3).
 """
 from __future__ import annotations
 
@@ -31,33 +39,38 @@ from numba import njit, prange
 
 from sph_ref.free_surface import (LAM_INTERIOR, LAM_SURFACE, SCAN_MARGIN, SQRT2, V_MIN,
                                   Detection)
+from sph_ref.kernel import SUPPORT
 from sph_ref.operators import DET_M_MIN
 
 from . import cells
 from .kernel import FASTMATH, norm
 
-
-#: cells of side 3h/NSUB (sph_fast.cells.build_sub): a (2 NSUB + 1)^2 block, measured
-#: fastest for this loop (as for sph_fast.scheme)
-NSUB = 2
+#: cells 3h/NX wide and 3h/NY tall (measured fastest at 80k particles: thin cells make
+#: the column window of a row nearly exact, short rows cost a loop each)
+NX = 16
+NY = 1
+#: dummy sources after each grid row: a window rounded up to a multiple of 4 stays in its row
+PAD = 3
+#: position of the dummies (r^2 ~ 1e300: finite, far outside the support)
+FAR = 1e150
 
 
 @njit(cache=True, inline="always", fastmath=FASTMATH)
-def exp_neg_lo(t):
-    """exp(-t) for 0 <= t <= 10 (t = r^2/h^2 of eq. 1), vectorisable, relative error < 1e-11.
+def exp_m32(u):
+    """exp(-32 u) for 0 <= u <= 9/32, i.e. exp(-r^2/h^2) of eq. 1 at u = r^2/(32 h^2), r <= 3h.
 
-    exp(-t) = [exp(-t/256)]^256: Taylor polynomial of degree 6 at u = -t/256
-    (|u| <= 0.04, truncation < 3e-14), then eight squarings (each doubles the
-    relative error: 256 x 3e-14 ~ 8e-12 at most; measured 3.5e-12 on [0, 9]). Cheaper
-    than sph_fast.kernel.exp_neg (1e-14): detection needs lambda and n to 1e-10 only,
-    and this loop is all exp (issue 4 item 3).
+    [p(u)]^32 with p the degree-7 Chebyshev interpolant of exp(-u) on [0, 9/32]
+    (error 3.5e-14 relative, times 32 through the five squarings), evaluated by
+    Estrin's scheme (shorter dependency chain than Horner's: the loop is latency
+    bound). Measured relative error 1.1e-12 on [0, 9/32] (tests: < 3e-12). Outside
+    the support the result is not used (the loop masks it), whatever it is.
     """
-    u = t * (-1.0 / 256.0)
-    y = 1.0 + u * (1.0 + u * (1.0 / 2 + u * (1.0 / 6 + u * (1.0 / 24 + u * (
-        1.0 / 120 + u * (1.0 / 720))))))
-    y = y * y
-    y = y * y
-    y = y * y
+    u2 = u * u
+    a0 = 0.9999999999999737 + u * -0.999999999988039
+    a1 = 0.49999999910742843 + u * -0.16666664124712557
+    a2 = 0.04166631039497174 + u * -0.008330613535710957
+    a3 = 0.0013773245206543238 + u * -0.0001724804718575428
+    y = (a0 + u2 * a1) + (u2 * u2) * (a2 + u2 * a3)
     y = y * y
     y = y * y
     y = y * y
@@ -65,65 +78,239 @@ def exp_neg_lo(t):
     return y * y
 
 
-@njit(cache=True, fastmath=FASTMATH)
-def _sums(k, X0, X1, VV, cell_start, origin, ncx, ncy, inv_cell, T, inv_h2, nsub):
-    """Eq. 6 and the eq. 7 sum for the cell-sorted source k (a fluid particle).
+@njit(cache=True)
+def build_strips(xs, h, nx, ny):
+    """Counting-sort cell list of the sources xs (Ns,2): cells (3h/nx) x (3h/ny), PAD
+    dummies after each grid row of cells.
 
-    Returns sum_j e V_j (rx^2, rx ry, ry^2, rx, ry), e = exp(-r^2/h^2),
-    r_ij = (rx, ry), over sources with r <= 3h (the exact cut r^2 <= T). The self
-    pair and coincident sources have r_ij = 0 and add exactly 0, as in sph_ref.
-    Branch-free inner loop (the cut is a 0/1 factor on V_j).
+    Returns (order, cs, origin, ncx, ncy, icw, ich): ``order`` (Np,) source index at
+    each sorted position, -1 for a dummy; the sources of cell (cx, cy) are at
+    positions ``cs[cy*(ncx+1) + cx] : cs[cy*(ncx+1) + cx + 1]`` and the dummies of row
+    cy at ``cs[cy*(ncx+1) + ncx] : cs[(cy+1)*(ncx+1)]``; icw, ich = 1/cell width,
+    1/cell height. Cells grow (same aspect) when the bounding box would need more than
+    4 Ns + 4096 of them (a particle thrown far away), as in sph_fast.cells.build_sub;
+    non-finite sources are in no cell (nobody's neighbour).
     """
-    px = X0[k]
-    py = X1[k]
-    cy0, cy1, cx0, cx1 = cells.row_ranges_sub(px, py, cell_start, origin, ncx, ncy,
-                                              inv_cell, nsub)
+    n = xs.shape[0]
+    xmin = np.inf
+    ymin = np.inf
+    xmax = -np.inf
+    ymax = -np.inf
+    for i in range(n):
+        a = xs[i, 0]
+        b = xs[i, 1]
+        if np.isfinite(a) and np.isfinite(b):
+            xmin = min(xmin, a)
+            xmax = max(xmax, a)
+            ymin = min(ymin, b)
+            ymax = max(ymax, b)
+    if xmin > xmax:  # no finite source
+        xmin = 0.0
+        xmax = 0.0
+        ymin = 0.0
+        ymax = 0.0
+    reach = SUPPORT * h * (1.0 + cells.CELL_MARGIN)
+    cw = reach / nx
+    ch = reach / ny
+    wx = xmax - xmin
+    wy = ymax - ymin
+    max_cells = 4.0 * n + 4096.0
+    if (wx / cw + 1.0) * (wy / ch + 1.0) > max_cells:
+        lo = 1.0
+        hi = max(wx / cw, wy / ch) + 2.0
+        for _ in range(200):
+            mid = 0.5 * (lo + hi)
+            if (wx / (cw * mid) + 1.0) * (wy / (ch * mid) + 1.0) > max_cells:
+                lo = mid
+            else:
+                hi = mid
+        cw *= hi
+        ch *= hi
+    icw = 1.0 / cw
+    ich = 1.0 / ch
+    ncx = np.int64(wx * icw) + 1
+    ncy = np.int64(wy * ich) + 1
+    stride = ncx + 1                      # slot ncx of a row: its dummies
+    nslot = ncy * stride
+    cid = np.empty(n, dtype=np.int64)
+    cs = np.zeros(nslot + 1, dtype=np.int64)
+    for i in range(n):
+        a = xs[i, 0]
+        b = xs[i, 1]
+        c = -1
+        if np.isfinite(a) and np.isfinite(b):
+            cx = min(np.int64((a - xmin) * icw), ncx - 1)
+            cy = min(np.int64((b - ymin) * ich), ncy - 1)
+            c = cy * stride + cx
+            cs[c + 1] += 1
+        cid[i] = c
+    for cy in range(ncy):
+        cs[cy * stride + ncx + 1] = PAD
+    for c in range(nslot):
+        cs[c + 1] += cs[c]
+    fill = cs[:-1].copy()
+    order = np.full(cs[nslot], -1, dtype=np.int64)
+    for i in range(n):  # stable: within a cell, increasing source index
+        c = cid[i]
+        if c >= 0:
+            order[fill[c]] = i
+            fill[c] += 1
+    origin = np.empty(2)
+    origin[0] = xmin
+    origin[1] = ymin
+    return order, cs, origin, ncx, ncy, icw, ich
+
+
+@njit(cache=True, inline="always")
+def row_span(py, oy, ncy, ich, R):
+    """Grid rows r0..r1 that can hold sources within R of height py."""
+    r0 = max(np.int64(np.floor((py - R - oy) * ich)), 0)
+    r1 = min(np.int64(np.floor((py + R - oy) * ich)), ncy - 1)
+    return r0, r1
+
+
+@njit(cache=True, inline="always")
+def row_window(px, py, r, cs, ox, oy, ncx, icw, ich, R):
+    """Sorted positions [lo, hi) of the cells of grid row r that can hold sources within R
+    of (px, py): the columns covering |x - px| <= sqrt(R^2 - dy^2), dy the distance from
+    py to the row's band.
+
+    The band is widened by 1e-7 of a cell and the half-width by a relative 1e-9 so that
+    round-off in the cell index never drops a source; the exact cut is r^2 <= r2_cut(h)
+    in the loops (the cell index is monotone in x, so every source of the row in that
+    x range lies in these columns).
+    """
+    ch = 1.0 / ich
+    y0 = oy + r * ch
+    dy = max(0.0, max(y0 - py, py - (y0 + ch)) - 1e-7 * ch)
+    w2 = R * R - dy * dy
+    if w2 < 0.0:
+        w2 = 0.0
+    w = np.sqrt(w2) * (1.0 + 1e-9) + 1e-9 * R
+    fa = (px - w - ox) * icw
+    fb = (px + w - ox) * icw
+    ca = np.int64(0)
+    if fa > 0.0:
+        ca = min(np.int64(fa), ncx - 1)
+    cb = ncx - 1
+    if fb < ncx - 1:
+        cb = max(np.int64(np.floor(fb)), 0)
+    base = r * (ncx + 1)
+    return cs[base + ca], cs[base + cb + 1]
+
+
+@njit(cache=True, fastmath=FASTMATH)
+def _msum(px, py, X0, X1, VV, lo, hi, T, cu):
+    """Eq. 6 sums over one row window: sum_j e V_j (rx^2, rx ry, ry^2), r_ij = (rx, ry),
+    e = exp(-r^2/h^2), over the sources with r^2 <= T (the exact cut of sph_ref).
+
+    The range is rounded up to a multiple of 4 (the row's dummies and the row's other
+    sources beyond the window are outside the support: masked to exactly 0), so the
+    vector loop has no remainder. Branch-free: the cut is a select on e V_j (the
+    exp of a masked lane may be anything). r^2 = rx^2 + ry^2 is rounded as sph_ref
+    rounds it (rx^2 and ry^2 are needed by the sums, so fastmath's contraction does not
+    fuse them into an FMA), hence the cut is bitwise sph_ref's. The self pair and
+    coincident sources have r_ij = 0 and add exactly 0, as in sph_ref.
+    """
     s00 = 0.0
     s01 = 0.0
     s11 = 0.0
-    g0 = 0.0
-    g1 = 0.0
-    for cy in range(cy0, cy1 + 1):
-        row = cy * ncx
-        # unsigned indices: no negative-index wrap-around test in the loop
-        for q in range(np.uint64(cell_start[row + cx0]), np.uint64(cell_start[row + cx1 + 1])):
-            rx = px - X0[q]
-            ry = py - X1[q]
-            r2 = rx * rx + ry * ry
-            e = exp_neg_lo(min(r2 * inv_h2, 10.0)) * VV[q] * (1.0 if r2 <= T else 0.0)
-            ex = e * rx
-            ey = e * ry
-            s00 += ex * rx
-            s01 += ex * ry
-            s11 += ey * ry
-            g0 += ex
-            g1 += ey
-    return s00, s01, s11, g0, g1
+    m = (hi - lo + 3) & ~3
+    for q in range(np.uint64(lo), np.uint64(lo + m)):
+        rx = px - X0[q]
+        ry = py - X1[q]
+        rxx = rx * rx
+        ryy = ry * ry
+        rxy = rx * ry
+        r2 = rxx + ryy
+        e = exp_m32(r2 * cu) * VV[q]
+        w = e if r2 <= T else 0.0
+        s00 += w * rxx
+        s01 += w * rxy
+        s11 += w * ryy
+    return s00, s01, s11
 
 
 @njit(cache=True)
-def _classify(k, s00, s01, s11, g0, g1, X0, X1, cell_start, origin, ncx, ncy, inv_cell,
-              T, h, cw, nsub):
-    """lambda (eq. 6), the eq. 7 normal and the scan region (A), (B) for source k from its
-    sums. Returns (lambda, n0, n1, flags): flags bit 0 surface, bit 1 candidate,
-    bit 2 B = I fallback; the normal is the eq. 7 one where lambda <= 0.75, else 0."""
-    # eq. 6: M = sum gradW (x) (r_j - r_i) V_j = cw S_rr; sum gradW V_j = -cw S_r
+def _gsum(px, py, X0, X1, VV, lo, hi, T, inv_h2):
+    """The eq. 7 sum over one row window: sum_j e V_j r_ij over r^2 <= T (libm exp, no
+    fastmath: this second visit is only for lambda <= 0.75)."""
+    g0 = 0.0
+    g1 = 0.0
+    for q in range(lo, hi):
+        rx = px - X0[q]
+        ry = py - X1[q]
+        r2 = rx * rx + ry * ry
+        w = np.exp(-min(r2 * inv_h2, 10.0)) * VV[q]
+        w = w if r2 <= T else 0.0
+        g0 += w * rx
+        g1 += w * ry
+    return g0, g1
+
+
+@njit(cache=True)
+def _in_umbrella(px, py, n0, n1, X0, X1, lo, hi, T, h):
+    """Step 2: is one of the sources [lo, hi) within 3h in the scan region (A) or (B) of
+    DESIGN section 3 (strict inequalities with the margin SCAN_MARGIN, as sph_ref)?"""
+    lim = h * (1.0 - SCAN_MARGIN)
+    rsplit = SQRT2 * h
+    tx = px + h * n0
+    ty = py + h * n1
+    for q in range(lo, hi):
+        rx = px - X0[q]
+        ry = py - X1[q]
+        r2 = rx * rx + ry * ry
+        if not r2 <= T:
+            continue
+        d0 = X0[q] - tx
+        d1 = X1[q] - ty
+        if np.sqrt(r2) >= rsplit:
+            hit = np.sqrt(d0 * d0 + d1 * d1) < lim                      # (A)
+        else:
+            hit = abs(d0 * n0 + d1 * n1) + abs(-d0 * n1 + d1 * n0) < lim  # (B)
+        if hit:
+            return True
+    return False
+
+
+@njit(cache=True, inline="always")
+def _lambda(s00, s01, s11, cw):
+    """Eq. 6 from the sums: M = sum gradW (x) (r_j - r_i) V_j = cw S_rr, its minimum
+    eigenvalue lambda (clipped at 0) and det M."""
     m00 = cw * s00
     m01 = cw * s01
     m11 = cw * s11
-    g0 = -cw * g0
-    g1 = -cw * g1
     half = 0.5 * (m00 - m11)
     li = 0.5 * (m00 + m11) - np.sqrt(half * half + m01 * m01)
-    if li < 0.0:
-        li = 0.0
-    det = m00 * m11 - m01 * m01
-    fl = 0
-    if not (det > DET_M_MIN):
-        fl |= 4
-    if li > LAM_INTERIOR:
-        return li, 0.0, 0.0, fl
-    # eq. 7 with the guarded inverse B = M^-1 (B = I where det <= DET_M_MIN)
+    return max(li, 0.0), m00 * m11 - m01 * m01
+
+
+@njit(cache=True)
+def _step2(k, li, det, s00, s01, s11, X0, X1, VV, cs, ox, oy, ncx, ncy, icw, ich, R, T, h,
+           cw, inv_h2):
+    """For sorted target k with lambda <= 0.75: the eq. 7 normal (a second visit of the
+    windows for sum_j grad W_ij V_j) and, for a candidate, the scan region.
+
+    Returns (n0, n1, flags): flags bit 0 surface, bit 1 candidate, bit 2 B = I fallback;
+    the normal is the eq. 7 one where defined, else 0.
+    """
+    fl = 0 if det > DET_M_MIN else 4
+    px = X0[k]
+    py = X1[k]
+    r0, r1 = row_span(py, oy, ncy, ich, R)
+    g0 = 0.0
+    g1 = 0.0
+    for r in range(r0, r1 + 1):
+        lo, hi = row_window(px, py, r, cs, ox, oy, ncx, icw, ich, R)
+        a, b = _gsum(px, py, X0, X1, VV, lo, hi, T, inv_h2)
+        g0 += a
+        g1 += b
+    # sum gradW V_j = -cw S_r; eq. 7 with the guarded B = M^-1 (B = I: fallback)
+    g0 = -cw * g0
+    g1 = -cw * g1
+    m00 = cw * s00
+    m01 = cw * s01
+    m11 = cw * s11
     if fl & 4:
         v0 = -g0
         v1 = -g1
@@ -131,97 +318,154 @@ def _classify(k, s00, s01, s11, g0, g1, X0, X1, cell_start, origin, ncx, ncy, in
         v0 = -(m11 * g0 - m01 * g1) / det
         v1 = -(m00 * g1 - m01 * g0) / det
     vn = np.sqrt(v0 * v0 + v1 * v1)
-    if not vn * h > V_MIN:                   # no direction: not flagged (module docstring)
-        return li, 0.0, 0.0, fl | (1 if li <= LAM_SURFACE else 2)
+    if not vn * h > V_MIN:            # no direction: not flagged (sph_ref docstring)
+        return 0.0, 0.0, fl | (1 if li <= LAM_SURFACE else 2)
     n0 = v0 / vn
     n1 = v1 / vn
     if li <= LAM_SURFACE:
-        return li, n0, n1, fl | 1
-    fl |= 2
-    # step 2: look for a neighbour in the scan region (A) or (B); stop at the first
-    lim = h * (1.0 - SCAN_MARGIN)
-    rsplit = SQRT2 * h
-    px = X0[k]
-    py = X1[k]
-    tx = px + h * n0
-    ty = py + h * n1
-    cy0, cy1, cx0, cx1 = cells.row_ranges_sub(px, py, cell_start, origin, ncx, ncy,
-                                              inv_cell, nsub)
-    for cy in range(cy0, cy1 + 1):
-        row = cy * ncx
-        for q in range(cell_start[row + cx0], cell_start[row + cx1 + 1]):
-            if q == k:
-                continue
-            rx = px - X0[q]
-            ry = py - X1[q]
-            r2 = rx * rx + ry * ry
-            if not r2 <= T:
-                continue
-            d0 = X0[q] - tx
-            d1 = X1[q] - ty
-            if np.sqrt(r2) >= rsplit:
-                hit = np.sqrt(d0 * d0 + d1 * d1) < lim                      # (A)
-            else:
-                hit = abs(d0 * n0 + d1 * n1) + abs(-d0 * n1 + d1 * n0) < lim  # (B)
-            if hit:
-                return li, n0, n1, fl
-    return li, n0, n1, fl | 1
+        return n0, n1, fl | 1
+    for r in range(r0, r1 + 1):       # the scan region: stop at the first neighbour inside
+        lo, hi = row_window(px, py, r, cs, ox, oy, ncx, icw, ich, R)
+        if _in_umbrella(px, py, n0, n1, X0, X1, lo, hi, T, h):
+            return n0, n1, fl | 2
+    return n0, n1, fl | 3
 
 
 @njit(cache=True, parallel=True)
-def _detect(x, xs, Vs, h, nsub):
-    """Steps 1-2 of section 3 for fluid x (the first n sources) over sources xs, volumes Vs.
+def _detect(xs, Vs, n, h, nx, ny):
+    """Steps 1-2 of section 3 for the fluid (the first n of the sources xs, volumes Vs).
 
-    Returns lam (n,), normal (n,2) [eq. 7 where lam <= 0.75], flags (n,) int8.
+    Returns lam (n,), normal (n,2) [eq. 7 where lam <= 0.75], flags (n,) int8 (see
+    :func:`_step2`).
     """
-    n = x.shape[0]
-    ns = xs.shape[0]
-    order, cell_start, origin, ncx, ncy, inv_cell = cells.build_sub(xs, h, nsub)
-    # sources copied into cell order (serial: a parallel region costs more than the copy):
-    # a neighbour visit then reads contiguous runs
-    X0 = np.empty(ns)
-    X1 = np.empty(ns)
-    VV = np.empty(ns)
-    for k in range(ns):
+    order, cs, origin, ncx, ncy, icw, ich = build_strips(xs, h, nx, ny)
+    npos = order.shape[0]
+    # sources in cell order (serial: a parallel region costs more than the copy)
+    X0 = np.empty(npos)
+    X1 = np.empty(npos)
+    VV = np.empty(npos)
+    for k in range(npos):
         j = order[k]
-        X0[k] = xs[j, 0]
-        X1[k] = xs[j, 1]
-        VV[k] = Vs[j]
+        if j >= 0:
+            X0[k] = xs[j, 0]
+            X1[k] = xs[j, 1]
+            VV[k] = Vs[j]
+        else:
+            X0[k] = FAR
+            X1[k] = FAR
+            VV[k] = 0.0
     T = cells.r2_cut(h)
     inv_h2 = 1.0 / (h * h)
+    cu = inv_h2 / 32.0
     cw = 2.0 * norm(h) * inv_h2       # -W'(r)/r = cw exp(-r^2/h^2) (eq. 1)
+    R = SUPPORT * h * (1.0 + 1e-9)
+    ox = origin[0]
+    oy = origin[1]
     lam = np.zeros(n)
     normal = np.zeros((n, 2))
-    flags = np.zeros(n, dtype=np.int8)
-    for k in prange(ns):              # one parallel region; targets in cell order
+    # a non-finite fluid particle is in no cell: no neighbour, lambda = 0, flagged with
+    # no normal and B = I, as sph_ref's isolated particle
+    flags = np.full(n, 5, dtype=np.int8)
+    # targets in cell order: neighbouring targets share rows in cache
+    for k in prange(npos):
         i = order[k]
-        if i >= n:                    # a boundary particle: a source, not a target
+        if i < 0 or i >= n:           # a dummy or a boundary particle: a source only
             continue
-        s00, s01, s11, g0, g1 = _sums(k, X0, X1, VV, cell_start, origin, ncx, ncy, inv_cell,
-                                      T, inv_h2, nsub)
-        li, n0, n1, fl = _classify(k, s00, s01, s11, g0, g1, X0, X1, cell_start, origin, ncx,
-                                   ncy, inv_cell, T, h, cw, nsub)
+        px = X0[k]
+        py = X1[k]
+        r0, r1 = row_span(py, oy, ncy, ich, R)
+        s00 = 0.0
+        s01 = 0.0
+        s11 = 0.0
+        for r in range(r0, r1 + 1):
+            lo, hi = row_window(px, py, r, cs, ox, oy, ncx, icw, ich, R)
+            a, b, c = _msum(px, py, X0, X1, VV, lo, hi, T, cu)
+            s00 += a
+            s01 += b
+            s11 += c
+        li, det = _lambda(s00, s01, s11, cw)
         lam[i] = li
-        normal[i, 0] = n0
-        normal[i, 1] = n1
-        flags[i] = fl
+        if li > LAM_INTERIOR:         # interior: no normal
+            flags[i] = 0 if det > DET_M_MIN else 4
+        else:
+            n0, n1, fl = _step2(k, li, det, s00, s01, s11, X0, X1, VV, cs, ox, oy, ncx, ncy,
+                                icw, ich, R, T, h, cw, inv_h2)
+            normal[i, 0] = n0
+            normal[i, 1] = n1
+            flags[i] = fl
     return lam, normal, flags
+
+
+@njit(cache=True, parallel=True)
+def _matrix_M(xs, Vs, n, h, nx, ny):
+    """Eq. 6 M_i (n,2,2) of the first n sources through the cells, windows and loop of
+    :func:`_detect` (the same step 1, returned instead of classified)."""
+    order, cs, origin, ncx, ncy, icw, ich = build_strips(xs, h, nx, ny)
+    npos = order.shape[0]
+    X0 = np.empty(npos)
+    X1 = np.empty(npos)
+    VV = np.empty(npos)
+    for k in range(npos):
+        j = order[k]
+        X0[k] = xs[j, 0] if j >= 0 else FAR
+        X1[k] = xs[j, 1] if j >= 0 else FAR
+        VV[k] = Vs[j] if j >= 0 else 0.0
+    T = cells.r2_cut(h)
+    cu = 1.0 / (h * h) / 32.0
+    cw = 2.0 * norm(h) / (h * h)
+    R = SUPPORT * h * (1.0 + 1e-9)
+    M = np.zeros((n, 2, 2))
+    for k in prange(npos):
+        i = order[k]
+        if i < 0 or i >= n:
+            continue
+        r0, r1 = row_span(X1[k], origin[1], ncy, ich, R)
+        s00 = 0.0
+        s01 = 0.0
+        s11 = 0.0
+        for r in range(r0, r1 + 1):
+            lo, hi = row_window(X0[k], X1[k], r, cs, origin[0], origin[1], ncx, icw, ich, R)
+            a, b, c = _msum(X0[k], X1[k], X0, X1, VV, lo, hi, T, cu)
+            s00 += a
+            s01 += b
+            s11 += c
+        M[i, 0, 0] = cw * s00
+        M[i, 0, 1] = cw * s01
+        M[i, 1, 0] = cw * s01
+        M[i, 1, 1] = cw * s11
+    return M
+
+
+def _sources(x, V, boundary):
+    x = np.ascontiguousarray(x, dtype=np.float64).reshape(-1, 2)
+    V = np.ascontiguousarray(V, dtype=np.float64).reshape(-1)
+    if boundary is not None and len(boundary[0]):
+        xs = np.vstack([x, np.asarray(boundary[0], float).reshape(-1, 2)])
+        Vs = np.concatenate([V, np.asarray(boundary[1], float).reshape(-1)])
+        return x, V, xs, Vs
+    return x, V, x, V
+
+
+def matrix_M(x, V, h: float, boundary=None, nx: int = NX, ny: int = NY):
+    """Eq. 6 (un-inverted) M_i at fluid particles x, as step 1 of :func:`detect` computes it
+    (same cells, windows and polynomial exp; nx, ny: the cell shape, for tests).
+
+    Twin of sph_ref.operators.matrix_M (boundary: None or (xb, Vb)).
+    """
+    x, V, xs, Vs = _sources(x, V, boundary)
+    if len(x) == 0:
+        return np.zeros((0, 2, 2))
+    return _matrix_M(xs, Vs, len(x), float(h), int(nx), int(ny))
 
 
 def detect(x, V, h: float, boundary=None) -> Detection:
     """Free-surface particles and normals (section 3, eq. 6-7, scan region); twin of
     :func:`sph_ref.free_surface.detect`, same signature and result."""
-    x = np.ascontiguousarray(x, dtype=np.float64).reshape(-1, 2)
-    V = np.ascontiguousarray(V, dtype=np.float64).reshape(-1)
-    if boundary is not None and len(boundary[0]):
-        xs = np.ascontiguousarray(np.vstack([x, np.asarray(boundary[0], float).reshape(-1, 2)]))
-        Vs = np.ascontiguousarray(np.concatenate([V, np.asarray(boundary[1], float).reshape(-1)]))
-    else:
-        xs, Vs = x, V
+    x, V, xs, Vs = _sources(x, V, boundary)
     if len(x) == 0:
         e2, e1 = np.zeros((0, 2)), np.zeros(0, dtype=bool)
         return Detection(np.zeros(0), e2, e1, e1.copy(), e2.copy(), e1.copy())
-    lam, scan_normal, flags = _detect(x, xs, Vs, float(h), NSUB)
+    lam, scan_normal, flags = _detect(xs, Vs, len(x), float(h), NX, NY)
     is_surface = (flags & 1).astype(bool)
     normal = np.where(is_surface[:, None], scan_normal, 0.0)
     return Detection(lam, normal, is_surface, (flags & 2).astype(bool), scan_normal,
