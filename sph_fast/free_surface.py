@@ -274,6 +274,45 @@ def _in_umbrella(px, py, n0, n1, X0, X1, lo, hi, T, h):
 
 
 @njit(cache=True, inline="always")
+def _msum_rows(px, py, r0, r1, X0, X1, VV, cs, ox, oy, ncx, icw, ich, R, T, cu):
+    """Step 1 sums of one target over its rows r0..r1. Up to three rows (NY = 1) the
+    windows are all computed before the first sum, so that their integer work overlaps
+    instead of stalling each row's vector loop."""
+    s00 = 0.0
+    s01 = 0.0
+    s11 = 0.0
+    if r1 - r0 <= 2:
+        la, ha = row_window(px, py, r0, cs, ox, oy, ncx, icw, ich, R)
+        lb, hb = row_window(px, py, min(r0 + 1, r1), cs, ox, oy, ncx, icw, ich, R)
+        lc, hc = row_window(px, py, r1, cs, ox, oy, ncx, icw, ich, R)
+        if r1 == r0:
+            hb = lb
+            hc = lc
+        elif r1 == r0 + 1:
+            hc = lc
+        a, b, c = _msum(px, py, X0, X1, VV, la, ha, T, cu)
+        s00 += a
+        s01 += b
+        s11 += c
+        a, b, c = _msum(px, py, X0, X1, VV, lb, hb, T, cu)
+        s00 += a
+        s01 += b
+        s11 += c
+        a, b, c = _msum(px, py, X0, X1, VV, lc, hc, T, cu)
+        s00 += a
+        s01 += b
+        s11 += c
+        return s00, s01, s11
+    for r in range(r0, r1 + 1):
+        lo, hi = row_window(px, py, r, cs, ox, oy, ncx, icw, ich, R)
+        a, b, c = _msum(px, py, X0, X1, VV, lo, hi, T, cu)
+        s00 += a
+        s01 += b
+        s11 += c
+    return s00, s01, s11
+
+
+@njit(cache=True, inline="always")
 def _lambda(s00, s01, s11, cw):
     """Eq. 6 from the sums: M = sum gradW (x) (r_j - r_i) V_j = cw S_rr, its minimum
     eigenvalue lambda (clipped at 0) and det M."""
@@ -374,15 +413,8 @@ def _detect(xs, Vs, n, h, nx, ny):
         px = X0[k]
         py = X1[k]
         r0, r1 = row_span(py, oy, ncy, ich, R)
-        s00 = 0.0
-        s01 = 0.0
-        s11 = 0.0
-        for r in range(r0, r1 + 1):
-            lo, hi = row_window(px, py, r, cs, ox, oy, ncx, icw, ich, R)
-            a, b, c = _msum(px, py, X0, X1, VV, lo, hi, T, cu)
-            s00 += a
-            s01 += b
-            s11 += c
+        s00, s01, s11 = _msum_rows(px, py, r0, r1, X0, X1, VV, cs, ox, oy, ncx, icw, ich, R,
+                                   T, cu)
         li, det = _lambda(s00, s01, s11, cw)
         lam[i] = li
         if li > LAM_INTERIOR:         # interior: no normal
@@ -420,15 +452,8 @@ def _matrix_M(xs, Vs, n, h, nx, ny):
         if i < 0 or i >= n:
             continue
         r0, r1 = row_span(X1[k], origin[1], ncy, ich, R)
-        s00 = 0.0
-        s01 = 0.0
-        s11 = 0.0
-        for r in range(r0, r1 + 1):
-            lo, hi = row_window(X0[k], X1[k], r, cs, origin[0], origin[1], ncx, icw, ich, R)
-            a, b, c = _msum(X0[k], X1[k], X0, X1, VV, lo, hi, T, cu)
-            s00 += a
-            s01 += b
-            s11 += c
+        s00, s01, s11 = _msum_rows(X0[k], X1[k], r0, r1, X0, X1, VV, cs, origin[0], origin[1],
+                                   ncx, icw, ich, R, T, cu)
         M[i, 0, 0] = cw * s00
         M[i, 0, 1] = cw * s01
         M[i, 1, 0] = cw * s01
@@ -458,6 +483,25 @@ def matrix_M(x, V, h: float, boundary=None, nx: int = NX, ny: int = NY):
     return _matrix_M(xs, Vs, len(x), float(h), int(nx), int(ny))
 
 
+@njit(cache=True)
+def _unpack(flags, scan_normal):
+    """(normal, is_surface, candidate, scan_normal, fallback) of Detection from the flags."""
+    n = flags.shape[0]
+    normal = np.zeros((n, 2))
+    surf = np.empty(n, dtype=np.bool_)
+    cand = np.empty(n, dtype=np.bool_)
+    fall = np.empty(n, dtype=np.bool_)
+    for i in range(n):
+        f = flags[i]
+        surf[i] = (f & 1) != 0
+        cand[i] = (f & 2) != 0
+        fall[i] = (f & 4) != 0
+        if f & 1:
+            normal[i, 0] = scan_normal[i, 0]
+            normal[i, 1] = scan_normal[i, 1]
+    return normal, surf, cand, scan_normal, fall
+
+
 def detect(x, V, h: float, boundary=None) -> Detection:
     """Free-surface particles and normals (section 3, eq. 6-7, scan region); twin of
     :func:`sph_ref.free_surface.detect`, same signature and result."""
@@ -466,7 +510,4 @@ def detect(x, V, h: float, boundary=None) -> Detection:
         e2, e1 = np.zeros((0, 2)), np.zeros(0, dtype=bool)
         return Detection(np.zeros(0), e2, e1, e1.copy(), e2.copy(), e1.copy())
     lam, scan_normal, flags = _detect(xs, Vs, len(x), float(h), NX, NY)
-    is_surface = (flags & 1).astype(bool)
-    normal = np.where(is_surface[:, None], scan_normal, 0.0)
-    return Detection(lam, normal, is_surface, (flags & 2).astype(bool), scan_normal,
-                     (flags & 4).astype(bool))
+    return Detection(lam, *_unpack(flags, scan_normal))
