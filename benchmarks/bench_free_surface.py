@@ -6,14 +6,32 @@ particles. Same particles for both: a dam-break-like block of fluid at rest
 (width 2 x height 1, square lattice, h = 1.33 dx) in a tank whose floor and left and
 right walls carry four layers of boundary particles (DESIGN section 3).
 
-``run(n_particles=80_000) -> dict`` is what ``sph bench`` calls; the keys
-``detect_s`` (best of ``repeat`` sph_fast.free_surface.detect calls), ``rhs_s``
+``run(n_particles=80_000, repeat=5, threads=None) -> dict`` is what ``sph bench`` calls;
+the keys ``detect_s`` (best of ``repeat`` sph_fast.free_surface.detect calls), ``rhs_s``
 (best of ``repeat`` sph_fast.scheme.rhs calls, all terms of eq. 5 on, the paper's
 coefficients, boundary particles in every sum) and ``ratio`` = detect_s / rhs_s (wall
 clock), the same in CPU time (``*_cpu_s``, ``ratio_cpu``: robust to other load on
-a shared machine when run single-threaded, NUMBA_NUM_THREADS=1), plus counts
-and the thread count. Both are timed after a warm-up call (numba
-compilation excluded). ``python benchmarks/bench_free_surface.py [N]`` prints it.
+a shared machine when run single-threaded), plus counts and the thread count
+(``threads``: numba threads for this call, default the current setting). Both are
+timed after a warm-up call (numba compilation excluded), calls interleaved.
+``python benchmarks/bench_free_surface.py [N ...]`` prints, for each N (default 20000
+and 80000), 1 thread and 2 threads.
+
+Measured (2-core AMD EPYC (Zen 1) development machine, shared with other jobs, so the
+1-thread CPU-time ratio is the figure to trust; best of 5):
+
+    N fluid   threads   detect      rhs       ratio (wall)   ratio (CPU)
+    20 000    1          7.6 ms     32.5 ms   0.24           0.23
+    80 000    1         30.0 ms    132.5 ms   0.23           0.23
+    (2 threads: see book chapter 05; on the loaded machine wall ratios 0.2-0.4)
+
+That is above the issue's 0.2 (was 0.38-0.41 before the cost work). Where the time
+goes at 80k, 1 thread (sph_fast.free_surface, measured by parts): cell build and copy
+~2 ms, the column windows ~2 ms (overlapped), the step 1 sums ~24 ms (87 candidates per
+particle for 45 pairs, ~3.5 ns each: one exp, a degree-7 polynomial and five
+squarings, is 15 of the ~21 multiply-class operations per candidate; the same loop
+without the exp takes 19.7 ms in all), step 2 (the 1.5 % of particles with
+lambda <= 0.75) < 1 ms, allocations ~1.5 ms (system time, page faults).
 """
 from __future__ import annotations
 
@@ -57,9 +75,18 @@ def _best(fns, repeat):
     return wall, cpu
 
 
-def run(n_particles: int = 80_000, repeat: int = 5) -> dict:
-    """Detection vs one sph_fast rhs on the same particles (issue 4 item 3)."""
+def run(n_particles: int = 80_000, repeat: int = 5, threads: int | None = None) -> dict:
+    """Detection vs one sph_fast rhs on the same particles (issue 4 item 3), with
+    ``threads`` numba threads (None: the current setting; restored afterwards)."""
     import numba
+
+    if threads is not None:
+        old = numba.get_num_threads()
+        numba.set_num_threads(int(threads))
+        try:
+            return run(n_particles, repeat)
+        finally:
+            numba.set_num_threads(old)
 
     from sph_fast import free_surface as ffs
     from sph_fast import scheme as fscheme
@@ -99,17 +126,21 @@ def run(n_particles: int = 80_000, repeat: int = 5) -> dict:
 
 
 def main(argv=None) -> int:
+    """Print run(N) with 1 and 2 threads (if numba has 2) for each N on the command line."""
+    import numba
+
     argv = sys.argv[1:] if argv is None else argv
-    n = int(argv[0]) if argv else 80_000
-    r = run(n)
-    print(f"free-surface detection vs one rhs, sph_fast, {r['n_fluid']} fluid + "
-          f"{r['n_boundary']} boundary particles, {r['threads']} threads")
-    print(f"  detect  {r['detect_s'] * 1e3:9.2f} ms   ({r['candidates']} candidates, "
-          f"{r['surface']} flagged)")
-    print(f"  rhs     {r['rhs_s'] * 1e3:9.2f} ms")
-    print(f"  ratio   {r['ratio']:9.3f}   (issue 4: <= 0.2; paper: ~0.1)")
-    print(f"  CPU time: detect {r['detect_cpu_s'] * 1e3:.2f} ms, rhs {r['rhs_cpu_s'] * 1e3:.2f} ms, "
-          f"ratio {r['ratio_cpu']:.3f}")
+    sizes = [int(a) for a in argv] or [20_000, 80_000]
+    thread_counts = [t for t in (1, 2) if t <= numba.config.NUMBA_NUM_THREADS]
+    print("free-surface detection vs one rhs, sph_fast (issue 4: ratio <= 0.2; paper: ~0.1)")
+    print("N fluid  N bound  threads  detect ms  rhs ms  ratio (wall)  ratio (CPU)  "
+          "candidates  flagged")
+    for n in sizes:
+        for t in thread_counts:
+            r = run(n, threads=t)
+            print(f"{r['n_fluid']:7d}  {r['n_boundary']:7d}  {r['threads']:7d}  "
+                  f"{r['detect_s'] * 1e3:9.2f}  {r['rhs_s'] * 1e3:6.1f}  {r['ratio']:12.3f}  "
+                  f"{r['ratio_cpu']:11.3f}  {r['candidates']:10d}  {r['surface']:7d}")
     return 0
 
 

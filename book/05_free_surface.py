@@ -385,23 +385,48 @@ savefig(fig, "05_criteria")
 # The paper claims the detection costs about a tenth of one particle-interaction pass.
 # `benchmarks/bench_free_surface.py` (what `sph bench` calls) times `sph_fast`'s
 # detection against one `sph_fast.scheme.rhs` evaluation on the same particles: a
-# dam-break-like block of fluid at rest with its tank walls. Both are numba gathers over
-# the same cell lists; the detection is one neighbour pass with one exponential per pair
-# and five sums (plus a second, short pass for the candidates), the right-hand side two
-# passes (MLS density gradient, then every term of eq. 5). Times are best of five calls
-# after compilation, one thread (on the shared two-core machine the book is built on,
-# two-thread timings mostly measure the other jobs; `sph bench` reports both).
+# dam-break-like block of fluid at rest with its tank walls. Times are best of five
+# calls after compilation, one thread (on the shared two-core machine the book is built
+# on, two-thread timings mostly measure the other jobs; `sph bench` reports both), and
+# the CPU-time ratio is the robust one.
+#
+# How `sph_fast.free_surface.detect` is built for speed (its module docstring has the
+# details), all in one parallel gather, each particle writing only its own results:
+#
+# * **cells thin in $x$**: sources are counting-sorted into cells $3h$ tall and $3h/16$
+#   wide, so a particle's neighbours lie in three grid rows, and in each row in a window
+#   of columns computed from the row's distance ($|x - x_i| \le \sqrt{9h^2 - d_y^2}$):
+#   one contiguous run of memory per row, about 1.9 candidates per pair of the support
+#   (the rows are $3h$ tall; finer rows waste fewer candidates but cost a loop each,
+#   measured slower). The three windows are computed before the first sum, so that their
+#   integer work overlaps the floating-point work;
+# * **step 1 alone for most particles**: $\mathbf M_i$ is symmetric for the radial kernel
+#   ($\nabla_iW_{ij} \parallel \mathbf r_{ij}$), so three sums, $\sum_j e\,V_j\,
+#   \mathbf r_{ij}\otimes\mathbf r_{ij}$ with $e = \exp(-r^2/h^2)$, in a branch-free vector
+#   loop (the exact support cut is a select); each grid row ends with three dummy
+#   sources, so that a window is rounded up to a multiple of the vector width and the
+#   loop has no scalar remainder; $e$ is a degree-7 polynomial (Estrin's scheme) raised
+#   to the 32nd power, $10^{-12}$ from `exp`;
+# * **step 2 only where $\lambda \le 0.75$** (1.5 % of the particles here): a second visit
+#   for $\sum_j\nabla_iW_{ij}V_j$ and eq. 7, then the scan region for the candidates,
+#   stopping at the first neighbour inside.
+#
+# The table gives the ratio; the second one splits the detection into its parts, and the
+# last line times the same step-1 loop with the exponential taken out, to show what the
+# exponential costs.
 
 # %%
 import sys
 
 import numba
+from numba import njit, prange
 
 numba.set_num_threads(1)
 from _common import ROOT
 
 sys.path.insert(0, str(ROOT / "benchmarks"))
 import bench_free_surface
+from sph_fast import cells as fcells
 
 rows = []
 for n in pick([20_000], [20_000, 80_000]):
@@ -410,20 +435,129 @@ for n in pick([20_000], [20_000, 80_000]):
                  f"{b['ratio']:.3f}", f"{b['ratio_cpu']:.3f}", b["candidates"]])
 print(table(rows, ["N fluid", "threads", "detect ms", "rhs ms", "ratio (wall)", "ratio (CPU)",
                    "candidates"]))
+
+
+@njit(cache=True, fastmath=ffs.FASTMATH)
+def msum_without_exp(px, py, X0, X1, VV, lo, hi, T):
+    """sph_fast.free_surface._msum with e = 1 (the same vector loop, no exponential)."""
+    s00 = 0.0
+    s01 = 0.0
+    s11 = 0.0
+    m = (hi - lo + 3) & ~3
+    for q in range(np.uint64(lo), np.uint64(lo + m)):
+        rx = px - X0[q]
+        ry = py - X1[q]
+        rxx = rx * rx
+        ryy = ry * ry
+        rxy = rx * ry
+        r2 = rxx + ryy
+        w = VV[q] if r2 <= T else 0.0
+        s00 += w * rxx
+        s01 += w * rxy
+        s11 += w * ryy
+    return s00, s01, s11
+
+
+@njit(cache=True, parallel=True)
+def step1_without_exp(xs, Vs, n, h):
+    """Step 1 of sph_fast.free_surface (same cells, windows, loop) with e = 1: a bound."""
+    order, cs, origin, ncx, ncy, icw, ich = ffs.build_strips(xs, h, ffs.NX, ffs.NY)
+    npos = order.shape[0]
+    X0 = np.empty(npos)
+    X1 = np.empty(npos)
+    VV = np.empty(npos)
+    for k in range(npos):
+        j = order[k]
+        X0[k] = xs[j, 0] if j >= 0 else ffs.FAR
+        X1[k] = xs[j, 1] if j >= 0 else ffs.FAR
+        VV[k] = Vs[j] if j >= 0 else 0.0
+    T = fcells.r2_cut(h)
+    R = 3.0 * h * (1.0 + 1e-9)
+    out = np.zeros(n)
+    for k in prange(npos):
+        i = order[k]
+        if i < 0 or i >= n:
+            continue
+        px = X0[k]
+        py = X1[k]
+        r0, r1 = ffs.row_span(py, origin[1], ncy, ich, R)
+        # the three windows first, as sph_fast.free_surface._msum_rows (NY = 1: r1 <= r0 + 2)
+        la, ha = ffs.row_window(px, py, r0, cs, origin[0], origin[1], ncx, icw, ich, R)
+        lb, hb = ffs.row_window(px, py, min(r0 + 1, r1), cs, origin[0], origin[1], ncx, icw,
+                                ich, R)
+        lc, hc = ffs.row_window(px, py, r1, cs, origin[0], origin[1], ncx, icw, ich, R)
+        hb = hb if r1 > r0 else lb
+        hc = hc if r1 > r0 + 1 else lc
+        s = 0.0
+        for lo, hi in ((la, ha), (lb, hb), (lc, hc)):
+            a, b_, c = msum_without_exp(px, py, X0, X1, VV, lo, hi, T)
+            s += a + b_ + c
+        out[i] = s
+    return out
+
+
+def best_cpu(f, repeat):
+    f()
+    t = np.inf
+    for _ in range(repeat):
+        c0 = time.process_time()
+        f()
+        t = min(t, time.process_time() - c0)
+    return t
+
+
+nb = pick(20_000, 80_000)
+xd, Vd, _, hd, xbd, Vbd = bench_free_surface.dam_block(nb)
+xsd, Vsd = np.vstack([xd, xbd]), np.concatenate([Vd, Vbd])
+t_build = best_cpu(lambda: ffs.build_strips(xsd, hd, ffs.NX, ffs.NY), 5)
+t_step1 = best_cpu(lambda: ffs.matrix_M(xd, Vd, hd, boundary=(xbd, Vbd)), 5)
+t_all = best_cpu(lambda: ffs.detect(xd, Vd, hd, boundary=(xbd, Vbd)), 5)
+t_noexp = best_cpu(lambda: step1_without_exp(xsd, Vsd, len(xd), hd), 5)
+t_rhs = b["rhs_cpu_s"] if b["n_fluid"] == len(xd) else np.nan
+parts = [["cell build (counting sort)", t_build],
+         ["+ copy, windows, step-1 sums (matrix_M)", t_step1],
+         ["+ step 2 where lambda <= 0.75, flags (detect)", t_all],
+         ["step 1 with the exponential taken out", t_noexp]]
+print(f"\nN = {len(xd)}, one thread, CPU time:")
+print(table([[p, f"{t * 1e3:.1f}", f"{t / t_rhs:.3f}"] for p, t in parts],
+            ["cumulative part", "ms", "/ one rhs"]))
 xs, Vs, _, hs, xbs, Vbs = bench_free_surface.dam_block(pick(5_000, 20_000))
 t0 = time.perf_counter()
-fs.detect(xs, Vs, hs, boundary=(xbs, Vbs))
+ref_det = fs.detect(xs, Vs, hs, boundary=(xbs, Vbs))
 print(f"sph_ref (NumPy) detection at N = {len(xs)}: {time.perf_counter() - t0:.2f} s")
+fast_det = ffs.detect(xs, Vs, hs, boundary=(xbs, Vbs))
+dM = np.abs(ffs.matrix_M(xs, Vs, hs, boundary=(xbs, Vbs))
+            - operators.matrix_M(xs, Vs, hs, boundary=(xbs, Vbs))).max()
+print(f"there, fast vs ref: M to {dM:.1e}, lambda to {np.abs(fast_det.lam - ref_det.lam).max():.1e}, "
+      f"flags equal: {bool((fast_det.is_surface == ref_det.is_surface).all())}")
 
 # %% [markdown]
-# On this code the ratio (table above) is well above the paper's 0.1 and above the 0.2
-# the project aimed at: both passes pay
-# the same neighbour search and exponential per pair, and this code's right-hand side is
-# itself a fused, vectorised pass (chapter 07), so there is less for the detection to be
-# cheap against. As the paper itself notes, the first step is almost free when the
-# scheme already computes $\mathbf M$: with the Gaussian kernel $W'(r)/r =
-# -\tfrac{2}{h^2}\,(W + C_0/(\pi h^2(1 - C_1)))$, so $\mathbf M_i$ and
-# $\sum_j\nabla_iW_{ij}V_j$ follow exactly from the moments of the MLS density-gradient
-# pass plus two exponential-free sums. Detection runs only at output times (the driver's
-# `free_surface` stage), so even at 0.3 of one right-hand side it costs a fraction of a
-# per cent of a run.
+# Measured on the development machine (two-core AMD EPYC, Zen 1, shared with other jobs),
+# one thread, CPU time: the detection costs **0.23** of one right-hand side at both 20k
+# and 80k particles (7.6 ms against 32.5 ms, 30 ms against 132 ms). That is above the 0.2
+# the project aimed at and the paper's 0.1, though well down from the 0.41 of the first
+# version (square $3h/2$ cells without windows, a polynomial exp with eight squarings,
+# five sums for every particle).
+#
+# The split shows why it does not go lower: almost all the time is the step-1 loop, and
+# most of that is the exponential. One candidate costs about 21 multiply-class vector
+# operations, 15 of them for $e$ (the polynomial and five squarings), and the loop runs
+# at about 3.5 ns per candidate for about 87 candidates per particle (45 pairs). Taking
+# the exponential out halves the loop. The right-hand side is itself a fused, vectorised
+# pass that shares its exponential among every term of eq. 5 (chapter 07), so there is
+# less for the detection to be cheap against than in the paper's code. Within the rules
+# of this code (gathers: a pair's exponential is computed once by each of its two
+# particles) the detection pays two exponentials per pair, as the right-hand side's main
+# pass does.
+#
+# The way to the paper's figure is the one the paper hints at: the first step is almost
+# free when the scheme already computes the moments. With the Gaussian kernel
+# $e\,V_j = (W_{ij}/c + C_0)\,V_j$ ($c$ the normalisation of eq. 1), so
+# $\sum_j e\,V_j\,\mathbf r\otimes\mathbf r$ is the MLS moment matrix of the
+# density-gradient pass plus $C_0\sum_j V_j\,\mathbf r\otimes\mathbf r$, an
+# exponential-free sum that pass could accumulate at the cost of three more multiply-adds
+# per pair. Stage 1 of the step after an output sees exactly the output positions, so a
+# driver that kept those moments would get $\lambda$ for every particle for nothing, and
+# step 2 (1.5 % of the particles) costs under 1 ms at 80k. Detection runs only at output
+# times (the driver's `free_surface` stage), so even at 0.23 of one right-hand side it
+# costs a fraction of a per cent of a run.
