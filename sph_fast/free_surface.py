@@ -370,6 +370,13 @@ def _step2(k, li, det, s00, s01, s11, X0, X1, VV, cs, ox, oy, ncx, ncy, icw, ich
     return n0, n1, fl | 3
 
 
+@njit(cache=True)
+def _outputs(n):
+    """lam = 0, normal = 0, flags = 5 (isolated) for n particles, allocated outside the
+    parallel region (numba would make each array fill a parallel region of its own)."""
+    return np.zeros(n), np.zeros((n, 2)), np.full(n, 5, dtype=np.int8)
+
+
 @njit(cache=True, parallel=True)
 def _detect(xs, Vs, n, h, nx, ny):
     """Steps 1-2 of section 3 for the fluid (the first n of the sources xs, volumes Vs).
@@ -400,11 +407,9 @@ def _detect(xs, Vs, n, h, nx, ny):
     R = SUPPORT * h * (1.0 + 1e-9)
     ox = origin[0]
     oy = origin[1]
-    lam = np.zeros(n)
-    normal = np.zeros((n, 2))
     # a non-finite fluid particle is in no cell: no neighbour, lambda = 0, flagged with
     # no normal and B = I, as sph_ref's isolated particle
-    flags = np.full(n, 5, dtype=np.int8)
+    lam, normal, flags = _outputs(n)
     # targets in cell order: neighbouring targets share rows in cache
     for k in prange(npos):
         i = order[k]
@@ -428,6 +433,12 @@ def _detect(xs, Vs, n, h, nx, ny):
     return lam, normal, flags
 
 
+@njit(cache=True)
+def _zeros3(n):
+    """np.zeros((n, 2, 2)) outside the parallel region (see :func:`_outputs`)."""
+    return np.zeros((n, 2, 2))
+
+
 @njit(cache=True, parallel=True)
 def _matrix_M(xs, Vs, n, h, nx, ny):
     """Eq. 6 M_i (n,2,2) of the first n sources through the cells, windows and loop of
@@ -446,7 +457,7 @@ def _matrix_M(xs, Vs, n, h, nx, ny):
     cu = 1.0 / (h * h) / 32.0
     cw = 2.0 * norm(h) / (h * h)
     R = SUPPORT * h * (1.0 + 1e-9)
-    M = np.zeros((n, 2, 2))
+    M = _zeros3(n)
     for k in prange(npos):
         i = order[k]
         if i < 0 or i >= n:
