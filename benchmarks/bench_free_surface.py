@@ -17,21 +17,25 @@ timed after a warm-up call (numba compilation excluded), calls interleaved.
 ``python benchmarks/bench_free_surface.py [N ...]`` prints, for each N (default 20000
 and 80000), 1 thread and 2 threads.
 
-Measured (2-core AMD EPYC (Zen 1) development machine, shared with other jobs, so the
-1-thread CPU-time ratio is the figure to trust; best of 5):
+Measured (2-core AMD EPYC (Zen 1) development machine, shared with other jobs: load
+5-6 on 2 cores, so the 1-thread CPU-time ratio is the figure to trust; best of 5):
 
-    N fluid   threads   detect      rhs       ratio (wall)   ratio (CPU)
-    20 000    1          7.6 ms     32.5 ms   0.24           0.23
-    80 000    1         30.0 ms    132.5 ms   0.23           0.23
-    (2 threads: see book chapter 05; on the loaded machine wall ratios 0.2-0.4)
+    N fluid   threads   detect (CPU)   rhs (CPU)   ratio (CPU)   ratio (wall)
+    20 000    1          7.6 ms         32.5 ms     0.23          0.16-0.25
+    80 000    1         30 ms          132 ms       0.22-0.23     0.20-0.21
+    20 000    2                                     0.14-0.15     0.10-0.16
+    80 000    2                                     0.21-0.23     0.21-0.24
 
-That is above the issue's 0.2 (was 0.38-0.41 before the cost work). Where the time
-goes at 80k, 1 thread (sph_fast.free_surface, measured by parts): cell build and copy
-~2 ms, the column windows ~2 ms (overlapped), the step 1 sums ~24 ms (87 candidates per
-particle for 45 pairs, ~3.5 ns each: one exp, a degree-7 polynomial and five
-squarings, is 15 of the ~21 multiply-class operations per candidate; the same loop
-without the exp takes 19.7 ms in all), step 2 (the 1.5 % of particles with
-lambda <= 0.75) < 1 ms, allocations ~1.5 ms (system time, page faults).
+That is about the issue's 0.2, not below it on one thread (it was 0.38-0.41 before
+the cost work). Where the time goes at 80k, 1 thread (sph_fast.free_surface, measured
+by parts; book chapter 05 prints the split): cell build and sorted copy ~2 ms, the
+column windows ~2 ms (overlapped with the sums), the step-1 sums ~24 ms (87 candidates
+per particle for 45 pairs, ~3.5 ns each: the exp, a degree-7 polynomial and five
+squarings, is 15 of the ~21 multiply-class operations per candidate, and the same loop
+without it takes about half the time), step 2 (the 1.5 % of particles with
+lambda <= 0.75) < 1 ms, page faults of the fresh arrays ~1.5 ms (system time). With 2
+threads on the loaded machine, detection has one parallel region per call, the rhs
+several, so the rhs loses more to descheduled threads.
 """
 from __future__ import annotations
 

@@ -533,22 +533,24 @@ print(f"there, fast vs ref: M to {dM:.1e}, lambda to {np.abs(fast_det.lam - ref_
 
 # %% [markdown]
 # Measured on the development machine (two-core AMD EPYC, Zen 1, shared with other jobs),
-# one thread, CPU time: the detection costs **0.23** of one right-hand side at both 20k
-# and 80k particles (7.6 ms against 32.5 ms, 30 ms against 132 ms). That is above the 0.2
-# the project aimed at and the paper's 0.1, though well down from the 0.41 of the first
-# version (square $3h/2$ cells without windows, a polynomial exp with eight squarings,
-# five sums for every particle).
+# one thread, CPU time: the detection costs **0.22-0.23** of one right-hand side at both
+# 20k and 80k particles (7.6 ms against 32.5 ms, 30 ms against 132 ms); with two
+# threads the ratio came out at 0.14-0.23 (the detection has one parallel region per
+# call, the right-hand side several, and on a loaded machine each region waits for a
+# descheduled thread). That is about the 0.2 the project aimed at, not clearly below it,
+# and above the paper's 0.1, though well down from the 0.41 of the first version
+# (square $3h/2$ cells without windows, a polynomial exp with eight squarings, five sums
+# for every particle).
 #
 # The split shows why it does not go lower: almost all the time is the step-1 loop, and
-# most of that is the exponential. One candidate costs about 21 multiply-class vector
+# half of that is the exponential. One candidate costs about 21 multiply-class vector
 # operations, 15 of them for $e$ (the polynomial and five squarings), and the loop runs
-# at about 3.5 ns per candidate for about 87 candidates per particle (45 pairs). Taking
-# the exponential out halves the loop. The right-hand side is itself a fused, vectorised
-# pass that shares its exponential among every term of eq. 5 (chapter 07), so there is
-# less for the detection to be cheap against than in the paper's code. Within the rules
-# of this code (gathers: a pair's exponential is computed once by each of its two
-# particles) the detection pays two exponentials per pair, as the right-hand side's main
-# pass does.
+# at about 3.5 ns per candidate for about 87 candidates per particle (45 pairs). The
+# right-hand side is itself a fused, vectorised pass that shares its exponential among
+# every term of eq. 5 (chapter 07), so there is less for the detection to be cheap
+# against than in the paper's code. Within the rules of this code (gathers: a pair's
+# exponential is computed once by each of its two particles) the detection pays two
+# exponentials per pair, as the right-hand side's main pass does.
 #
 # The way to the paper's figure is the one the paper hints at: the first step is almost
 # free when the scheme already computes the moments. With the Gaussian kernel

@@ -5,26 +5,32 @@ its module docstring): lambda = min eigenvalue of the un-inverted M_i (eq. 6),
 thresholds 0.2 / 0.75, the eq. 7 normal and the scan conditions (A), (B) of
 DESIGN.md section 3, boundary particles counted as neighbours.
 
-One parallel gather over the fluid particles (``prange``: particle i writes only
-its own outputs, so the result does not depend on the number of threads):
+One parallel gather over the fluid particles (one ``prange`` region per call, outputs
+allocated outside it; particle i writes only its own outputs, so the result does not
+depend on the number of threads):
 
 1. **Cells** (:func:`build_strips`): a counting sort of the sources [fluid; boundary]
    into cells 3h/NY tall and 3h/NX wide (thin in x), sources copied into cell
    order. A grid row of cells is then one contiguous run sorted by cell column,
    and in each of the 2 NY + 1 rows that can reach particle i the sources within
    3h lie in a column window computed from the row's distance to i
-   (:func:`row_window`, integer arithmetic and one sqrt): about 1.4 candidates
-   per pair of the support, against 2 for the square 3h/2 block.
+   (:func:`row_window`, integer arithmetic and one sqrt). With NY = 1 (three rows)
+   that is about 1.9 candidates per pair of the support, against 2.2 for the square
+   3h/2 block; finer rows waste fewer candidates but cost a loop each (measured:
+   no faster). The windows of a particle are all computed before its first sum
+   (:func:`_msum_rows`), so that their latency overlaps the sums.
 2. **Step 1 (eq. 6)** (:func:`_msum`): M_i = cw sum_j e V_j r_ij (x) r_ij with
    e = exp(-r^2/h^2) (M is symmetric for the radial kernel: three sums), one
    branch-free vector loop per row. Each grid row is followed by PAD dummy sources
    (far away, V = 0), so a window can be rounded up to a multiple of the vector
    width (4 doubles) without reading past its row: no scalar remainder loop.
    exp is the polynomial :func:`exp_m32` (cheaper than libm's, vectorisable).
-3. **Step 2** only where lambda <= 0.75 (a few per cent of the particles): a second
-   visit for sum_j grad W_ij V_j (eq. 7), the normal, and for candidates
-   (0.2 < lambda <= 0.75) the scan region (A), (B), stopping at the first neighbour
-   inside.
+3. **Step 2** (:func:`_step2`) only where lambda <= 0.75 (a few per cent of the
+   particles): a second visit for sum_j grad W_ij V_j (eq. 7), the normal, and for
+   candidates (0.2 < lambda <= 0.75) the scan region (A), (B), stopping at the first
+   neighbour inside.
+
+:func:`matrix_M` returns step 1's M_i (same cells, windows and loop), for tests.
 
 Agreement with sph_ref: sums run in cell order (re-associated by the vector loop)
 and exp_m32 differs from exp by ~1e-12 relative, so lambda and the normals agree
