@@ -347,7 +347,7 @@ print(f"max |p_b - exact linear continuation| / rho0 g H under water: "
 # a choice the paper leaves open; both are run.
 
 # %%
-def still_water(Hd, t_star, delta_boundary=True, every=10, wall_top=1.5):
+def still_water(Hd, t_star, delta_boundary=True, every=10, wall_top=1.5, ambient=False):
     dx = H / Hd
     spec = geo.hydrostatic_spec()
     spec = {**spec, "start": [0.0, wall_top],
@@ -357,7 +357,7 @@ def still_water(Hd, t_star, delta_boundary=True, every=10, wall_top=1.5):
     i, j = np.meshgrid(np.arange(2 * Hd), np.arange(Hd), indexing="ij")
     x0 = np.column_stack([(i.ravel() + 0.5) * dx, (j.ravel() + 0.5) * dx])
     ph = scheme.Physics(h=1.33 * dx, c0=c0, rho0=rho0, g=(0.0, -gz), L=H,
-                        delta_boundary=delta_boundary)
+                        delta_boundary=delta_boundary, mirror_ambient=ambient)
     r0 = rho0 + rho0 * gz * (H - x0[:, 1]) / c0**2
     f = Fluid(x0.copy(), np.zeros_like(x0), r0, r0 * dx * dx)
     probes = np.array([[H, 0.0], [0.0, H / 2]])
@@ -447,12 +447,15 @@ try:
     tall_n = still_water(10, 1.0, wall_top=1.5)
 finally:
     bd.MIRROR_CONDITION = "design"
+tall_a = still_water(10, 1.0, wall_top=1.5, ambient=True)
 print(table([["1.5 H (the scene)", "design", f"{tall[1][:, 3].max():.4f}"],
              ["1.5 H (the scene)", "normalised", f"{tall_n[1][:, 3].max():.4f}"],
+             ["1.5 H (the scene)", "design + mirror_ambient", f"{tall_a[1][:, 3].max():.4f}"],
              ["1.0 H (at the water line)", "design", f"{low[1][:, 3].max():.4f}"]],
             ["walls up to", "MLS conditioning", "max |u| / sqrt(gH), t sqrt(g/H) <= 1, H/dx = 10"]))
 assert low[1][:, 3].max() < 0.2 * tall[1][:, 3].max()
 assert tall_n[1][:, 3].max() < tall[1][:, 3].max()
+assert tall_a[1][:, 3].max() < tall[1][:, 3].max()
 
 # %% [markdown]
 # What the wall particles above the surface *should* carry is the fluid's pressure field
@@ -466,7 +469,24 @@ assert tall_n[1][:, 3].max() < tall[1][:, 3].max()
 # a partly filled support and still rejects a degenerate cloud (a line of particles).
 # It cuts the transient by more than half here. It is **off by default**: it departs
 # from DESIGN's criterion and fits weakly determined clouds (a few sources at the edge
-# of the support), whose effect on violent flows (the dam break) has not been measured.
+# of the support); in a dam break it doubled the largest velocities.
+#
+# A narrower rule is what the `hydrostatic` scene uses, `[physics] mirror_ambient = true`
+# (`Physics.mirror_ambient`): keep DESIGN's test and its Shepard fallback, but a Shepard
+# node whose fluid kernel sum $\Gamma = \sum_j W V_j$ is below $1/2$ (a node on a flat free
+# surface has $\Gamma = 1/2$) lies in the air, and there the fluid's pressure is the ambient
+# one, $	ilde p = 0$. Only wall particles above the water line change. Measured with the
+# scene (fast backend, max $|u|/\sqrt{gH}$ over $t\sqrt{g/H} \le 2$, snapshots every 0.1):
+#
+# | H/dx | DESIGN's Shepard value | `mirror_ambient` |
+# |---|---|---|
+# | 15 | 0.045 | 0.029 |
+# | 30 | 0.035 | 0.019 |
+# | 60 | not run | 0.012 (to $t\sqrt{g/H} = 1.5$) |
+#
+# so the bound (0.02 at $H/dx = 30$) holds with it (`tests/test_cases.py`), and the
+# transient falls roughly as $(H/dx)^{-0.6}$ with it (1.5x per doubling). It is not yet the default for
+# the dam-break scenes: its effect on them has not been measured.
 #
 # **The δ-term.** With boundary particles in the δ-term or without, the probes and
 # the velocity differ by far less than the tolerances at these resolutions (table

@@ -35,7 +35,8 @@ from .operators import _f1, _f2, _mls, sym3_adjugate
 
 
 @njit(cache=True, parallel=True)
-def _mirror(xb, node, normal, slip, u_wall, x, u, rho, m, h, c0, rho0, gx, gy, normalised):
+def _mirror(xb, node, normal, slip, u_wall, x, u, rho, m, h, c0, rho0, gx, gy, normalised,
+            ambient, ambient_gamma):
     """Mirroring gather (DESIGN section 3): one boundary particle per prange iteration."""
     nf = x.shape[0]
     V = np.empty(nf)
@@ -140,7 +141,8 @@ def _mirror(xb, node, normal, slip, u_wall, x, u, rho, m, h, c0, rho0, gx, gy, n
             ux = 0.0
             uy = 0.0
             if a00 > 0.0:
-                pt = sp0 / a00
+                # beyond the free surface: ambient pressure (sph_ref.boundary.mirror)
+                pt = 0.0 if (ambient and a00 < ambient_gamma) else sp0 / a00
                 rt = sr0 / a00
                 ux = sx0 / a00
                 uy = sy0 / a00
@@ -172,7 +174,8 @@ def mirror(bnd: Boundary, x, u, rho, m, phys: Physics, info: dict | None = None)
         _f2(bnd.x), _f2(bnd.node), _f2(bnd.normal),
         np.ascontiguousarray(bnd.slip, dtype=np.bool_), _f2(bnd.u_wall),
         _f2(x), _f2(u), _f1(rho), _f1(m), float(phys.h), float(phys.c0), float(phys.rho0),
-        float(g[0]), float(g[1]), cond == "normalised")
+        float(g[0]), float(g[1]), cond == "normalised", bool(phys.mirror_ambient),
+        float(_ref.AMBIENT_GAMMA))
     if info is not None:
         info["mls_fallback"] = int(nbad)
         info["dry"] = int(ndry)

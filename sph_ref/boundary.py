@@ -58,8 +58,9 @@ from __future__ import annotations
 import numpy as np
 
 from . import geometry as geo
+from .kernel import W
 from .neighbors import pairs
-from .operators import mls_fit
+from .operators import gather, mls_fit
 from .scheme import Physics, eos
 from .state import Boundary
 
@@ -78,6 +79,9 @@ DENSE = 8
 #: issue 5): max |u| over t sqrt(g/H) <= 1.5 drops from 0.035 to 0.014 sqrt(gH) at
 #: H/dx = 30. Off by default (it departs from DESIGN's criterion).
 MIRROR_CONDITION = "design"
+
+#: kernel sum below which a Shepard node is beyond the free surface (phys.mirror_ambient)
+AMBIENT_GAMMA = 0.5
 
 
 # ---------------------------------------------------------------------------
@@ -348,6 +352,13 @@ def mirror(bnd: Boundary, x, u, rho, m, phys: Physics, info: dict | None = None)
         u_b   = 2 u_wall - u~                            no slip
         grad_rho_b = MLS gradient of rho at the node (zero where Shepard/dry)
 
+    With ``phys.mirror_ambient`` (not in the paper or DESIGN): a Shepard node whose fluid
+    kernel sum Gamma = sum_j W V_j is below 1/2 lies beyond the free surface (a node on a
+    flat surface has Gamma = 1/2), in the air: there p~ = 0, the ambient pressure, instead
+    of the Shepard average of the water below. This is what wall particles above the water
+    line see; measured on ``hydrostatic`` (book 06), it halves the start-up transient of the
+    fluid particles where the free surface meets the wall.
+
     ``info`` (optional dict) receives the counts ``mls_fallback`` and ``dry``.
     """
     x, u, rho, m = (np.asarray(a, float) for a in (x, u, rho, m))
@@ -368,6 +379,9 @@ def mirror(bnd: Boundary, x, u, rho, m, phys: Physics, info: dict | None = None)
         raise ValueError(f"MIRROR_CONDITION must be 'design' or 'normalised', got {MIRROR_CONDITION!r}")
     dry = np.bincount(P.i, minlength=M) == 0
     p_t, rho_t, u_t = val[:, 0], val[:, 1], val[:, 2:4]
+    if phys.mirror_ambient and len(P):
+        gamma = gather(P, W(P.r, h) * V[P.j], M)
+        p_t = np.where(bad & (gamma < AMBIENT_GAMMA), 0.0, p_t)
     g = np.asarray(phys.g, float)
     p_b = p_t + rho_t * ((bnd.x - bnd.node) @ g)
     n = bnd.normal

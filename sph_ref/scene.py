@@ -77,6 +77,8 @@ SCHEMA: dict[str, dict[str, tuple]] = {
         "grad_kind": (str, None, None, "mls", "'mls' or 'renorm'"),
         "delta_boundary": (bool, None, None, True, "true or false"),
         "wall_suction": (bool, None, None, True, "true (the paper) or false (walls never pull)"),
+        "mirror_ambient": (bool, None, None, False,
+                           "true (wall nodes beyond the free surface read p = 0) or false (Shepard)"),
         "splash_reset": (bool, None, None, True,
                          "true (splash particles at p < 0 reset to rho0 each step) or false (the paper)"),
         "wall_contact": (bool, None, None, True,
@@ -188,6 +190,7 @@ class Scene:
             g=(0.0, -float(ph["g"])), grad_kind=ph["grad_kind"],
             delta_boundary=bool(ph["delta_boundary"]),
             wall_suction=bool(ph["wall_suction"]),
+            mirror_ambient=bool(ph["mirror_ambient"]),
         )
 
     def domain(self) -> np.ndarray:

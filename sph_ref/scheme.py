@@ -66,7 +66,9 @@ class Physics:
     grad_kind: "mls" (paper) or "renorm" density gradient inside psi;
     delta_boundary: whether boundary particles enter the delta term;
     wall_suction: whether a fluid-boundary pair may pull (True: the paper; see
-    "Walls that do not pull").
+    "Walls that do not pull");
+    mirror_ambient: a boundary particle whose node lies beyond the free surface takes
+    the ambient pressure (sph_ref.boundary.mirror; False: DESIGN's Shepard value).
     """
 
     h: float
@@ -81,6 +83,7 @@ class Physics:
     grad_kind: str = "mls"
     delta_boundary: bool = True
     wall_suction: bool = True
+    mirror_ambient: bool = False
 
 
 def eos(rho, c0: float, rho0: float):

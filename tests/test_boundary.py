@@ -339,6 +339,26 @@ def test_mirror_normalised_condition():
     assert il["mls_fallback"] + il["dry"] == b.n        # collinear sources: no linear fit
 
 
+def test_mirror_ambient_beyond_the_free_surface():
+    """phys.mirror_ambient: still water of depth H; on the side walls, the boundary
+    particles whose node lies in the air (fluid kernel sum < 1/2, a Shepard fit) read
+    p_b = 0 exactly (vertical wall: no hydrostatic term), where DESIGN's Shepard value
+    is the positive average of the water below. Everything else is unchanged."""
+    import dataclasses
+    prof, b, x, dx = tank(10)
+    rho = 1000.0 + 1000.0 * 9.81 * (H - x[:, 1]) / 20.0**2
+    m = rho * dx * dx
+    phys = Physics(h=1.33 * dx, c0=20.0, g=(0.0, -9.81))
+    plain = bd.mirror(b, x, np.zeros_like(x), rho, m, phys)
+    amb = bd.mirror(b, x, np.zeros_like(x), rho, m, dataclasses.replace(phys, mirror_ambient=True))
+    gamma = sum_W(b.node, x, m / rho, phys.h)
+    air = _fallback(b, x, m / rho, phys.h) & (gamma < 0.5) & ~_dry(b, x, phys.h)
+    side = air & (np.abs(b.normal[:, 1]) < 1e-12)
+    assert side.sum() >= 8 and (b.node[air, 1] > H - 0.5 * dx).all()
+    assert np.all(amb.p[side] == 0.0) and np.all(plain.p[side] > 0.0)
+    assert np.array_equal(amb.p[~air], plain.p[~air]) and np.array_equal(amb.u, plain.u)
+
+
 def _moments(b, x, V, h):
     from sph_ref.neighbors import pairs
     from sph_ref.operators import gather

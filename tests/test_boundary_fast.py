@@ -1,4 +1,6 @@
 """sph_fast.boundary.mirror / probe against sph_ref (issue 5 item 7): 1e-10 relative."""
+import dataclasses
+
 import numpy as np
 from hypothesis import example, given, settings, strategies as st
 
@@ -54,12 +56,14 @@ def test_mirror_and_probe_match_ref(Hdx, jitter, depth, free, uw, seed):
     phys = Physics(h=1.33 * dx, c0=15.0, g=(0.3, -9.81))
     rho, u = fields(x, rng, phys.rho0)
     m = rho * dx * dx * rng.uniform(0.8, 1.2, len(x))
-    for cond in ("design", "normalised"):       # both conditioning tests of the MLS fit
+    # both conditioning tests of the MLS fit, and the ambient rule beyond the free surface
+    for cond, ambient in (("design", False), ("normalised", False), ("design", True)):
         rb.MIRROR_CONDITION = cond
+        ph = dataclasses.replace(phys, mirror_ambient=ambient)
         try:
             ir, iF = {}, {}
-            ref = rb.mirror(b, x, u, rho, m, phys, info=ir)
-            fst = fb.mirror(b, x, u, rho, m, phys, info=iF)
+            ref = rb.mirror(b, x, u, rho, m, ph, info=ir)
+            fst = fb.mirror(b, x, u, rho, m, ph, info=iF)
         finally:
             rb.MIRROR_CONDITION = "design"
         assert ir == iF

@@ -15,7 +15,7 @@ from sph_ref import analysis, run, scene
 @pytest.fixture(scope="module")
 def hydro(tmp_path_factory):
     out = tmp_path_factory.mktemp("hydro")
-    sc = scene.load("hydrostatic", H_dx=30, overrides={"output.every": 0.5 * 0.31928,
+    sc = scene.load("hydrostatic", H_dx=30, overrides={"output.every": 0.1 * 0.31928,
                                                        "output.vtu": False, "output.figures": False})
     return sc, run.simulate(sc, backend="fast", out=out), out
 
@@ -30,16 +30,16 @@ def test_hydrostatic_pressure_and_rest(hydro):
         late = t / sc.t_ref >= 8.0
         mean = p[late].mean() / (rho0 * g * H * depth)
         assert abs(mean - 1) < 0.02, (name, mean)
-    # max |u| in the snapshots (every 0.5 t sqrt(g/H)): the start-up transient peaks at
-    # ~0.035 sqrt(gH) (measured; it comes from the wall particles above the water line, see
-    # book chapter 06) and has decayed below 0.02 sqrt(gH) from t sqrt(g/H) = 2 on
+    # max |u| in the snapshots (every 0.1 t sqrt(g/H)) stays <= 0.02 sqrt(gH) (issue 5 item 6).
+    # The start-up transient at the two top corners (free surface against a wall) is the
+    # largest: 0.019 sqrt(gH) at t sqrt(g/H) ~ 0.3 with the scene's mirror_ambient = true,
+    # 0.035 with DESIGN's Shepard value above the water line (measured, book chapter 06)
     umax = []
     for f in sorted(out.glob("snap_*.npz")):
         with np.load(f) as z:
             umax.append((float(z["t"]) / sc.t_ref, np.linalg.norm(z["u"], axis=1).max() / np.sqrt(g * H)))
     umax = np.array(umax)
-    assert umax[:, 1].max() < 0.04, umax
-    assert umax[umax[:, 0] >= 2.0, 1].max() <= 0.02, umax
+    assert umax[:, 1].max() <= 0.02, umax
 
 
 def test_martin_moyce_front():
