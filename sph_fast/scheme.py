@@ -127,6 +127,16 @@ def _main_pass(X0, X1, U0, U1, RH, P, VV, G0, G1, DM, PLO, FL, order, WIN, n, h,
     return drho, du, dx
 
 
+@njit(cache=True)
+def _alloc(ns, nsub, windows):
+    """The work arrays of _rhs_core, allocated outside its parallel region (in a
+    parallel function every np.zeros becomes a parallel region of its own)."""
+    WIN = np.zeros((ns if windows else 0, 2 * nsub + 1, 2), dtype=np.int64)
+    return (np.empty(ns), np.empty(ns), np.empty(ns), np.empty(ns), np.empty(ns), np.empty(ns),
+            np.empty(ns), np.zeros(ns), np.zeros(ns), np.empty(ns), np.empty(ns),
+            np.empty(ns, dtype=np.int8), np.zeros(ns, dtype=np.int8), WIN)
+
+
 @njit(cache=True, parallel=True)
 def _rhs_core(xs, us, rs, ps, Vs, gb, n, h, c0, rho0, alpha, xi, chi, eps, L, fx, fy,
               kind, delta_boundary, wall_suction, nsub):
@@ -139,19 +149,7 @@ def _rhs_core(xs, us, rs, ps, Vs, gb, n, h, c0, rho0, alpha, xi, chi, eps, L, fx
     order, cell_start, origin, ncx, ncy, inv_cell = cells.build_sub(xs, h, nsub)
     cells.sort_cells_by_x(order, cell_start, xs)  # rows sorted by x: see cells.x_window
     # sources in cell order, one array per component (k: sorted position)
-    X0 = np.empty(ns)
-    X1 = np.empty(ns)
-    U0 = np.empty(ns)
-    U1 = np.empty(ns)
-    RH = np.empty(ns)
-    P = np.empty(ns)
-    VV = np.empty(ns)
-    G0 = np.zeros(ns)
-    G1 = np.zeros(ns)
-    DM = np.empty(ns)
-    PLO = np.empty(ns)
-    FL = np.empty(ns, dtype=np.int8)
-    BAD = np.zeros(ns, dtype=np.int8)
+    X0, X1, U0, U1, RH, P, VV, G0, G1, DM, PLO, FL, BAD, WIN = _alloc(ns, nsub, xi != 0.0)
     for k in prange(ns):
         j = order[k]
         X0[k] = xs[j, 0]
@@ -169,7 +167,6 @@ def _rhs_core(xs, us, rs, ps, Vs, gb, n, h, c0, rho0, alpha, xi, chi, eps, L, fx
             G0[k] = gb[j - n, 0]
             G1[k] = gb[j - n, 1]
     if xi != 0.0:  # the gradient pass also fills the x-windows
-        WIN = np.zeros((ns, 2 * nsub + 1, 2), dtype=np.int64)
         _grad_pass(X0, X1, RH, VV, FL, G0, G1, BAD, WIN, cell_start, origin, ncx, ncy, inv_cell,
                    h, kind, nsub)
     else:
