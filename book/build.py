@@ -100,13 +100,14 @@ def write_index(html_dir: Path, src: Path, status: dict, fast: bool) -> Path:
     rows = []
     for p in chapters(src):
         page = html_dir / f"{p.stem}.html"
-        title = html.escape(title_of(p))
+        title = re.sub(r"`([^`]+)`", r"<code>\1</code>", html.escape(title_of(p)))
         link = f'<a href="{page.name}">{title}</a>' if page.exists() else title
         st = status.get(p.stem)
         if st is None:
             note = "built earlier" if page.exists() else "not built"
         else:
             note = ("ok" if st["ok"] else '<b style="color:#b00">failed</b>') + f", {st['seconds']:.1f} s"
+            note += ", full mode" if st.get("full") else ", fast mode"
             if st.get("why"):
                 note += f" ({html.escape(st['why'])})"
         rows.append(f"<tr><td>{p.name[:2]}</td><td>{link}</td><td>{note}</td></tr>")
@@ -118,7 +119,8 @@ td{{padding:0.2em 0.8em}} tr:nth-child(even){{background:#f4f4f4}}</style></head
 <body><h1>A literate 2D &delta;-SPH solver &mdash; the book</h1>
 <p>Each chapter imports the solver (<code>sph_ref</code>, <code>sph_fast</code>) and
 was executed to produce its numbers and figures. Last build: {html.escape(mode)},
-{time.strftime('%Y-%m-%d %H:%M UTC', time.gmtime())}.</p>
+{time.strftime('%Y-%m-%d %H:%M UTC', time.gmtime())}; each row gives the mode and run time of
+that chapter's last run.</p>
 <table><tr><th>#</th><th>chapter</th><th>last run</th></tr>
 {chr(10).join(rows)}
 </table></body></html>
