@@ -45,15 +45,21 @@ PAPER = ROOT / "results" / "paper"
 WORK = ROOT / "book" / "_build" / "runs"
 
 
+def have_run(name):
+    """The folder of a finished (or stopped) run NAME, or None."""
+    for d in (PAPER / name, WORK / name):
+        rj = d / "run.json"
+        if rj.exists() and json.loads(rj.read_text()).get("status") in ("ok", "unstable"):
+            return d
+    return None
+
+
 def get_run(name, scene_name, H_dx, overrides=None):
     """A run folder: results/paper/NAME if benchmarks/paper_runs.py made it (full mode),
     else computed now into book/_build/runs/NAME on the fast backend. A run that became
     unstable is shown as far as it got (the driver keeps its snapshots and probes)."""
-    for d in (PAPER / name, WORK / name):
-        rj = d / "run.json"
-        if rj.exists() and json.loads(rj.read_text()).get("status") in ("ok", "unstable"):
-            break
-    else:
+    d = have_run(name)
+    if d is None:
         sc = scene.load(scene_name, H_dx=H_dx, overrides=overrides or {})
         d = WORK / name
         try:  # one thread in fast mode: small runs gain nothing from two (chapter 07)
@@ -168,11 +174,15 @@ print(table(rows, ["H/dx", "fluid", "boundary", "steps", "wall s"]))
 
 # %%
 C1 = scene.load("dam-break-obstacle").physics().c0
-resolutions = pick([6, 9], [33.5, 67, 134])
+# full mode: H/dx = 33.5 is computed here if benchmarks/paper_runs.py has not made it (about
+# 15 min on 2 cores); 67 and 134 (hours) are shown only when paper_runs.py has made them
+resolutions = pick([6, 9], [33.5] + [r for r in (67, 134) if have_run(f"obstacle-Hdx{r}-c1")])
 runs = {}
 for hdx in resolutions:
     runs[(hdx, 1)] = get_run(f"obstacle-Hdx{hdx:g}-c1", "dam-break-obstacle", hdx)
-hdx_c = resolutions[0] if FAST else 67
+# the sound-speed check at the finest resolution that has both runs (the paper: 134)
+hdx_c = resolutions[0] if FAST else max(
+    [r for r in resolutions if have_run(f"obstacle-Hdx{r:g}-c2")], default=33.5)
 runs[(hdx_c, 2)] = get_run(f"obstacle-Hdx{hdx_c:g}-c2", "dam-break-obstacle", hdx_c,
                            {"physics.c0": 2 * C1})
 rows = []
@@ -180,9 +190,9 @@ for (hdx, c), d in runs.items():
     _, info, _, _ = load(d)
     rows.append([hdx, f"{c} c0", info["particles"]["fluid"], info["particles"]["boundary"],
                  info["steps"], round(info["t_nd"], 2), info["status"], round(info["wall_s"], 1),
-                 info["threads"]])
+                 info["threads"], info.get("splash_resets"), info.get("wall_reflections")])
 print(table(rows, ["H/dx", "sound speed", "fluid", "boundary", "steps", "t sqrt(g/H)", "status",
-                   "wall s", "threads"]))
+                   "wall s (last segment)", "threads", "splash resets", "wall reflections"]))
 
 # %% [markdown]
 # ### Every particle stays in the fluid region
@@ -191,16 +201,37 @@ print(table(rows, ["H/dx", "sound speed", "fluid", "boundary", "steps", "t sqrt(
 # saved snapshot has one. We check the snapshots independently with the signed distance of
 # `sph_ref.geometry`.
 #
-# **What we found.** With the paper's formulation, coarse runs ($H/dx$ = 8 to 20) stop
-# before $t\sqrt{g/H} = 8$: at $H/dx$ = 8, 10, 12 a particle ends up $0.51\,dx$ behind the
-# undercut face, on the first boundary layer, after the wall's mirrored *negative* pressure
-# under the overhang has pulled it there; at $H/dx = 20$ a splash particle crosses the left
-# wall at $t\sqrt{g/H}\approx 4.3$. The option `physics.wall_suction = false` (walls push but
-# never pull, `sph_ref/scheme.py`) lets $H/dx = 12$ finish, but at $H/dx = 20$ it lets particles
-# at the knife edge expand to $0.48\rho_0$. At the paper's $H/dx = 33.5$ the plain formula
-# stops at $t\sqrt{g/H} = 3.69$ (isolated droplets of the backward jet, at negative pressure,
-# are sucked through the left wall) and the clip reaches $7.31$. This is the open problem of
-# this implementation; the table above shows how far each run got.
+# **What we found, and the two stages it took.** With the paper's formulation alone the runs
+# stop before $t\sqrt{g/H} = 8$. At $H/dx$ = 8, 10, 12 a particle ends up $0.51\,dx$ behind
+# the undercut face, on the first boundary layer, after the wall's mirrored *negative*
+# pressure under the overhang has pulled it there; at $H/dx = 20$ a splash particle crosses
+# the left wall at $t\sqrt{g/H}\approx 4.3$; at the paper's $H/dx = 33.5$ the run stops at
+# $3.69$: at its last checkpoint 66 particles of the backward jet from the knife edge fly at
+# the left wall at up to $4.2\sqrt{gH}$, most with 0-4 neighbours and densities
+# $0.956$-$1.046\rho_0$, i.e. isolated droplets at pressures down to $-35\rho_0 gH$ that
+# nothing can relax (no neighbours, no δ-diffusion). At the wall the mirrored pressure is
+# their own ($p_b \approx p_i < 0$, a Shepard fit) and the wall sucks them in. Two
+# mechanisms, two driver stages (`sph_ref/run.py`, both on by default, both off gives the
+# paper's scheme; `tests/test_wall_contact.py` shows each on one particle):
+#
+# * **`splash`** (`physics.splash_reset`): after each step, a particle in tension whose
+#   eq. 6 matrix over *fluid* neighbours has $\lambda \le 0.2$ (the paper's class "splashes
+#   and isolated particles") is set back to $\rho_0$, i.e. ambient pressure. Bulk water is
+#   never touched ($\lambda \approx 0.5$ even at a wall, a half-space).
+# * **`wall_contact`** (`physics.wall_contact`): a particle whose centre has crossed a body
+#   surface (by at most $dx$) is put back at its mirror image through the nearest wall
+#   point and its velocity into the wall is reversed (specular, energy conserving). A
+#   particle at the position of a boundary particle feels no force from it (every pair
+#   force of eq. 5 goes as $\nabla W \propto r_{ij}$), so without this a particle that got
+#   there stays.
+#
+# With both, $H/dx = 33.5$ runs to $t\sqrt{g/H} = 8$ (the table above counts the resets and
+# reflections: a few hundred reflections in $5.6\times10^7$ particle-steps). The splash stage
+# alone is not enough (a run resumed at $3.5$ with it but without wall contact still stopped,
+# at $3.76$: particles sliding up the left wall as a one-particle film were pushed
+# $0.5\,dx$ into it). The clip `physics.wall_suction = false` (walls push but never pull,
+# `sph_ref/scheme.py`) was the first attempt: it lets $H/dx = 12$ finish but at $H/dx = 20$ it
+# lets particles at the knife edge expand to $0.48\rho_0$, so it stays off.
 
 # %%
 for (hdx, c), d in runs.items():

@@ -495,41 +495,57 @@ def coverage(points, bnd: Boundary, h: float):
 # wall contact: a kinematic safeguard (not in the paper)
 # ---------------------------------------------------------------------------
 
-def reflect_through_walls(x, u, profiles, candidates=None, max_depth=np.inf):
+def _deepest(x, profiles):
+    """Signed distance behind the deepest wall (positive: solid side), its nearest point
+    and outward normal, over all profiles."""
+    depth = np.full(len(x), -np.inf)
+    r_s = np.zeros((len(x), 2))
+    n_s = np.zeros((len(x), 2))
+    for prof in profiles:
+        r, d, n = prof.closest(x)
+        sd = np.where(np.einsum("pk,pk->p", x - r, n) > 0, d, -d)
+        m = sd > depth
+        depth[m], r_s[m], n_s[m] = sd[m], r[m], n[m]
+    return depth, r_s, n_s
+
+
+def reflect_through_walls(x, u, profiles, candidates=None, max_depth=np.inf, passes=4):
     """Specular reflection of fluid particles that crossed a body surface (not in the paper).
 
     The fixed boundary particles repel a fluid particle only through its own compression
-    (p_b is mirrored from the fluid), so an isolated splash droplet that hits a wall fast
-    can cross the body surface before its pressure stops it; once on a boundary particle
-    it feels no force at all (every pair force of eq. 5 goes as grad W ~ r_ij -> 0).
-    A particle whose centre lies behind a profile (signed distance d > 0) is put back at
-    its mirror image through its nearest wall point r_s, x <- 2 r_s - x (the same point
-    symmetry that makes the interpolation nodes), and its velocity into the wall is
-    reversed, u <- u - 2 (u.n) n (free slip, energy conserving). A particle in front of
-    every wall is never touched, nor is one deeper than ``max_depth`` (it did not cross
-    the surface, it jumped into the body: the driver reports that as an instability).
+    (p_b is mirrored from the fluid), so a fast splash particle, or one pushed along a wall
+    by its neighbours, can cross the body surface before its pressure stops it; once on a
+    boundary particle it feels no force at all (every pair force of eq. 5 goes as
+    grad W ~ r_ij -> 0). A particle whose centre lies behind a profile (signed distance
+    0 < d <= ``max_depth``) is put back at its mirror image through its nearest wall point
+    r_s, x <- 2 r_s - x (the point symmetry that makes the interpolation nodes), and its
+    velocity into the wall is reversed, u <- u - 2 (u.n) n (free slip, energy conserving).
+    In an acute fluid wedge (the toe of the undercut) the image through one face can lie
+    behind the other: the reflection is repeated, at most ``passes`` times. A particle in
+    front of every wall is never touched, nor is one deeper than ``max_depth`` (it did not
+    cross the surface, it jumped into the body: the driver reports that as an instability).
 
     ``candidates``: indices to test (default all). Returns (x, u, indices reflected,
-    signed distances of the candidates after the reflection).
+    signed distances of the candidates afterwards).
     """
     x = np.array(x, float, copy=True)
     u = np.array(u, float, copy=True)
     cand = np.arange(len(x)) if candidates is None else np.asarray(candidates, np.int64)
-    depth = np.full(len(cand), -np.inf)
     if not len(cand) or not profiles:
-        return x, u, np.zeros(0, np.int64), depth
-    best_r = np.zeros((len(cand), 2))
-    best_n = np.zeros((len(cand), 2))
-    for prof in profiles:
-        r, d, n = prof.closest(x[cand])
-        sd = np.where(np.einsum("pk,pk->p", x[cand] - r, n) > 0, d, -d)
-        m = sd > depth
-        depth[m], best_r[m], best_n[m] = sd[m], r[m], n[m]
+        return x, u, np.zeros(0, np.int64), np.full(len(cand), -np.inf)
+    depth, r_s, n_s = _deepest(x[cand], profiles)
     hit = (depth > 0) & (depth <= max_depth)
-    k = cand[hit]
-    if len(k):
-        x[k] = 2.0 * best_r[hit] - x[k]
-        un = np.einsum("pk,pk->p", u[k], best_n[hit])
-        u[k] -= 2.0 * np.maximum(un, 0.0)[:, None] * best_n[hit]
-        depth[hit] = -depth[hit]
-    return x, u, k, depth
+    moved = np.zeros(len(cand), bool)
+    for _ in range(passes):
+        if not hit.any():
+            break
+        k = cand[hit]
+        x[k] = 2.0 * r_s[hit] - x[k]
+        un = np.einsum("pk,pk->p", u[k], n_s[hit])
+        u[k] -= 2.0 * np.maximum(un, 0.0)[:, None] * n_s[hit]
+        moved |= hit
+        idx = np.flatnonzero(hit)
+        depth[idx], r_s[idx], n_s[idx] = _deepest(x[k], profiles)
+        hit = np.zeros(len(cand), bool)
+        hit[idx] = depth[idx] > 0
+    return x, u, cand[moved], depth

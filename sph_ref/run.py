@@ -13,6 +13,14 @@ domain, bodies), ``probes`` (only with probes). At output times: ``free_surface`
 (only when the scene asks for it) and ``output`` (snapshots, checkpoint).
 ``run.json`` lists the seconds spent in each stage that ran, and only those.
 
+Free surface from the rhs (section 3: "very low cost if the renormalization matrix is
+already computed"): when the backend's ``scheme.rhs`` takes ``moments`` and xi != 0,
+the output at time t is written after the next step's k1 (the rhs at the output state)
+was computed with ``moments=True``, and ``free_surface.detect`` gets that M_i and eq. 7
+sum (only step 2 runs); the other stages and steps do not ask for them. The stage time
+``free_surface`` is then step 2 plus that rhs call's time above the mean plain rhs call
+(taken off ``rhs``). At the end of a run (no next step) the detection is the plain one.
+
 A backend is a package name, "ref" (sph_ref) or "fast" (sph_fast); its modules
 provide the same functions: ``scheme.rhs``, ``boundary.mirror``,
 ``boundary.probe`` and ``free_surface.detect``.
@@ -20,6 +28,7 @@ provide the same functions: ``scheme.rhs``, ``boundary.mirror``,
 from __future__ import annotations
 
 import importlib
+import inspect
 import json
 import math
 import platform
@@ -145,9 +154,16 @@ def simulate(scene, backend="fast", t_end=None, max_steps=None, out=None, resume
     profiles = scene.profiles() if has_bodies else []
     if profiles:
         from scipy.spatial import cKDTree
-        btree = cKDTree(bnd.x)
+        # the body surfaces sampled every dx/4: a point at most dx behind (or in front of) a
+        # wall lies within dx + dx/8 of a sample, corners and knife edges included
+        wall_tree = cKDTree(np.vstack([p.sample(0.25 * scene.dx)[0] for p in profiles]))
+        btree = cKDTree(bnd.x)  # the layers fill 4 dx behind every wall
     probe_names, probe_pts = scene.probe_points()
     timer = _Timer()
+    # detection from the k1 rhs of the step after an output (see the module docstring)
+    reuse = (bool(o["free_surface"]) and phys.xi != 0.0
+             and "moments" in inspect.signature(B.scheme.rhs).parameters)
+    plain_rhs = [0.0, 0]   # seconds and number of rhs calls without moments
 
     if resume is not None:
         out = Path(resume)
@@ -180,10 +196,13 @@ def simulate(scene, backend="fast", t_end=None, max_steps=None, out=None, resume
 
     def wall_depth(f: Fluid, reflect_now: bool = False):
         """Signed distance behind the walls (-inf far from them); reflects when asked."""
-        # a particle behind a wall lies within dx of a boundary particle (the layers are dx
-        # apart and a particle moves less than dx per step): only those are measured exactly
-        near, _ = btree.query(f.x, distance_upper_bound=scene.dx)
-        cand = np.flatnonzero(np.isfinite(near))
+        # only particles within 1.25 dx of a wall surface, or within dx of a boundary particle
+        # (the band 4 dx deep behind every wall: a particle moves less than dx per step, so
+        # none gets deeper unseen) are measured exactly; one deeper than dx is reported, not
+        # reflected
+        near, _ = wall_tree.query(f.x, distance_upper_bound=1.25 * scene.dx)
+        nearb, _ = btree.query(f.x, distance_upper_bound=scene.dx)
+        cand = np.flatnonzero(np.isfinite(near) | np.isfinite(nearb))
         depth = np.full(f.n, -np.inf)
         if reflect_now:
             x, u, k, dc = boundary_mod.reflect_through_walls(f.x, f.u, profiles, cand, scene.dx)
@@ -217,15 +236,27 @@ def simulate(scene, backend="fast", t_end=None, max_steps=None, out=None, resume
         timer.add("splash", time.perf_counter() - t0)
         return Fluid(f.x, f.u, rho, f.m) if k else f
 
-    def deriv(f: Fluid, tt: float):
+    def deriv(f: Fluid, tt: float, moments: list | None = None):
+        """The rhs; ``moments``: a list that receives info["moments"] (rhs asked for them)."""
         b = None
         if has_bodies:
             t0 = time.perf_counter()
             b = B.boundary.mirror(bnd, f.x, f.u, f.rho, f.m, phys)
             timer.add("boundary", time.perf_counter() - t0)
         t0 = time.perf_counter()
-        drho, du, dx, info = B.scheme.rhs(f.x, f.u, f.rho, f.m, phys, b)
-        timer.add("rhs", time.perf_counter() - t0)
+        if moments is None:
+            drho, du, dx, info = B.scheme.rhs(f.x, f.u, f.rho, f.m, phys, b)
+            dt_ = time.perf_counter() - t0
+            plain_rhs[0] += dt_
+            plain_rhs[1] += 1
+            timer.add("rhs", dt_)
+        else:
+            drho, du, dx, info = B.scheme.rhs(f.x, f.u, f.rho, f.m, phys, b, moments=True)
+            dt_ = time.perf_counter() - t0
+            extra = max(dt_ - plain_rhs[0] / plain_rhs[1], 0.0) if plain_rhs[1] else 0.0
+            timer.add("rhs", dt_ - extra)
+            timer.add("free_surface", extra)
+            moments.append(info.get("moments"))
         grad_fallback[0] += int(info.get("grad_fallback", 0))
         return drho, du, dx
 
@@ -237,12 +268,18 @@ def simulate(scene, backend="fast", t_end=None, max_steps=None, out=None, resume
         probe_p.append(np.asarray(B.boundary.probe(probe_pts, f.x, f.rho, f.m, phys), float))
         timer.add("probes", time.perf_counter() - t0)
 
-    def write_output(f: Fluid, tt: float):
+    def write_output(f: Fluid, tt: float, moments=None, gf=None):
+        """Snapshot and checkpoint at an output time. ``moments``: (M, eq. 7 sum) of the rhs
+        at f, or None (plain detection); ``gf``: the grad_fallback total to checkpoint (the
+        one before that rhs, which a resumed run computes again)."""
         nonlocal snap_k
         t0 = time.perf_counter()
         if o["free_surface"]:
             b = (bnd.x, bnd.V) if has_bodies else None
-            fs = B.free_surface.detect(f.x, f.V, phys.h, b)
+            if moments is None:
+                fs = B.free_surface.detect(f.x, f.V, phys.h, b)
+            else:
+                fs = B.free_surface.detect(f.x, f.V, phys.h, b, moments=moments)
             timer.add("free_surface", time.perf_counter() - t0)
             t0 = time.perf_counter()
             extra = {"is_surface": np.asarray(fs.is_surface), "normal": np.asarray(fs.normal)}
@@ -266,7 +303,8 @@ def simulate(scene, backend="fast", t_end=None, max_steps=None, out=None, resume
                                pvd_t=np.asarray([a for a, _ in pvd], float),
                                pvd_name=np.asarray([b for _, b in pvd], dtype="U64"),
                                dt_min=dt_min, dt_max=dt_max,
-                               counts=np.array([grad_fallback[0], n_reset[0], n_reflect[0]]))
+                               counts=np.array([grad_fallback[0] if gf is None else gf,
+                                                n_reset[0], n_reflect[0]]))
         timer.add("output", time.perf_counter() - t0)
 
     def _write_probes(d: Path):
@@ -325,9 +363,13 @@ def simulate(scene, backend="fast", t_end=None, max_steps=None, out=None, resume
 
     times = output_times(scene, t_end)
     next_k = int(np.searchsorted(times, t + 1e-12 * max(1.0, t_end)))
+    pending = False  # an output of the current state waits for the next k1's moments
     if resume is None:
         record_probes(fluid, 0.0)
-        write_output(fluid, 0.0)
+        if reuse:
+            pending = True
+        else:
+            write_output(fluid, 0.0)
     last_probe = t
     bar = None
     if progress:
@@ -336,7 +378,13 @@ def simulate(scene, backend="fast", t_end=None, max_steps=None, out=None, resume
                    mininterval=1.0,  # at most one refresh a second (logs stay small)
                    bar_format="{l_bar}{bar}| {n:.3f}/{total:.3f} t* [{elapsed}<{remaining}{postfix}]")
     while t < t_end * (1 - 1e-12) and step < max_steps:
-        k1 = deriv(fluid, t)
+        if pending:
+            gf, mom = grad_fallback[0], []
+            k1 = deriv(fluid, t, moments=mom)
+            write_output(fluid, t, moments=mom[0], gf=gf)
+            pending = False
+        else:
+            k1 = deriv(fluid, t)
         t0 = time.perf_counter()
         dt = time_step(phys.h, phys.c0, fluid.u, k1[1], cfl)
         target = times[next_k] if next_k < len(times) else t_end
@@ -367,7 +415,10 @@ def simulate(scene, backend="fast", t_end=None, max_steps=None, out=None, resume
             record_probes(fluid, t)
             last_probe = t
         if next_k < len(times) and t >= times[next_k] * (1 - 1e-12):
-            write_output(fluid, t)
+            if reuse:
+                pending = True
+            else:
+                write_output(fluid, t)
             next_k += 1
         if bar:
             bar.n = round(t / t_ref, 4)
@@ -376,6 +427,8 @@ def simulate(scene, backend="fast", t_end=None, max_steps=None, out=None, resume
             bar.update(0)
     if bar:
         bar.close()
+    if pending:  # no next step: the plain detection
+        write_output(fluid, t)
     if out is not None and next_k < len(times):
         write_output(fluid, t)  # stopped by max_steps: keep the final state too
     if out is not None and o["figures"]:

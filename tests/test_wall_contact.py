@@ -37,13 +37,14 @@ def _depth(x):
 
 @given(st.lists(st.tuples(st.floats(0.0, 10.0), st.floats(0.0, 8.0)), min_size=1, max_size=30),
        st.floats(-5.0, 5.0), st.floats(-5.0, 5.0))
-@example([(6.5, 1.0 + 0.02), (5.5, 0.5), (0.01, 0.5)], 1.0, -2.0)
+@example([(6.5, 1.0 + 0.02), (5.5, 0.5), (0.01, 0.5), (5.06, 0.97), (6.0 + 0.03, -0.01)], 1.0, -2.0)
 def test_reflection_puts_crossed_particles_back_and_keeps_their_speed(pts, ux, uy):
     # points anywhere in the tank of the paper's case; only those behind a wall by at most
-    # dx are moved, to their mirror image through the nearest wall point: same distance to
-    # the wall, now on the fluid side, same speed (specular reflection), velocity no longer
-    # into the wall. Points within 2 dx of the acute toe (6, 0) are left out of the side
-    # check: mirroring across one face of a 45-degree fluid wedge can land behind the other.
+    # dx are moved, and all of them end in front of every wall, at the same speed (specular
+    # reflection). Away from the acute toe (6, 0) one reflection does it, through the
+    # nearest wall point: same distance to the wall. In the 45-degree fluid wedge of the toe
+    # the image through one face can lie behind the other and the reflection is repeated.
+    # (5.06, 0.97): just inside the knife edge, more than dx from every boundary particle.
     x = np.array(pts, float) * OBSTACLE.H
     u = np.tile([ux, uy], (len(x), 1))
     d0 = _depth(x)
@@ -52,10 +53,10 @@ def test_reflection_puts_crossed_particles_back_and_keeps_their_speed(pts, ux, u
     assert sorted(k.tolist()) == np.flatnonzero(hit).tolist()
     assert np.array_equal(x1[~hit], x[~hit]) and np.array_equal(u1[~hit], u[~hit])
     assert np.allclose(np.hypot(*u1.T), np.hypot(*u.T), rtol=1e-12)
+    assert np.all(_depth(x1[hit]) <= 1e-9 * OBSTACLE.H)
+    assert np.allclose(d1[hit], _depth(x1[hit]))
     far = hit & (np.hypot(x[:, 0] - 6.0, x[:, 1]) > 2 * DX)
-    assert np.all(_depth(x1[far]) <= 1e-9 * OBSTACLE.H)
     assert np.allclose(_depth(x1[far]), -d0[far], atol=1e-9)
-    assert np.allclose(d1[hit], -d0[hit])
 
 
 def _edited(tmp_path, edit, **ov):
@@ -85,7 +86,10 @@ def test_splash_stage_stops_the_wall_from_sucking_a_droplet_in(tmp_path, splash)
     # With the splash stage its density is then rho0 (p = 0) and the pull stops: by step 3
     # it moves towards the wall more slowly than after step 1 (measured -0.19 m/s); without,
     # faster (measured -0.91 m/s; it bounces only once its own compression repels it).
-    sc, d = _edited(tmp_path, _droplet, **{"physics.splash_reset": splash})
+    # (mirror_ambient off: the hydrostatic scene turns it on, and it also stops this pull,
+    # since a lone droplet's nodes have a kernel sum < 1/2; here the splash stage alone)
+    sc, d = _edited(tmp_path, _droplet, **{"physics.splash_reset": splash,
+                                           "physics.mirror_ambient": False})
     one = run.simulate(sc, backend="fast", max_steps=1, resume=d, threads=1).state
     three = run.simulate(sc, backend="fast", max_steps=3, resume=d, threads=1).state
     assert one.u[0, 0] < -0.1                           # sucked at first, in both cases
