@@ -440,6 +440,136 @@ def _detect(xs, Vs, n, h, nx, ny):
 
 
 @njit(cache=True)
+def _near_candidates(xs, flags, h):
+    """Indices of the sources xs that can lie within 3h of a candidate (flags bit 3):
+    those in the candidates' cells or the 8 around them, on a grid of cells slightly
+    wider than 3h over the candidates' bounding box (so every source within 3h of a
+    candidate is kept). All sources when that grid would exceed 4 Ns + 4096 cells."""
+    ns = xs.shape[0]
+    n = flags.shape[0]
+    cmin0 = np.inf
+    cmin1 = np.inf
+    cmax0 = -np.inf
+    cmax1 = -np.inf
+    for i in range(n):
+        if flags[i] & 8:
+            cmin0 = min(cmin0, xs[i, 0])
+            cmin1 = min(cmin1, xs[i, 1])
+            cmax0 = max(cmax0, xs[i, 0])
+            cmax1 = max(cmax1, xs[i, 1])
+    side = SUPPORT * h * (1.0 + 1e-6)
+    inv = 1.0 / side
+    ox = cmin0 - side
+    oy = cmin1 - side
+    nx = np.int64((cmax0 - cmin0) / side) + 3
+    ny = np.int64((cmax1 - cmin1) / side) + 3
+    if nx * ny > 4 * ns + 4096:
+        return np.arange(ns)
+    mark = np.zeros(nx * ny, dtype=np.bool_)
+    for i in range(n):
+        if flags[i] & 8:
+            cx = np.int64((xs[i, 0] - ox) * inv)
+            cy = np.int64((xs[i, 1] - oy) * inv)
+            for a in range(cy - 1, cy + 2):
+                for b in range(cx - 1, cx + 2):
+                    mark[a * nx + b] = True
+    keep = np.empty(ns, dtype=np.int64)
+    m = 0
+    for j in range(ns):
+        fx = (xs[j, 0] - ox) * inv
+        fy = (xs[j, 1] - oy) * inv
+        if fx >= 0.0 and fy >= 0.0 and fx < nx and fy < ny:   # False for NaN
+            if mark[np.int64(fy) * nx + np.int64(fx)]:
+                keep[m] = j
+                m += 1
+    return keep[:m]
+
+
+@njit(cache=True, parallel=True)
+def _detect_moments(xs, Vs, n, h, nx, ny, MM, GS):
+    """Step 2 of section 3 from precomputed eq. 6 M_i (MM (n,2,2)) and eq. 7 sums
+    (GS (n,2)), e.g. those of sph_fast.scheme.rhs(..., moments=True): lambda and det
+    from M, the eq. 7 normal where lambda <= 0.75, the scan region for candidates
+    (cells and windows of :func:`_detect`, built only when there is a candidate).
+
+    Same outputs as :func:`_detect` (and the same arithmetic on M and the sum as
+    :func:`_lambda` and :func:`_step2`).
+    """
+    lam, normal, flags = _outputs(n)
+    for i in prange(n):               # branch-free: vectorised
+        m00 = MM[i, 0, 0]
+        m01 = 0.5 * (MM[i, 0, 1] + MM[i, 1, 0])
+        m11 = MM[i, 1, 1]
+        half = 0.5 * (m00 - m11)
+        lam[i] = max(0.5 * (m00 + m11) - np.sqrt(half * half + m01 * m01), 0.0)
+    ncand = 0
+    for i in prange(n):
+        m00 = MM[i, 0, 0]
+        m01 = 0.5 * (MM[i, 0, 1] + MM[i, 1, 0])
+        m11 = MM[i, 1, 1]
+        li = lam[i]
+        if li > LAM_INTERIOR:         # interior (the common case)
+            flags[i] = 0 if m00 * m11 - m01 * m01 > DET_M_MIN else 4
+            continue
+        if not (np.isfinite(m00) and np.isfinite(m01) and np.isfinite(m11)):
+            lam[i] = 0.0              # a non-finite particle: isolated (flags 5), as _detect
+            continue
+        det = m00 * m11 - m01 * m01
+        fl = 0 if det > DET_M_MIN else 4
+        g0 = GS[i, 0]
+        g1 = GS[i, 1]
+        if fl & 4:
+            v0 = -g0
+            v1 = -g1
+        else:
+            v0 = -(m11 * g0 - m01 * g1) / det
+            v1 = -(m00 * g1 - m01 * g0) / det
+        vn = np.sqrt(v0 * v0 + v1 * v1)
+        if not vn * h > V_MIN:
+            flags[i] = fl | (1 if li <= LAM_SURFACE else 2)
+            continue
+        normal[i, 0] = v0 / vn
+        normal[i, 1] = v1 / vn
+        if li <= LAM_SURFACE:
+            flags[i] = fl | 1
+        else:
+            flags[i] = fl | 8         # candidate with a direction: the scan decides
+            ncand += 1
+    if ncand == 0:
+        return lam, normal, flags
+    # the cells hold only the sources that can lie within 3h of a candidate
+    near = xs[_near_candidates(xs, flags, h)]
+    order, cs, origin, ncx, ncy, icw, ich = build_strips(near, h, 1, 1)
+    npos = order.shape[0]
+    X0 = np.empty(npos)
+    X1 = np.empty(npos)
+    for k in range(npos):
+        j = order[k]
+        X0[k] = near[j, 0] if j >= 0 else FAR
+        X1[k] = near[j, 1] if j >= 0 else FAR
+    T = cells.r2_cut(h)
+    R = SUPPORT * h * (1.0 + 1e-9)
+    ox = origin[0]
+    oy = origin[1]
+    for i in prange(n):
+        if (flags[i] & 8) == 0:
+            continue
+        px = xs[i, 0]
+        py = xs[i, 1]
+        n0 = normal[i, 0]
+        n1 = normal[i, 1]
+        r0, r1 = row_span(py, oy, ncy, ich, R)
+        hit = False
+        for r in range(r0, r1 + 1):   # the scan region: stop at the first neighbour inside
+            lo, hi = row_window(px, py, r, cs, ox, oy, ncx, icw, ich, R)
+            if _in_umbrella(px, py, n0, n1, X0, X1, lo, hi, T, h):
+                hit = True
+                break
+        flags[i] = (flags[i] & 4) | (2 if hit else 3)
+    return lam, normal, flags
+
+
+@njit(cache=True)
 def _zeros3(n):
     """np.zeros((n, 2, 2)) outside the parallel region (see :func:`_outputs`)."""
     return np.zeros((n, 2, 2))
@@ -519,12 +649,23 @@ def _unpack(flags, scan_normal):
     return normal, surf, cand, scan_normal, fall
 
 
-def detect(x, V, h: float, boundary=None) -> Detection:
+def detect(x, V, h: float, boundary=None, moments=None) -> Detection:
     """Free-surface particles and normals (section 3, eq. 6-7, scan region); twin of
-    :func:`sph_ref.free_surface.detect`, same signature and result."""
+    :func:`sph_ref.free_surface.detect`, same signature and result.
+
+    ``moments``: None (steps 1 and 2 here), or (M (N,2,2), gsum (N,2)), eq. 6's
+    un-inverted M_i and eq. 7's sum_j grad_i W_ij V_j over the same sources [fluid;
+    boundary], as sph_fast.scheme.rhs(..., moments=True) returns them in
+    info["moments"]: then only step 2 runs (the paper's "very low cost if the
+    renormalization matrix is already computed"); same result to round-off."""
     x, V, xs, Vs = _sources(x, V, boundary)
     if len(x) == 0:
         e2, e1 = np.zeros((0, 2)), np.zeros(0, dtype=bool)
         return Detection(np.zeros(0), e2, e1, e1.copy(), e2.copy(), e1.copy())
-    lam, scan_normal, flags = _detect(xs, Vs, len(x), float(h), NX, NY)
+    if moments is None:
+        lam, scan_normal, flags = _detect(xs, Vs, len(x), float(h), NX, NY)
+    else:
+        M = np.ascontiguousarray(moments[0], dtype=np.float64).reshape(len(x), 2, 2)
+        G = np.ascontiguousarray(moments[1], dtype=np.float64).reshape(len(x), 2)
+        lam, scan_normal, flags = _detect_moments(xs, Vs, len(x), float(h), NX, NY, M, G)
     return Detection(lam, *_unpack(flags, scan_normal))

@@ -40,7 +40,7 @@ from sph_ref.scheme import GUARD, Physics, eos  # noqa: F401  (Physics re-export
 
 from . import cells
 from .kernel import FASTMATH, exp_neg, norm
-from .operators import NSUB, _grad_pass, _windows, grad_kind_code
+from .operators import NSUB, _grad_pass_m, _windows, grad_kind_code
 
 
 @njit(cache=True, parallel=True, fastmath=FASTMATH, error_model="numpy")
@@ -128,28 +128,34 @@ def _main_pass(X0, X1, U0, U1, RH, P, VV, G0, G1, DM, PLO, FL, order, WIN, n, h,
 
 
 @njit(cache=True)
-def _alloc(ns, nsub, windows):
+def _alloc(ns, nsub, windows, nm):
     """The work arrays of _rhs_core, allocated outside its parallel region (in a
-    parallel function every np.zeros becomes a parallel region of its own)."""
+    parallel function every np.zeros becomes a parallel region of its own); the last
+    two: the free-surface moments (nm rows: n when asked for, else 0)."""
     WIN = np.zeros((ns if windows else 0, 2 * nsub + 1, 2), dtype=np.int64)
     return (np.empty(ns), np.empty(ns), np.empty(ns), np.empty(ns), np.empty(ns), np.empty(ns),
             np.empty(ns), np.zeros(ns), np.zeros(ns), np.empty(ns), np.empty(ns),
-            np.empty(ns, dtype=np.int8), np.zeros(ns, dtype=np.int8), WIN)
+            np.empty(ns, dtype=np.int8), np.zeros(ns, dtype=np.int8), WIN,
+            np.empty((nm, 2, 2)), np.empty((nm, 2)))
 
 
 @njit(cache=True, parallel=True)
 def _rhs_core(xs, us, rs, ps, Vs, gb, n, h, c0, rho0, alpha, xi, chi, eps, L, fx, fy,
-              kind, delta_boundary, wall_suction, nsub):
+              kind, delta_boundary, wall_suction, nsub, moments):
     """Eq. 5 for the n fluid targets (the first n of the sources xs...; the rest boundary).
 
     gb (Ns-n, 2): mirrored boundary density gradients (used when xi != 0).
-    Returns (drho (n,), du (n,2), dx (n,2), number of density-gradient fallbacks).
+    moments (with xi != 0): the density-gradient pass also returns eq. 6's M_i and the
+    eq. 7 sum (sph_fast.operators._grad_pass_m).
+    Returns (drho (n,), du (n,2), dx (n,2), number of density-gradient fallbacks,
+    M (n,2,2), eq. 7 sum (n,2)), the last two with 0 rows unless computed.
     """
     ns = xs.shape[0]
     order, cell_start, origin, ncx, ncy, inv_cell = cells.build_sub(xs, h, nsub)
     cells.sort_cells_by_x(order, cell_start, xs)  # rows sorted by x: see cells.x_window
     # sources in cell order, one array per component (k: sorted position)
-    X0, X1, U0, U1, RH, P, VV, G0, G1, DM, PLO, FL, BAD, WIN = _alloc(ns, nsub, xi != 0.0)
+    X0, X1, U0, U1, RH, P, VV, G0, G1, DM, PLO, FL, BAD, WIN, MM, GS = _alloc(
+        ns, nsub, xi != 0.0, n if (moments and xi != 0.0) else 0)
     for k in prange(ns):
         j = order[k]
         X0[k] = xs[j, 0]
@@ -167,8 +173,8 @@ def _rhs_core(xs, us, rs, ps, Vs, gb, n, h, c0, rho0, alpha, xi, chi, eps, L, fx
             G0[k] = gb[j - n, 0]
             G1[k] = gb[j - n, 1]
     if xi != 0.0:  # the gradient pass also fills the x-windows
-        _grad_pass(X0, X1, RH, VV, FL, G0, G1, BAD, WIN, cell_start, origin, ncx, ncy, inv_cell,
-                   h, kind, nsub)
+        _grad_pass_m(X0, X1, RH, VV, FL, G0, G1, BAD, WIN, cell_start, origin, ncx, ncy,
+                     inv_cell, h, kind, nsub, order, MM, GS)
     else:
         WIN = _windows(X0, X1, FL, cell_start, origin, ncx, ncy, inv_cell, h, nsub)
     drho, du, dx = _main_pass(X0, X1, U0, U1, RH, P, VV, G0, G1, DM, PLO, FL, order, WIN, n, h, c0,
@@ -176,19 +182,26 @@ def _rhs_core(xs, us, rs, ps, Vs, gb, n, h, c0, rho0, alpha, xi, chi, eps, L, fx
     nbad = 0
     for k in range(ns):
         nbad += BAD[k]
-    return drho, du, dx, nbad
+    return drho, du, dx, nbad, MM, GS
 
 
 def _c2(a):
     return np.ascontiguousarray(a, dtype=np.float64).reshape(-1, 2)
 
 
-def rhs(x, u, rho, m, phys: Physics, boundary=None):
+def rhs(x, u, rho, m, phys: Physics, boundary=None, moments: bool = False):
     """Eq. 4-5 for fluid particles (x, u, rho, m) and optional mirrored boundary.
 
     Twin of :func:`sph_ref.scheme.rhs` (same arguments, same numbers to round-off).
     Returns (drho, du, dx, info) with info["grad_fallback"] the number of fluid
     particles whose density gradient fell back (0 when xi = 0).
+
+    ``moments=True``: info["moments"] = (M (N,2,2), gsum (N,2)), eq. 6's un-inverted
+    M_i and eq. 7's sum_j grad_i W_ij V_j over the sources [fluid; boundary], from the
+    density-gradient pass (section 3 "very low cost if the renormalization matrix is
+    already computed"): the input of sph_fast.free_surface.detect(..., moments=...).
+    None when xi = 0 (no such pass: detect the plain way). Without the flag the pass
+    does not compute them.
     """
     x = _c2(x)
     u = _c2(u)
@@ -208,9 +221,12 @@ def rhs(x, u, rho, m, phys: Physics, boundary=None):
         xs, us, rs, ps, Vs = x, u, rho, p, V
         gb = np.zeros((0, 2))
     gx, gy = (float(c) for c in phys.g)
-    drho, du, dx, nbad = _rhs_core(
+    drho, du, dx, nbad, MM, GS = _rhs_core(
         xs, us, rs, ps, Vs, gb, n, float(phys.h), float(phys.c0), float(phys.rho0),
         float(phys.alpha), float(phys.xi), float(phys.chi), float(phys.epsilon), float(phys.L),
         gx, gy, grad_kind_code(phys.grad_kind), bool(phys.delta_boundary),
-        bool(phys.wall_suction), NSUB)
-    return drho, du, dx, {"grad_fallback": int(nbad)}
+        bool(phys.wall_suction), NSUB, bool(moments))
+    info = {"grad_fallback": int(nbad)}
+    if moments:
+        info["moments"] = (MM, GS) if phys.xi != 0.0 else None
+    return drho, du, dx, info

@@ -323,6 +323,34 @@ def test_rhs_bitwise_independent_of_threads(kind):
         assert np.array_equal(a, b)
 
 
+@pytest.mark.parametrize("kind", ["mls", "renorm"])
+def test_rhs_moments_bitwise_independent_of_threads_and_free(kind):
+    """rhs(..., moments=True): the derivatives are bitwise those without the flag, and the
+    moments (eq. 6 M, eq. 7 sum) bitwise the same with 1 and 2 threads; M equals
+    sph_ref.operators.matrix_M over [fluid; boundary] (1e-11 of max|M|: a different
+    summation order and the polynomial exp, ~1e-12 relative, see sph_fast.kernel)."""
+    x, dx, h = cloud(5, 30, 20, 0.3, "lattice", 1.33, 2, 3)
+    rng = np.random.default_rng(7)
+    u, rho, m = fields(rng, x, dx)
+    B = floor_boundary(rng, x, dx)
+    phys = Physics(h=h, c0=20.0, L=0.2, g=(0.0, -9.81), grad_kind=kind)
+    plain = fs.rhs(x, u, rho, m, phys, B)
+    nt = numba.get_num_threads()
+    try:
+        outs = []
+        for t in (1, 2):
+            numba.set_num_threads(min(t, numba.config.NUMBA_NUM_THREADS))
+            outs.append(fs.rhs(x, u, rho, m, phys, B, moments=True))
+    finally:
+        numba.set_num_threads(nt)
+    for a, b in zip(plain[:3], outs[0][:3]):
+        assert np.array_equal(a, b)
+    for a, b in zip(outs[0][3]["moments"], outs[1][3]["moments"]):
+        assert np.array_equal(a, b)
+    Mr = ro.matrix_M(x, m / rho, h, (B.x, B.V))
+    np.testing.assert_allclose(outs[0][3]["moments"][0], Mr, rtol=0, atol=1e-11 * np.abs(Mr).max())
+
+
 def test_scene_few_steps_same_state_on_both_backends():
     """A whole scene (walls, mirroring, gravity, every term) run 3 RK4 steps: same state.
 

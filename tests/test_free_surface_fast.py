@@ -10,6 +10,8 @@ the 1e-10 tolerance.
 """
 from __future__ import annotations
 
+import json
+
 import numpy as np
 import numba
 from hypothesis import example, given, strategies as st
@@ -154,3 +156,126 @@ def test_thread_count_does_not_change_the_result():
         numba.set_num_threads(old)
     for f in ("lam", "normal", "is_surface", "candidate", "scan_normal", "fallback"):
         np.testing.assert_array_equal(getattr(a, f), getattr(b, f))
+
+
+# ---------------------------------------------------------------------------
+# Detection from the rhs's own moments (sph_fast.scheme.rhs(..., moments=True))
+# ---------------------------------------------------------------------------
+
+def _rhs_moments(x, V, xb, Vb, kind, xi=0.1, seed=0):
+    """sph_fast.scheme.rhs with moments=True on fluid x with volumes V (rho varied, m = rho V)
+    and the boundary (xb, Vb) (mirrored fields arbitrary: they do not enter M)."""
+    from sph_fast import scheme as fsch
+    from sph_ref.state import Boundary
+
+    rng = np.random.default_rng(seed)
+    n, m = len(x), len(xb)
+    rho = 1000.0 * (1.0 + 0.01 * rng.standard_normal(n))
+    bnd = Boundary(x=xb, V=Vb, normal=np.zeros((m, 2)), node=xb.copy(), d=np.zeros(m),
+                   slip=np.ones(m, dtype=bool), u_wall=np.zeros((m, 2)),
+                   u=rng.standard_normal((m, 2)), rho=np.full(m, 1000.0), p=np.zeros(m),
+                   grad_rho=rng.standard_normal((m, 2)))
+    phys = fsch.Physics(h=H, c0=20.0, rho0=1000.0, L=10.0, g=(0.0, -9.81), xi=xi, grad_kind=kind)
+    u = rng.standard_normal((n, 2))
+    plain = fsch.rhs(x, u, rho, rho * V, phys, bnd)
+    out = fsch.rhs(x, u, rho, rho * V, phys, bnd, moments=True)
+    for a, b in zip(plain[:3], out[:3]):   # the flag changes nothing else, bitwise
+        np.testing.assert_array_equal(a, b)
+    return out[3]["moments"], rho * V / rho
+
+
+@given(st.sampled_from([0.0, 0.05, 0.2]), st.integers(0, 2**16), st.integers(4, 20),
+       st.sampled_from(["mls", "renorm"]))
+@example(0.0, 0, 16, "mls")
+@example(0.2, 1, 5, "renorm")
+def test_rhs_moments_equal_eq6_eq7_and_detection(jitter, seed, width, kind):
+    """The M_i and eq. 7 sums the rhs's density-gradient pass returns equal sph_ref's eq. 6
+    (renorm_matrix) and eq. 7 (sum grad W V) over [fluid; boundary]; detection from them
+    equals detection without them and sph_ref's. Tolerances: the rhs sums in another order
+    with the polynomial exp_neg (~1e-12 relative), and for MLS gets M as the MLS moment
+    sum (W V s s) plus C0 sum V s s: a cancellation-free sum of positive terms, so 1e-11 of
+    max|M| (~1) is 10x the expected round-off; lambda and normals to 1e-10 as above."""
+    from sph_ref.kernel import grad_W
+    from sph_ref.neighbors import pairs
+    from sph_ref.operators import gather
+
+    x, V0, xb, Vb = tank(width=width, jitter=jitter, seed=seed)
+    (M, G), V = _rhs_moments(x, V0, xb, Vb, kind, seed=seed)
+    xs, Vs = np.vstack([x, xb]), np.concatenate([V, Vb])
+    P = pairs(x, H, y=xs)
+    Mr = matrix_M(x, V, H, (xb, Vb))
+    Gr = gather(P, grad_W(P.rij, H) * Vs[P.j][:, None], len(x))
+    np.testing.assert_allclose(M, Mr, rtol=0, atol=1e-11 * np.abs(Mr).max())
+    np.testing.assert_allclose(G, Gr, rtol=0, atol=1e-11 * np.abs(Mr).max())
+    plain = ffs.detect(x, V, H, boundary=(xb, Vb))
+    reuse = ffs.detect(x, V, H, boundary=(xb, Vb), moments=(M, G))
+    assert_same(plain, reuse)
+    assert_same(fs.detect(x, V, H, boundary=(xb, Vb)), reuse)
+    assert reuse.is_surface.any() and not reuse.is_surface[x[:, 1] < 7 * DX].any()
+
+
+def test_rhs_moments_absent_without_delta_term():
+    """xi = 0: the rhs has no density-gradient pass, so no moments (the driver detects the
+    plain way); without the flag, no "moments" key."""
+    from sph_fast import scheme as fsch
+
+    x, V, xb, Vb = tank(width=6, jitter=0.05, seed=2)
+    (mom, _) = _rhs_moments(x, V, xb, Vb, "mls", xi=0.0)
+    assert mom is None
+    phys = fsch.Physics(h=H, c0=20.0, rho0=1000.0, L=10.0)
+    info = fsch.rhs(x, np.zeros_like(x), np.full(len(x), 1000.0), 1000.0 * V, phys)[3]
+    assert "moments" not in info
+
+
+def test_detect_moments_isolated_and_splash():
+    """Moments of a cloud with an isolated particle and a two-particle splash far from the
+    tank: same classes as the plain detection (isolated: lambda 0, B = I, surface)."""
+    x, V, xb, Vb = tank(width=8, jitter=0.1, seed=4)
+    x = np.vstack([x, [[40.0, 40.0]], [[60.0, 5.0], [60.5, 5.2]]])
+    V = np.concatenate([V, [1.0, 1.0, 1.0]])
+    (M, G), V = _rhs_moments(x, V, xb, Vb, "mls")
+    a = ffs.detect(x, V, H, boundary=(xb, Vb))
+    b = ffs.detect(x, V, H, boundary=(xb, Vb), moments=(M, G))
+    assert_same(a, b)
+    assert b.is_surface[-3:].all() and b.lam[-3] == 0.0 and b.fallback[-3]
+
+
+def test_driver_detects_from_k1_moments_and_resumes_bitwise(tmp_path, monkeypatch):
+    """sph_ref.run with [output] free_surface on the fast backend: every output but the
+    last is detected from the moments of the next step's k1 (the rhs at the output state);
+    the snapshots' flags equal a plain detection of the snapshot state (normals to 1e-10);
+    an interrupted and resumed run is bitwise the uninterrupted one (same snapshots)."""
+    from sph_ref import run, scene
+
+    calls = []
+    real = ffs.detect
+
+    def spy(x, V, h, boundary=None, moments=None):
+        calls.append(moments is not None)
+        return real(x, V, h, boundary, moments)
+
+    monkeypatch.setattr(ffs, "detect", spy)
+    sc = scene.load("elliptic-drop", H_dx=8, overrides={
+        "output.every": 0.0004, "output.vtu": False, "output.figures": False,
+        "output.free_surface": True})
+    full = run.simulate(sc, backend="fast", t_end=0.0016, out=tmp_path / "full")
+    assert calls == [True] * 4 + [False]         # outputs at t = 0, 0.4, ..., 1.6 ms
+    run.simulate(sc, backend="fast", t_end=0.0008, out=tmp_path / "part")
+    res = run.simulate(sc, backend="fast", t_end=0.0016, resume=tmp_path / "part")
+    assert res.steps == full.steps
+    for k in ("x", "u", "rho"):
+        np.testing.assert_array_equal(getattr(res.state, k), getattr(full.state, k))
+    h = sc.physics().h
+    snaps = sorted((tmp_path / "full").glob("snap_*.npz"))
+    assert len(snaps) == 5
+    for f in snaps:
+        d = np.load(f)
+        plain = real(d["x"], d["m"] / d["rho"], h)
+        assert d["is_surface"].any()
+        np.testing.assert_array_equal(d["is_surface"], plain.is_surface)
+        np.testing.assert_allclose(d["normal"], plain.normal, rtol=0, atol=1e-10)
+        e = np.load(tmp_path / "part" / f.name)
+        for k in ("x", "u", "rho", "is_surface"):
+            np.testing.assert_array_equal(d[k], e[k])
+    st = json.loads((tmp_path / "full" / "run.json").read_text())["stages"]
+    assert st["free_surface"] > 0.0
