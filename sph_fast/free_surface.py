@@ -486,36 +486,32 @@ def _near_candidates(xs, flags, h):
 
 
 @njit(cache=True, parallel=True)
-def _detect_moments(xs, Vs, n, h, nx, ny, MM, GS):
-    """Step 2 of section 3 from precomputed eq. 6 M_i (MM (n,2,2)) and eq. 7 sums
-    (GS (n,2)), e.g. those of sph_fast.scheme.rhs(..., moments=True): lambda and det
-    from M, the eq. 7 normal where lambda <= 0.75, the scan region for candidates
-    (cells and windows of :func:`_detect`, built only when there is a candidate).
+def _classify_moments(n, h, MM, GS):
+    """Step 1's classification and the eq. 7 normals from precomputed eq. 6 M_i (MM
+    (n,2,2)) and eq. 7 sums (GS (n,2)), e.g. those of sph_fast.scheme.rhs(...,
+    moments=True): lambda and det from M (the arithmetic of :func:`_lambda`), the normal
+    where lambda <= 0.75 (that of :func:`_step2`). One parallel region.
 
-    Same outputs as :func:`_detect` (and the same arithmetic on M and the sum as
-    :func:`_lambda` and :func:`_step2`).
+    Returns lam, normal, flags (as :func:`_detect`, with bit 3 set on the candidates
+    whose scan region :func:`_scan_candidates` still has to test) and their number.
     """
     lam, normal, flags = _outputs(n)
-    for i in prange(n):               # branch-free: vectorised
-        m00 = MM[i, 0, 0]
-        m01 = 0.5 * (MM[i, 0, 1] + MM[i, 1, 0])
-        m11 = MM[i, 1, 1]
-        half = 0.5 * (m00 - m11)
-        lam[i] = max(0.5 * (m00 + m11) - np.sqrt(half * half + m01 * m01), 0.0)
     ncand = 0
     for i in prange(n):
         m00 = MM[i, 0, 0]
         m01 = 0.5 * (MM[i, 0, 1] + MM[i, 1, 0])
         m11 = MM[i, 1, 1]
-        li = lam[i]
-        if li > LAM_INTERIOR:         # interior (the common case)
-            flags[i] = 0 if m00 * m11 - m01 * m01 > DET_M_MIN else 4
-            continue
-        if not (np.isfinite(m00) and np.isfinite(m01) and np.isfinite(m11)):
-            lam[i] = 0.0              # a non-finite particle: isolated (flags 5), as _detect
-            continue
+        half = 0.5 * (m00 - m11)
+        li = max(0.5 * (m00 + m11) - np.sqrt(half * half + m01 * m01), 0.0)
         det = m00 * m11 - m01 * m01
         fl = 0 if det > DET_M_MIN else 4
+        if li > LAM_INTERIOR:         # interior (the common case)
+            lam[i] = li
+            flags[i] = fl
+            continue
+        if not (np.isfinite(m00) and np.isfinite(m01) and np.isfinite(m11)):
+            continue                  # a non-finite particle: isolated (flags 5), as _detect
+        lam[i] = li
         g0 = GS[i, 0]
         g1 = GS[i, 1]
         if fl & 4:
@@ -535,9 +531,15 @@ def _detect_moments(xs, Vs, n, h, nx, ny, MM, GS):
         else:
             flags[i] = fl | 8         # candidate with a direction: the scan decides
             ncand += 1
-    if ncand == 0:
-        return lam, normal, flags
-    # the cells hold only the sources that can lie within 3h of a candidate
+    return lam, normal, flags, ncand
+
+
+@njit(cache=True)
+def _scan_candidates(xs, h, normal, flags):
+    """The scan region (A), (B) of section 3 for the candidates (flags bit 3) of
+    :func:`_classify_moments`, on cells (:func:`build_strips`, 3h wide) of the sources
+    that can lie within 3h of a candidate only (:func:`_near_candidates`). Serial:
+    candidates are a few per cent of the particles. Sets flags to those of _step2."""
     near = xs[_near_candidates(xs, flags, h)]
     order, cs, origin, ncx, ncy, icw, ich = build_strips(near, h, 1, 1)
     npos = order.shape[0]
@@ -551,7 +553,7 @@ def _detect_moments(xs, Vs, n, h, nx, ny, MM, GS):
     R = SUPPORT * h * (1.0 + 1e-9)
     ox = origin[0]
     oy = origin[1]
-    for i in prange(n):
+    for i in range(flags.shape[0]):
         if (flags[i] & 8) == 0:
             continue
         px = xs[i, 0]
@@ -566,7 +568,6 @@ def _detect_moments(xs, Vs, n, h, nx, ny, MM, GS):
                 hit = True
                 break
         flags[i] = (flags[i] & 4) | (2 if hit else 3)
-    return lam, normal, flags
 
 
 @njit(cache=True)
@@ -658,14 +659,17 @@ def detect(x, V, h: float, boundary=None, moments=None) -> Detection:
     boundary], as sph_fast.scheme.rhs(..., moments=True) returns them in
     info["moments"]: then only step 2 runs (the paper's "very low cost if the
     renormalization matrix is already computed"); same result to round-off."""
+    if moments is not None:
+        n = len(np.asarray(V).reshape(-1))
+        M = np.ascontiguousarray(moments[0], dtype=np.float64).reshape(n, 2, 2)
+        G = np.ascontiguousarray(moments[1], dtype=np.float64).reshape(n, 2)
+        lam, scan_normal, flags, ncand = _classify_moments(n, float(h), M, G)
+        if ncand:  # the sources only when a scan region is tested
+            _scan_candidates(_sources(x, V, boundary)[2], float(h), scan_normal, flags)
+        return Detection(lam, *_unpack(flags, scan_normal))
     x, V, xs, Vs = _sources(x, V, boundary)
     if len(x) == 0:
         e2, e1 = np.zeros((0, 2)), np.zeros(0, dtype=bool)
         return Detection(np.zeros(0), e2, e1, e1.copy(), e2.copy(), e1.copy())
-    if moments is None:
-        lam, scan_normal, flags = _detect(xs, Vs, len(x), float(h), NX, NY)
-    else:
-        M = np.ascontiguousarray(moments[0], dtype=np.float64).reshape(len(x), 2, 2)
-        G = np.ascontiguousarray(moments[1], dtype=np.float64).reshape(len(x), 2)
-        lam, scan_normal, flags = _detect_moments(xs, Vs, len(x), float(h), NX, NY, M, G)
+    lam, scan_normal, flags = _detect(xs, Vs, len(x), float(h), NX, NY)
     return Detection(lam, *_unpack(flags, scan_normal))
