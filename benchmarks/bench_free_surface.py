@@ -12,8 +12,14 @@ the keys ``detect_s`` (best of ``repeat`` sph_fast.free_surface.detect calls), `
 coefficients, boundary particles in every sum) and ``ratio`` = detect_s / rhs_s (wall
 clock), the same in CPU time (``*_cpu_s``, ``ratio_cpu``: robust to other load on
 a shared machine when run single-threaded), plus counts and the thread count
-(``threads``: numba threads for this call, default the current setting). Both are
+(``threads``: numba threads for this call, default the current setting). All are
 timed after a warm-up call (numba compilation excluded), calls interleaved.
+
+Detection from the rhs's own moments (what the driver does at output times, see
+sph_fast.free_surface): ``rhs_moments_s`` (b: rhs(..., moments=True), which also returns
+eq. 6's M and eq. 7's sum), ``step2_s`` (c: detect(..., moments=...), step 2 alone) and
+``reuse_ratio`` = (b - a + c) / a with a = ``rhs_s``: the detection's cost on top of the
+rhs the run computes anyway (and ``*_cpu_s``, ``reuse_ratio_cpu``).
 ``python benchmarks/bench_free_surface.py [N ...]`` prints, for each N (default 20000
 and 80000), 1 thread and 2 threads.
 
@@ -27,7 +33,17 @@ Measured (2-core AMD EPYC (Zen 1) development machine, shared with other jobs: l
     80 000    2                                     0.21-0.23     0.21-0.24
 
 That is about the issue's 0.2, not below it on one thread (it was 0.38-0.41 before
-the cost work). Where the time goes at 80k, 1 thread (sph_fast.free_surface, measured
+the cost work). From the rhs's moments (same machine, 1 thread, CPU time, best of 7,
+two runs):
+
+    N fluid   a: rhs      b: rhs + moments   c: step 2   (b - a + c) / a
+    20 000    33.1 ms     35.6 ms            0.62 ms     0.093-0.095
+    80 000    134.5 ms    142.3 ms           1.8 ms      0.071-0.072
+
+(2 threads: 0.06-0.10 at 80k, noisy on the loaded machine.) The extra moment sums cost
+6-7.5 % of an rhs, step 2 (600 candidates at 80k) 1.3 %: the paper's ~0.1 is met, and
+the issue's 0.2 with room. The plain detection below is what runs when the rhs has no
+density-gradient pass (xi = 0) and at the end of a run. Where the time goes at 80k, 1 thread (sph_fast.free_surface, measured
 by parts; book chapter 05 prints the split): cell build and sorted copy ~2 ms, the
 column windows ~2 ms (overlapped with the sums), the step-1 sums ~24 ms (87 candidates
 per particle for 45 pairs, ~3.5 ns each: the exp, a degree-7 polynomial and five
@@ -110,9 +126,12 @@ def run(n_particles: int = 80_000, repeat: int = 5, threads: int | None = None) 
                    grad_rho=np.zeros((m, 2)))
 
     res = ffs.detect(x, V, h, boundary=(xb, Vb))
-    (detect_s, rhs_s), (detect_cpu, rhs_cpu) = _best(
+    moments = fscheme.rhs(x, u, rho, mass, phys, boundary=bnd, moments=True)[3]["moments"]
+    (detect_s, rhs_s, rhs_m_s, step2_s), (detect_cpu, rhs_cpu, rhs_m_cpu, step2_cpu) = _best(
         [lambda: ffs.detect(x, V, h, boundary=(xb, Vb)),
-         lambda: fscheme.rhs(x, u, rho, mass, phys, boundary=bnd)], repeat)
+         lambda: fscheme.rhs(x, u, rho, mass, phys, boundary=bnd),
+         lambda: fscheme.rhs(x, u, rho, mass, phys, boundary=bnd, moments=True),
+         lambda: ffs.detect(x, V, h, boundary=(xb, Vb), moments=moments)], repeat)
     out = {
         "n_fluid": n,
         "n_boundary": m,
@@ -122,6 +141,12 @@ def run(n_particles: int = 80_000, repeat: int = 5, threads: int | None = None) 
         "detect_cpu_s": detect_cpu,
         "rhs_cpu_s": rhs_cpu,
         "ratio_cpu": detect_cpu / rhs_cpu,
+        "rhs_moments_s": rhs_m_s,
+        "step2_s": step2_s,
+        "reuse_ratio": (rhs_m_s - rhs_s + step2_s) / rhs_s,
+        "rhs_moments_cpu_s": rhs_m_cpu,
+        "step2_cpu_s": step2_cpu,
+        "reuse_ratio_cpu": (rhs_m_cpu - rhs_cpu + step2_cpu) / rhs_cpu,
         "candidates": int(res.candidate.sum()),
         "surface": int(res.is_surface.sum()),
         "threads": int(numba.get_num_threads()),
@@ -137,14 +162,18 @@ def main(argv=None) -> int:
     sizes = [int(a) for a in argv] or [20_000, 80_000]
     thread_counts = [t for t in (1, 2) if t <= numba.config.NUMBA_NUM_THREADS]
     print("free-surface detection vs one rhs, sph_fast (issue 4: ratio <= 0.2; paper: ~0.1)")
+    print("plain: detect() alone; reuse: step 2 from the rhs's moments, (b - a + c) / a with")
+    print("a = rhs, b = rhs(moments=True), c = detect(moments=...) (CPU times, ms)")
     print("N fluid  N bound  threads  detect ms  rhs ms  ratio (wall)  ratio (CPU)  "
-          "candidates  flagged")
+          "rhs+mom  step 2  reuse (wall)  reuse (CPU)  candidates  flagged")
     for n in sizes:
         for t in thread_counts:
             r = run(n, threads=t)
             print(f"{r['n_fluid']:7d}  {r['n_boundary']:7d}  {r['threads']:7d}  "
                   f"{r['detect_s'] * 1e3:9.2f}  {r['rhs_s'] * 1e3:6.1f}  {r['ratio']:12.3f}  "
-                  f"{r['ratio_cpu']:11.3f}  {r['candidates']:10d}  {r['surface']:7d}")
+                  f"{r['ratio_cpu']:11.3f}  {r['rhs_moments_cpu_s'] * 1e3:7.1f}  "
+                  f"{r['step2_cpu_s'] * 1e3:6.2f}  {r['reuse_ratio']:12.3f}  "
+                  f"{r['reuse_ratio_cpu']:11.3f}  {r['candidates']:10d}  {r['surface']:7d}")
     return 0
 
 

@@ -32,6 +32,17 @@ depend on the number of threads):
 
 :func:`matrix_M` returns step 1's M_i (same cells, windows and loop), for tests.
 
+**From the rhs's moments** (``detect(..., moments=(M, gsum))``, the paper's "very low
+cost if the renormalization matrix is already computed"): sph_fast.scheme.rhs(...,
+moments=True) returns eq. 6's M_i and eq. 7's sum from its density-gradient pass
+(sph_fast.operators._grad_pass_m, 5 extra multiply-adds per pair), so step 1 is free
+and only step 2 runs: :func:`_classify_moments` (lambda, the normals where lambda <=
+0.75; serial, one pass over M) and :func:`_scan_candidates` (the scan region, serial,
+on cells of only the sources within reach of a candidate, :func:`_near_candidates`).
+Same result as without moments (flags identical, lambda and normals to round-off).
+The driver (sph_ref.run) uses it at output times: the k1 rhs of the next step is the
+rhs at the output state.
+
 Agreement with sph_ref: sums run in cell order (re-associated by the vector loop)
 and exp_m32 differs from exp by ~1e-12 relative, so lambda and the normals agree
 with sph_ref to ~1e-12 (tests: 1e-10); the margins of the reference (SCAN_MARGIN,
@@ -485,19 +496,21 @@ def _near_candidates(xs, flags, h):
     return keep[:m]
 
 
-@njit(cache=True, parallel=True)
+@njit(cache=True)
 def _classify_moments(n, h, MM, GS):
     """Step 1's classification and the eq. 7 normals from precomputed eq. 6 M_i (MM
     (n,2,2)) and eq. 7 sums (GS (n,2)), e.g. those of sph_fast.scheme.rhs(...,
     moments=True): lambda and det from M (the arithmetic of :func:`_lambda`), the normal
-    where lambda <= 0.75 (that of :func:`_step2`). One parallel region.
+    where lambda <= 0.75 (that of :func:`_step2`). Serial: ~0.4 ms at 80k particles on one
+    core, less than what a parallel region costs on a loaded machine (measured: 2 threads
+    took 7 ms of CPU time).
 
     Returns lam, normal, flags (as :func:`_detect`, with bit 3 set on the candidates
     whose scan region :func:`_scan_candidates` still has to test) and their number.
     """
     lam, normal, flags = _outputs(n)
     ncand = 0
-    for i in prange(n):
+    for i in range(n):
         m00 = MM[i, 0, 0]
         m01 = 0.5 * (MM[i, 0, 1] + MM[i, 1, 0])
         m11 = MM[i, 1, 1]
