@@ -411,9 +411,29 @@ savefig(fig, "05_criteria")
 #   for $\sum_j\nabla_iW_{ij}V_j$ and eq. 7, then the scan region for the candidates,
 #   stopping at the first neighbour inside.
 #
-# The table gives the ratio; the second one splits the detection into its parts, and the
-# last line times the same step-1 loop with the exponential taken out, to show what the
-# exponential costs.
+# That plain detection costs about a fifth of a right-hand side. The driver does better,
+# by the paper's own remark (section 3: "very low cost if the renormalization matrix is
+# already computed"). With the Gaussian kernel $\nabla_iW_{ij} = -c_w\,e\,\mathbf r_{ij}$
+# ($e = \exp(-r^2/h^2)$, $c_w = 2c/h^2$, $c$ the normalisation of eq. 1) and
+# $W_{ij} = c\,(e - C_0)$, so with $\mathbf s = \mathbf r_j - \mathbf r_i$
+#
+# $$\mathbf M_i = c_w\Big[\sum_j (e - C_0)V_j\,\mathbf s\otimes\mathbf s
+#   + C_0\sum_j V_j\,\mathbf s\otimes\mathbf s\Big],\qquad
+#   \sum_j\nabla_iW_{ij}V_j = c_w\Big[\sum_j (e - C_0)V_j\,\mathbf s
+#   + C_0\sum_j V_j\,\mathbf s\Big].$$
+#
+# The first sums of each bracket are moments the MLS density-gradient pass of every
+# right-hand side already accumulates (over fluid and boundary particles, as the
+# detection wants); the second are exponential-free, five multiply-adds per pair
+# (`sph_fast.scheme.rhs(..., moments=True)`; the `renorm` gradient computes $\mathbf M$
+# itself and needs two). The k1 evaluation of the step after an output is the
+# right-hand side at the output state, so the driver asks that one call for the
+# moments and `detect(..., moments=...)` only runs step 2. The cost of detection is then
+# (b - a + c)/a: a = one right-hand side, b = the same with the moments, c = step 2.
+#
+# The table gives both ratios; the second one splits the plain detection into its
+# parts, and the last line times the same step-1 loop with the exponential taken out,
+# to show what the exponential costs.
 
 # %%
 import sys
@@ -431,10 +451,13 @@ from sph_fast import cells as fcells
 rows = []
 for n in pick([20_000], [20_000, 80_000]):
     b = bench_free_surface.run(n, repeat=pick(3, 5))
-    rows.append([b["n_fluid"], b["threads"], f"{b['detect_s'] * 1e3:.1f}", f"{b['rhs_s'] * 1e3:.1f}",
-                 f"{b['ratio']:.3f}", f"{b['ratio_cpu']:.3f}", b["candidates"]])
-print(table(rows, ["N fluid", "threads", "detect ms", "rhs ms", "ratio (wall)", "ratio (CPU)",
-                   "candidates"]))
+    rows.append([b["n_fluid"], b["threads"], f"{b['detect_cpu_s'] * 1e3:.1f}",
+                 f"{b['rhs_cpu_s'] * 1e3:.1f}", f"{b['ratio_cpu']:.3f}",
+                 f"{b['rhs_moments_cpu_s'] * 1e3:.1f}", f"{b['step2_cpu_s'] * 1e3:.2f}",
+                 f"{b['reuse_ratio_cpu']:.3f}", b["candidates"]])
+print("CPU times, one thread (ms)")
+print(table(rows, ["N fluid", "threads", "plain detect", "a: rhs", "plain / a",
+                   "b: rhs + moments", "c: step 2", "(b - a + c) / a", "candidates"]))
 
 
 @njit(cache=True, fastmath=ffs.FASTMATH)
@@ -531,9 +554,36 @@ dM = np.abs(ffs.matrix_M(xs, Vs, hs, boundary=(xbs, Vbs))
 print(f"there, fast vs ref: M to {dM:.1e}, lambda to {np.abs(fast_det.lam - ref_det.lam).max():.1e}, "
       f"flags equal: {bool((fast_det.is_surface == ref_det.is_surface).all())}")
 
+# %%
+# the detection from the moments is the plain one: flags identical, lambda to round-off
+from sph_fast import scheme as sch
+from sph_ref.state import Boundary
+
+phd = sch.Physics(h=hs, c0=10.0 * np.sqrt(9.81), rho0=1000.0, L=1.0, g=(0.0, -9.81))
+mb = len(xbs)
+bnd_s = Boundary(x=xbs, V=Vbs, normal=np.zeros((mb, 2)), node=xbs.copy(), d=np.zeros(mb),
+                 slip=np.ones(mb, dtype=bool), u_wall=np.zeros((mb, 2)), u=np.zeros((mb, 2)),
+                 rho=np.full(mb, 1000.0), p=np.zeros(mb), grad_rho=np.zeros((mb, 2)))
+mom = sch.rhs(xs, np.zeros_like(xs), np.full(len(xs), 1000.0), 1000.0 * Vs, phd, bnd_s,
+              moments=True)[3]["moments"]
+reuse_det = ffs.detect(xs, Vs, hs, boundary=(xbs, Vbs), moments=mom)
+print(f"from the rhs's moments at N = {len(xs)}: flags equal: "
+      f"{bool((reuse_det.is_surface == fast_det.is_surface).all())}, lambda to "
+      f"{np.abs(reuse_det.lam - fast_det.lam).max():.1e}, normals to "
+      f"{np.abs(reuse_det.normal - fast_det.normal).max():.1e}")
+
 # %% [markdown]
 # Measured on the development machine (two-core AMD EPYC, Zen 1, shared with other jobs),
-# one thread, CPU time: the detection costs **0.22-0.23** of one right-hand side at both
+# one thread, CPU time, **from the right-hand side's moments** (what the driver does):
+# **0.093-0.095** of one right-hand side at 20k particles (a = 33.1 ms, b = 35.6 ms,
+# c = 0.62 ms) and **0.071-0.072** at 80k (a = 134.5 ms, b = 142.3 ms, c = 1.8 ms): the
+# extra sums cost 6-7.5 % of the right-hand side, step 2 about 1 %. That is the paper's
+# "about a tenth", and below the issue's 0.2 with room (two threads on the loaded
+# machine: 0.06-0.10 at 80k). The rest of this section is about the plain detection
+# (what runs when the scheme has no density-gradient pass, $\xi = 0$, and at the last
+# output of a run, which has no next step).
+#
+# The plain detection costs **0.22-0.23** of one right-hand side at both
 # 20k and 80k particles (7.6 ms against 32.5 ms, 30 ms against 132 ms); with two
 # threads the ratio came out at 0.14-0.23 (the detection has one parallel region per
 # call, the right-hand side several, and on a loaded machine each region waits for a
@@ -552,14 +602,8 @@ print(f"there, fast vs ref: M to {dM:.1e}, lambda to {np.abs(fast_det.lam - ref_
 # exponential is computed once by each of its two particles) the detection pays two
 # exponentials per pair, as the right-hand side's main pass does.
 #
-# The way to the paper's figure is the one the paper hints at: the first step is almost
-# free when the scheme already computes the moments. With the Gaussian kernel
-# $e\,V_j = (W_{ij}/c + C_0)\,V_j$ ($c$ the normalisation of eq. 1), so
-# $\sum_j e\,V_j\,\mathbf r\otimes\mathbf r$ is the MLS moment matrix of the
-# density-gradient pass plus $C_0\sum_j V_j\,\mathbf r\otimes\mathbf r$, an
-# exponential-free sum that pass could accumulate at the cost of three more multiply-adds
-# per pair. Stage 1 of the step after an output sees exactly the output positions, so a
-# driver that kept those moments would get $\lambda$ for every particle for nothing, and
-# step 2 (1.5 % of the particles) costs under 1 ms at 80k. Detection runs only at output
-# times (the driver's `free_surface` stage), so even at 0.23 of one right-hand side it
-# costs a fraction of a per cent of a run.
+# Hence the route above, the one the paper hints at: the moments come with the
+# density-gradient pass for five multiply-adds per pair, against the plain detection's
+# own pass with its own exponential. Detection runs only at output times (the driver's
+# `free_surface` stage, which then counts step 2 plus the k1 call's time above a plain
+# right-hand side), so either way it costs a fraction of a per cent of a run.
