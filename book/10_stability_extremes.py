@@ -390,84 +390,125 @@ assert not (R_[-1, 3] < 3 * R_[0, 2])                      # far away float32 br
 # ## Still water for a long time
 #
 # The hydrostatic tank ($H/\Delta x = 6$, free slip, all terms on) run for
-# # `N_STEPS` steps ($10^5$ in the full book, about $t\sqrt{g/H} \approx 2200$; 1500 in fast mode).
-# Snapshots every few $t\sqrt{g/H}$ give the largest speed, the largest and median
-# displacement from the initial lattice, and the floor probe P1 against $\rho_0gH$.
+# `N_STEPS` steps ($10^5$ in the full book, about $t\sqrt{g/H} \approx 2200$; 1500 in fast
+# mode), twice: with the paper's mirroring (`physics.mirror_ambient = false`) and with the
+# option that the hydrostatic scene turns on (`mirror_ambient = true`: the interpolation
+# nodes beyond the free surface read the ambient $p = 0$, chapter 06). The two runs go to
+# two `sph run` processes at once. Snapshots every few $t\sqrt{g/H}$ give the largest
+# speed, the largest and median displacement from the initial lattice, and the floor probe
+# P1 against $\rho_0gH$.
 
 # %%
+import json
+import subprocess
+import sys
+
 N_STEPS = pick(1500, 100_000)
-DMAX_BOUND = pick(1.0, 6.0)   # measured 0.30 / 3.9 dx (fast / full), see below the figure
-sc = scene.load("hydrostatic", H_dx=6, overrides={
-    "output.vtu": False, "output.figures": False, "time.t_end": 1e6,
-    "output.every": pick(2.0, 10.0) * 0.31928, "output.probe_every": 0.31928})
-d = OUT / "still-water"
+DMAX_BOUND = pick(1.0, 6.0)   # measured 0.30 / 3.9 dx (fast / full, paper's mirroring)
+VARIANTS = {"paper mirroring": False, "mirror_ambient": True}
+t_ref = scene.load("hydrostatic").t_ref
+CLI = "import sys; from sph_ref.cli import main; sys.exit(main(sys.argv[1:]))"
+procs = {}
+for name, amb in VARIANTS.items():
+    d = OUT / f"still-water-ambient-{str(amb).lower()}"
+    sets = {"output.vtu": "false", "output.figures": "false", "time.t_end": "1e6",
+            "output.every": f"{pick(2.0, 10.0) * t_ref!r}", "output.probe_every": f"{t_ref!r}",
+            "physics.mirror_ambient": str(amb).lower()}
+    cmd = [sys.executable, "-c", CLI, "run", "hydrostatic", "--H-dx", "6", "--backend", "fast",
+           "--threads", "1", "--max-steps", str(N_STEPS), "--out", str(d), "--quiet"]
+    for k, v in sets.items():
+        cmd += ["--set", f"{k}={v}"]
+    procs[name] = (d, subprocess.Popen(cmd, stderr=subprocess.PIPE, text=True))
 t0 = time.perf_counter()
-res = run.simulate(sc, backend="fast", max_steps=N_STEPS, out=d, threads=1)
-wall = time.perf_counter() - t0
-print(f"{res.steps} steps to t sqrt(g/H) = {res.t / sc.t_ref:.0f} in {wall:.0f} s "
-      f"({res.steps / wall:.0f} steps/s)")
-snaps = sorted(d.glob("snap_*.npz"))
-with np.load(snaps[0]) as z:
-    x0 = z["x"]
-T, U, DMAX, DMED, RHO = [], [], [], [], []
-for f in snaps:
-    with np.load(f) as z:
-        T.append(float(z["t"]) / sc.t_ref)
-        U.append(np.sqrt((z["u"] ** 2).sum(1)).max() / math.sqrt(9.81))
-        disp = np.sqrt(((z["x"] - x0) ** 2).sum(1)) / sc.dx
-        DMAX.append(disp.max())
-        DMED.append(np.median(disp))
-        RHO.append(np.abs(z["rho"] / 1000 - 1).max())
-T, U, DMAX, DMED = map(np.array, (T, U, DMAX, DMED))
-tp, p1 = res.probes["P1"]
-p1 = p1 / (1000.0 * 9.81 * sc.H) - 1.0      # P1 sits at y = 0: exact p = rho0 g H
+long_runs = {}
+for name, (d, pr_) in procs.items():
+    _, err = pr_.communicate()
+    assert pr_.returncode == 0, f"{name}: sph run exited {pr_.returncode}: {err[-2000:]}"
+    info = json.loads((d / "run.json").read_text())
+    sc = scene.load(d / "scene.toml")
+    snaps = sorted(d.glob("snap_*.npz"))
+    with np.load(snaps[0]) as z:
+        x0 = z["x"]
+    T, U, DMAX, DMED, RHO = [], [], [], [], []
+    for f in snaps:
+        with np.load(f) as z:
+            T.append(float(z["t"]) / sc.t_ref)
+            U.append(np.sqrt((z["u"] ** 2).sum(1)).max() / math.sqrt(9.81 * sc.H))
+            disp = np.sqrt(((z["x"] - x0) ** 2).sum(1)) / sc.dx
+            DMAX.append(disp.max())
+            DMED.append(np.median(disp))
+            RHO.append(np.abs(z["rho"] / 1000 - 1).max())
+    probes = io.read_probes_csv(d / "probes.csv")
+    long_runs[name] = dict(info=info, T=np.array(T), U=np.array(U), DMAX=np.array(DMAX),
+                           DMED=np.array(DMED), RHO=np.array(RHO), tp=np.asarray(probes["t_nd"]),
+                           p1=np.asarray(probes["P1"]) / (1000.0 * 9.81 * sc.H) - 1.0)
+    print(f"{name}: {info['steps']} steps to t sqrt(g/H) = {info['t_nd']:.0f} in "
+          f"{info['wall_s']:.0f} s ({info['steps'] / info['wall_s']:.0f} steps/s, one thread)")
+print(f"both runs, side by side: {time.perf_counter() - t0:.0f} s")
 
 fig, axes = plt.subplots(1, 3, figsize=(12, 3.2))
-axes[0].semilogy(T[1:], U[1:])
+for k, (name, L) in enumerate(long_runs.items()):
+    axes[0].semilogy(L["T"][1:], L["U"][1:], color=f"C{k}", lw=0.8, label=name)
+    axes[1].plot(L["T"], L["DMAX"], color=f"C{k}", label=f"largest, {name}")
+    axes[1].plot(L["T"], L["DMED"], color=f"C{k}", ls="--", label=f"median, {name}")
+    axes[2].plot(L["tp"], L["p1"], color=f"C{k}", lw=0.6, label=name)
 axes[0].set_ylabel("max |u| / sqrt(gH)")
-axes[1].plot(T, DMAX, label="largest")
-axes[1].plot(T, DMED, label="median")
 axes[1].set_ylabel("displacement / dx")
-axes[1].legend(fontsize=8)
-axes[2].plot(tp / sc.t_ref, p1, lw=0.6)
 axes[2].set_ylabel("P1 / (rho0 g H) - 1")
+axes[0].legend(fontsize=7)
+axes[1].legend(fontsize=7)
 for ax in axes:
     ax.set_xlabel("t sqrt(g/H)")
 fig.tight_layout()
 savefig(fig, "10_still_water_long")
 
-late = T > 20          # after the start-up wave
-rows = [["max |u|/sqrt(gH), t* > 20", U[late].max() if late.any() else np.nan],
-        ["largest displacement / dx, end", DMAX[-1]],
-        ["median displacement / dx, end", DMED[-1]],
-        ["max |P1/(rho0 g H) - 1|, t* > 20", np.abs(p1[tp / sc.t_ref > 20]).max() if late.any() else np.nan],
-        ["max |rho/rho0 - 1|", max(RHO)]]
-print(table(rows, ["quantity", "value"]))
-assert res.steps == N_STEPS
-if late.any():
-    assert U[late].max() < 0.02                           # measured 0.0058 / 0.0127
-    assert np.abs(p1[tp / sc.t_ref > 20]).max() < 0.025   # measured 0.0074 / 0.0176
-assert max(RHO) < 0.015
-assert DMAX[-1] < DMAX_BOUND
+rows = []
+windows = [(20, 500), (500, 1000), (1000, 1500), (1500, 2000), (2000, 2300)] if not FAST else [(20, 40)]
+for name, L in long_runs.items():
+    late = L["T"] > 20          # after the start-up wave
+    row = [name, L["U"][late].max() if late.any() else np.nan, L["DMAX"][-1], L["DMED"][-1],
+           L["RHO"].max()]
+    for lo, hi in windows:      # the mean of P1 - 1 over windows of t sqrt(g/H)
+        sel = (L["tp"] >= lo) & (L["tp"] < hi)
+        row.append(L["p1"][sel].mean() if sel.any() else np.nan)
+    rows.append(row)
+print(table(rows, ["variant", "max|u| t*>20", "largest disp/dx", "median disp/dx",
+                   "max|rho/rho0-1|"] + [f"P1-1, t* {lo}-{hi}" for lo, hi in windows]))
+for name, L in long_runs.items():
+    late = L["T"] > 20
+    assert L["info"]["steps"] == N_STEPS
+    assert L["RHO"].max() < 0.015                           # never above ~ gH/c0^2 = 1 %
+    assert L["DMAX"][-1] < DMAX_BOUND
+    if late.any():
+        assert L["U"][late].max() < 0.02                    # measured 0.0058 / 0.013 (both)
+P = long_runs["paper mirroring"]
+if (P["T"] > 20).any():
+    assert np.abs(P["p1"][P["tp"] > 20]).max() < 0.025      # measured 0.0074 / 0.0176
 
 # %% [markdown]
 # The speeds die out after the start-up wave (the initial lattice is not the discrete
 # equilibrium next to the free surface and the walls) and stay around $10^{-3}\sqrt{gH}$
-# with rare bursts;
-# the pressure at the floor stays within 2 % of $\rho_0gH$. The particles are not frozen,
-# though: they creep. Measured over $10^5$ steps ($t\sqrt{g/H} = 2212$; 6.6 min on one
-# thread of the shared 2-core build machine, build of 2026-12-12, 23 min in an earlier
-# build on a busier machine): the speed after the start-up has a median of
-# $0.0009\sqrt{gH}$ over the snapshots, 90 % of them below $0.004\sqrt{gH}$, and its
-# largest value, $0.013\sqrt{gH}$, is one burst near $t\sqrt{g/H} = 660$ that dies out
-# again; P1 within 1.8 %, density deviation never above the hydrostatic
-# $gH/c_0^2 = 1\,\%$; median displacement 0.25 / 0.79 / 0.92 $\Delta x$ at
-# $t\sqrt{g/H}$ = 200 / 1000 / 2212, largest 0.6 / 2.4 / 3.9 $\Delta x$ (the particles next
-# to the top corners, where the free surface meets the walls), levelling off after
-# $t\sqrt{g/H} \approx 1600$. A slow rearrangement of the lattice, not an instability:
-# the speeds and the density do not grow. The stated bounds are these values with a
-# margin: $|u| < 0.02\sqrt{gH}$, $|P1/\rho_0gH - 1| < 2.5\,\%$, largest displacement
-# $< 6\,\Delta x$ after $10^5$ steps.
+# with rare bursts. The particles are not frozen, though: they creep. Measured over $10^5$
+# steps ($t\sqrt{g/H} = 2212$; build of 2026-12-12, 6-14 min per run on one thread of the
+# shared 2-core build machine, depending on its load):
+#
+# | | paper mirroring | `mirror_ambient = true` |
+# |---|---|---|
+# | max $\lvert u\rvert/\sqrt{gH}$ after $t\sqrt{g/H} = 20$ | 0.013 (one burst; median over the snapshots 0.0009) | 0.013 |
+# | largest / median displacement at the end | 3.9 / 0.92 $\Delta x$ | 1.0 / 0.53 $\Delta x$ |
+# | P1 $/\rho_0gH - 1$, mean over $t\sqrt{g/H}$ = 20-500 / 1000-1500 / 2000-2212 | +1.1 / +0.5 / $-1.5$ % | +1.0 / $-2.8$ / $-7.6$ % |
+#
+# With the paper's mirroring the median displacement is 0.25 / 0.79 / 0.92 $\Delta x$ at
+# $t\sqrt{g/H}$ = 200 / 1000 / 2212, the largest 0.6 / 2.4 / 3.9 $\Delta x$ (the particles
+# next to the top corners, where the free surface meets the walls), levelling off after
+# $t\sqrt{g/H} \approx 1600$: a slow rearrangement of the lattice, not an instability; the
+# speeds and the density do not grow, and the floor pressure stays within 2 % of
+# $\rho_0gH$. The ambient nodes hold the particles closer to the lattice (a quarter of the
+# displacement), but the floor pressure **drifts**: from $t\sqrt{g/H} \approx 1000$ on it
+# falls steadily, to $-7.6\,\%$ at the end, five times the paper's drift. The stated bounds
+# are the paper-mirroring values with a margin: $|u| < 0.02\sqrt{gH}$,
+# $|P1/\rho_0gH - 1| < 2.5\,\%$, largest displacement $< 6\,\Delta x$ after $10^5$ steps;
+# the ambient variant meets the first and the last, not the second.
 #
 # ## Summary
 #
@@ -482,7 +523,7 @@ assert DMAX[-1] < DMAX_BOUND
 # | particle through a wall | "left the domain" / "entered a body" | `test_particle_*` |
 # | NaN in the state | stopped at the next step | `test_nan_*` |
 # | float32 far from 0 | degrades once ulp(X) is a few % of dx | `test_float32_*` |
-# | long still water | speeds ~$10^{-3}\sqrt{gH}$, slow creep of the lattice | `test_still_water_short_run_drift` (short), here (long) |
+# | long still water | speeds ~$10^{-3}\sqrt{gH}$, slow creep of the lattice; with `mirror_ambient` the floor pressure drifts ($-7.6$ % after $10^5$ steps) | `test_still_water_short_run_drift` (short), here (long) |
 #
 # One defect was found on the way and fixed: `sph_ref.scheme.rhs` raised `ValueError`
 # when a particle had no neighbour at all (`sph_ref.operators.gather` could not reshape an
