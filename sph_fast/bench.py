@@ -321,6 +321,10 @@ def main(argv=None) -> int:
                    f"particles, {fs['threads']} thread(s)): {fs['detect_s'] * 1e3:.1f} ms against "
                    f"{fs['rhs_s'] * 1e3:.1f} ms for one rhs, ratio {fs['ratio']:.3f} "
                    f"(CPU time {fs['ratio_cpu']:.3f}; the paper claims about 0.1).\n")
+            if "reuse_ratio" in fs:
+                md += (f"As the driver runs it (step 2 only, M and the eq. 7 sum from the k1 rhs "
+                       f"with moments=True): {fs['reuse_ratio']:.3f} of one rhs "
+                       f"(CPU time {fs['reuse_ratio_cpu']:.3f}).\n")
     from sph_ref import io
     out = Path(a.out)
     io.write_text(out / "bench.json", json.dumps(res, indent=1))
