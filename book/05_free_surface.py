@@ -164,6 +164,15 @@ print(f"jittered disc: {rj.candidate.sum()} candidates, {(rj.candidate & rj.is_s
 # missing lattice neighbour is flagged, none deeper than $2\Delta x$, normals within 20°
 # up to a few staircase particles, never beyond 25°), rotation and translation
 # invariance, walls, and `sph_fast` against `sph_ref`.
+#
+# Why "up to a few staircase particles": a curved or oblique surface cut from a lattice is
+# a staircase, and at a step eq. 7 sees the step, not the smooth surface. Measured on a flat
+# lattice surface with one unit step: the particle on the step's edge gets a normal tilted
+# 23.0° from the flat surface's normal, the particle in the inner corner 17.3°; without the
+# matrix $B$ (the plain kernel-gradient sum) it is still 23.0°, so the renormalisation is
+# not the cause. Half-plane cuts at 0-45° with random offsets reach at most 22.0° against
+# the plane's normal, worst for nearly axis-aligned cuts, where the steps are isolated. The
+# 20° of the issue holds everywhere except at such steps.
 
 # %%
 def shape_particles(kind, R=10.0, hole=4.5, jitter=0.1, seed=0, missing=False):
