@@ -334,7 +334,11 @@ savefig(fig, "08_fig8_probes")
 #   jet leaves, P5 and P6 only when the water lands on the roof ($t\sqrt{g/H}\approx 6$).
 #   The first peaks are acoustic water-hammer spikes of order $\rho_0 c_0 U$: at these
 #   coarse resolutions each impact is carried by a handful of particles.
-# * Whether $P_1$ converges and whether doubling $c_0$ leaves $P_1$-$P_3$ unchanged (the
-#   paper's Figs. 5 and 6) can only be judged from the full-resolution runs of
-#   `benchmarks/paper_runs.py`; in fast mode the resolutions are far too coarse, and the
-#   runs stop early (see "What we found" above).
+# * Doubling $c_0$ (the paper's Fig. 6, here at $H/dx = 33.5$, runs of 2026-12-12): the
+#   means of $P_1$/$P_2$/$P_3$ over $t\sqrt{g/H}\in[2, 4]$ are 1.465/3.015/3.877 $\rho_0 gH$ at
+#   $c_0$ and 1.384/3.019/4.157 at $2c_0$ (−6 %, 0 %, +7 %): the pressure *field* is almost
+#   unaffected, as the paper says; the first impact peaks are acoustic and are not (P3
+#   87.7 against 78.0, P2 28.0 against 58.1).
+# * Whether $P_1$ converges (Fig. 5) needs $H/dx = 67$ and $134$, which take hours on two
+#   cores: `benchmarks/paper_runs.py` makes them (resumable) and this chapter shows them
+#   when present. In fast mode the resolutions are far too coarse to judge.
