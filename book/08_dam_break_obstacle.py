@@ -38,7 +38,7 @@ from pathlib import Path
 import matplotlib.pyplot as plt
 import numpy as np
 
-from _common import FAST, ROOT, pick, savefig, table
+from _common import FAST, FIGURES, ROOT, pick, savefig, table
 from sph_ref import analysis, figures, io, run, scene
 
 PAPER = ROOT / "results" / "paper"
@@ -283,7 +283,7 @@ savefig(fig, "08_fig5_P1_convergence")
 finest = runs[res1[-1]]
 sc_f, _, _, _ = load(finest)
 vel = figures.velocity_figure(finest, sc_f, 2.02, [4.0, 6.5, 0.0, 2.5],
-                              path=ROOT / "book" / "_build" / "figures" / "08_fig5_velocity.png")
+                              path=FIGURES / "08_fig5_velocity.png")
 if not FAST:
     from IPython.display import Image, display  # noqa: E402
     display(Image(filename=str(vel)))

@@ -4,7 +4,8 @@
   without ``--full`` set). Chapters then use small resolutions and short runs so that
   each executes in well under a minute on two cores.
 * ``pick(fast, full)``: the fast-mode or the full-mode value of a parameter.
-* ``savefig(fig, name)``: writes ``book/_build/figures/NAME.png`` and shows the figure
+* ``savefig(fig, name)``: writes ``book/_build/figures/NAME.png`` (``figures-fast`` in fast
+  mode) and shows the figure
   inline when the chapter runs as a notebook (it is closed either way).
 * ``lattice(...)``: the cell-centred square lattice (optionally jittered) that the
   chapters use as a particle set, built the same way as the scene fills.
@@ -21,8 +22,9 @@ import numpy as np
 
 BOOK = Path(__file__).resolve().parent
 ROOT = BOOK.parent
-FIGURES = BOOK / "_build" / "figures"
 FAST = os.environ.get("SPH_BOOK_FAST") == "1"
+# fast-mode runs (the tests) do not overwrite the full build's figures
+FIGURES = BOOK / "_build" / ("figures-fast" if FAST else "figures")
 
 if str(ROOT) not in sys.path:  # chapters run from anywhere import the project
     sys.path.insert(0, str(ROOT))
@@ -76,3 +78,10 @@ def table(rows, header) -> str:
     lines = ["  ".join(c[k].rjust(w[k]) for k in range(len(header))) for c in cols]
     lines.insert(1, "  ".join("-" * n for n in w))
     return "\n".join(lines)
+
+
+if in_notebook():
+    # start the inline backend now (its figure formatter is set up on the first pyplot
+    # figure): a later matplotlib.use("Agg"), as in sph_ref.figures, would hide every figure
+    import matplotlib.pyplot as _plt
+    _plt.close(_plt.figure())

@@ -157,7 +157,8 @@ def main(argv=None) -> int:
     status_file = out / "status.json"
     status = json.loads(status_file.read_text()) if status_file.exists() else {}
     failed = []
-    fig_dir = src / "_build" / "figures"   # where _common.savefig of this book writes
+    # where _common.savefig of this book writes (fast mode: figures-fast)
+    fig_dir = src / "_build" / ("figures" if a.full else "figures-fast")
     saved = {}
     for p in todo:
         print(f"[book] {p.name} ...", end=" ", flush=True)

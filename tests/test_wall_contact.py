@@ -89,7 +89,8 @@ def test_splash_stage_stops_the_wall_from_sucking_a_droplet_in(tmp_path, splash)
     # (mirror_ambient off: the hydrostatic scene turns it on, and it also stops this pull,
     # since a lone droplet's nodes have a kernel sum < 1/2; here the splash stage alone)
     sc, d = _edited(tmp_path, _droplet, **{"physics.splash_reset": splash,
-                                           "physics.mirror_ambient": False})
+                                           "physics.mirror_ambient": False,
+                                           "physics.wall_contact": False})
     one = run.simulate(sc, backend="fast", max_steps=1, resume=d, threads=1).state
     three = run.simulate(sc, backend="fast", max_steps=3, resume=d, threads=1).state
     assert one.u[0, 0] < -0.1                           # sucked at first, in both cases
@@ -120,7 +121,7 @@ def test_particle_behind_a_wall_stops_the_papers_scheme(tmp_path):
 
 
 def test_particle_behind_a_wall_is_reflected_back_and_the_water_stays_still(tmp_path):
-    sc, d = _edited(tmp_path, _bottom_particle_behind_floor)
+    sc, d = _edited(tmp_path, _bottom_particle_behind_floor, **{"physics.wall_contact": True})
     res = run.simulate(sc, backend="fast", max_steps=50, resume=d, threads=1)
     x = res.state.x
     assert x[:, 1].min() > 0.0                         # every particle in front of the floor
