@@ -3,13 +3,11 @@ PY     ?= $(shell command -v python3.11 || command -v python3)
 VENV   := .venv
 BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.installed
-# the default scene, at a resolution that finishes in a few minutes on 2 cores
+# the default scene at the paper's coarsest resolution, the whole case (t sqrt(g/H) = 8):
+# about 8 minutes on 2 quiet cores (DEMO_HDX=20: 2 minutes)
 DEMO_SCENE ?= dam-break-obstacle
-DEMO_HDX   ?= 20
-# t sqrt(g/H) = 3.5: the ejection at the knife edge and the landing on the roof; longer runs
-# at this resolution stop at t sqrt(g/H) ~ 4.3 (a splash particle crosses the left wall,
-# see book chapter 08)
-DEMO_TEND  ?= 1.1175
+DEMO_HDX   ?= 33.5
+DEMO_TEND  ?= 2.5542
 DEMO_OUT   ?= results/demo
 
 .PHONY: demo test book bench clean
