@@ -169,9 +169,7 @@ def drop(H_dx=8, off=0.0, **ov):
 
 
 def drop_err(sc, res, x0):
-    a, b = analysis.semi_axes(x0, res.state.x)
-    ae, be, _ = analysis.elliptic_ode(res.t)
-    return max(abs(a / ae[0] - 1), abs(b / be[0] - 1))
+    return max(abs(e) for e in analysis.elliptic_error(x0, res.state.x, res.t))
 
 
 c0s = pick([5, 20, 200], [5, 10, 20, 50, 100, 200])

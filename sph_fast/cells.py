@@ -96,6 +96,27 @@ def build(x_src, h):
 
 
 @njit(cache=True)
+def finite_bbox(x):
+    """(xmin, xmax, ymin, ymax) of the finite points of x (N,2); all 0 when there are none
+    (non-finite sources belong to no cell: nobody's neighbour)."""
+    xmin = np.inf
+    ymin = np.inf
+    xmax = -np.inf
+    ymax = -np.inf
+    for i in range(x.shape[0]):
+        a = x[i, 0]
+        b = x[i, 1]
+        if np.isfinite(a) and np.isfinite(b):
+            xmin = min(xmin, a)
+            xmax = max(xmax, a)
+            ymin = min(ymin, b)
+            ymax = max(ymax, b)
+    if xmin > xmax:
+        return 0.0, 0.0, 0.0, 0.0
+    return xmin, xmax, ymin, ymax
+
+
+@njit(cache=True)
 def build_sub(x_src, h, nsub):
     """:func:`build` with cells of side 3h/nsub (use :func:`row_ranges_sub` with the same nsub).
 
@@ -104,28 +125,8 @@ def build_sub(x_src, h, nsub):
     hot loops of sph_fast.scheme use.
     """
     n = x_src.shape[0]
-    xmin = np.inf
-    ymin = np.inf
-    xmax = -np.inf
-    ymax = -np.inf
-    for i in range(n):
-        a = x_src[i, 0]
-        b = x_src[i, 1]
-        if np.isfinite(a) and np.isfinite(b):
-            if a < xmin:
-                xmin = a
-            if a > xmax:
-                xmax = a
-            if b < ymin:
-                ymin = b
-            if b > ymax:
-                ymax = b
+    xmin, xmax, ymin, ymax = finite_bbox(x_src)
     origin = np.zeros(2)
-    if xmin > xmax:  # no finite source at all
-        xmin = 0.0
-        xmax = 0.0
-        ymin = 0.0
-        ymax = 0.0
     origin[0] = xmin
     origin[1] = ymin
     cell = SUPPORT * h / nsub * (1.0 + CELL_MARGIN)

@@ -109,23 +109,7 @@ def build_strips(xs, h, nx, ny):
     non-finite sources are in no cell (nobody's neighbour).
     """
     n = xs.shape[0]
-    xmin = np.inf
-    ymin = np.inf
-    xmax = -np.inf
-    ymax = -np.inf
-    for i in range(n):
-        a = xs[i, 0]
-        b = xs[i, 1]
-        if np.isfinite(a) and np.isfinite(b):
-            xmin = min(xmin, a)
-            xmax = max(xmax, a)
-            ymin = min(ymin, b)
-            ymax = max(ymax, b)
-    if xmin > xmax:  # no finite source
-        xmin = 0.0
-        xmax = 0.0
-        ymin = 0.0
-        ymax = 0.0
+    xmin, xmax, ymin, ymax = cells.finite_bbox(xs)
     reach = SUPPORT * h * (1.0 + cells.CELL_MARGIN)
     cw = reach / nx
     ch = reach / ny
@@ -394,6 +378,22 @@ def _outputs(n):
     return np.zeros(n), np.zeros((n, 2)), np.full(n, 5, dtype=np.int8)
 
 
+@njit(cache=True)
+def _in_cell_order(xs, Vs, order):
+    """Source coordinates and volumes in cell order (order[k] = -1: a row's dummy source,
+    placed at FAR with zero volume). Serial: a parallel region costs more than the copy."""
+    npos = order.shape[0]
+    X0 = np.empty(npos)
+    X1 = np.empty(npos)
+    VV = np.empty(npos)
+    for k in range(npos):
+        j = order[k]
+        X0[k] = xs[j, 0] if j >= 0 else FAR
+        X1[k] = xs[j, 1] if j >= 0 else FAR
+        VV[k] = Vs[j] if j >= 0 else 0.0
+    return X0, X1, VV
+
+
 @njit(cache=True, parallel=True)
 def _detect(xs, Vs, n, h, nx, ny):
     """Steps 1-2 of section 3 for the fluid (the first n of the sources xs, volumes Vs).
@@ -402,21 +402,8 @@ def _detect(xs, Vs, n, h, nx, ny):
     :func:`_step2`).
     """
     order, cs, origin, ncx, ncy, icw, ich = build_strips(xs, h, nx, ny)
+    X0, X1, VV = _in_cell_order(xs, Vs, order)
     npos = order.shape[0]
-    # sources in cell order (serial: a parallel region costs more than the copy)
-    X0 = np.empty(npos)
-    X1 = np.empty(npos)
-    VV = np.empty(npos)
-    for k in range(npos):
-        j = order[k]
-        if j >= 0:
-            X0[k] = xs[j, 0]
-            X1[k] = xs[j, 1]
-            VV[k] = Vs[j]
-        else:
-            X0[k] = FAR
-            X1[k] = FAR
-            VV[k] = 0.0
     T = cells.r2_cut(h)
     inv_h2 = 1.0 / (h * h)
     cu = inv_h2 / 32.0
@@ -555,13 +542,7 @@ def _scan_candidates(xs, h, normal, flags):
     candidates are a few per cent of the particles. Sets flags to those of _step2."""
     near = xs[_near_candidates(xs, flags, h)]
     order, cs, origin, ncx, ncy, icw, ich = build_strips(near, h, 1, 1)
-    npos = order.shape[0]
-    X0 = np.empty(npos)
-    X1 = np.empty(npos)
-    for k in range(npos):
-        j = order[k]
-        X0[k] = near[j, 0] if j >= 0 else FAR
-        X1[k] = near[j, 1] if j >= 0 else FAR
+    X0, X1, _ = _in_cell_order(near, np.zeros(near.shape[0]), order)
     T = cells.r2_cut(h)
     R = SUPPORT * h * (1.0 + 1e-9)
     ox = origin[0]
@@ -594,15 +575,8 @@ def _matrix_M(xs, Vs, n, h, nx, ny):
     """Eq. 6 M_i (n,2,2) of the first n sources through the cells, windows and loop of
     :func:`_detect` (the same step 1, returned instead of classified)."""
     order, cs, origin, ncx, ncy, icw, ich = build_strips(xs, h, nx, ny)
+    X0, X1, VV = _in_cell_order(xs, Vs, order)
     npos = order.shape[0]
-    X0 = np.empty(npos)
-    X1 = np.empty(npos)
-    VV = np.empty(npos)
-    for k in range(npos):
-        j = order[k]
-        X0[k] = xs[j, 0] if j >= 0 else FAR
-        X1[k] = xs[j, 1] if j >= 0 else FAR
-        VV[k] = Vs[j] if j >= 0 else 0.0
     T = cells.r2_cut(h)
     cu = 1.0 / (h * h) / 32.0
     cw = 2.0 * norm(h) / (h * h)

@@ -44,6 +44,14 @@ def semi_axes(x0, x, R: float = 1.0):
     return a, b
 
 
+def elliptic_error(x0, x, t: float, R: float = 1.0, A0: float = 100.0):
+    """Relative errors (a/a_ODE - 1, b/b_ODE - 1) of the drop's semi-axes (:func:`semi_axes`)
+    against the ODE of DESIGN.md section 5 (:func:`elliptic_ode`) at time t."""
+    a, b = semi_axes(x0, x, R)
+    ae, be, _ = elliptic_ode(t, R, A0)
+    return float(a / ae[0] - 1.0), float(b / be[0] - 1.0)
+
+
 def surge_front(x, dx: float, y_max: float | None = None):
     """Leading edge of a surge on the floor: the largest x of the fluid particles (those
     below y_max, if given) plus dx/2, the half-width a particle stands for."""

@@ -311,9 +311,8 @@ def _measure(spec: Spec, sc, t_ref, x0, res, out: Path) -> dict:
     if name == "elliptic-drop":
         blk = sc.data["fluid"][0]
         R, A0 = float(blk["radius"]) * sc.H, float(blk["A0"])
-        a, b = analysis.semi_axes(x0, res.state.x, R)
-        ae, be, _ = analysis.elliptic_ode(res.t, R, A0)
-        return {"error": float(max(abs(a / ae[0] - 1), abs(b / be[0] - 1)))}
+        ea, eb = analysis.elliptic_error(x0, res.state.x, res.t, R, A0)
+        return {"error": max(abs(ea), abs(eb))}
     if name == "hydrostatic":
         rho0, g, H = float(sc.data["physics"]["rho0"]), sc.g, sc.H
         names, pts = sc.probe_points()

@@ -164,9 +164,7 @@ def _drop(H_dx=8, off=0.0, **ov):
 
 
 def _drop_error(sc, res, x0):
-    a, b = analysis.semi_axes(x0, res.state.x)
-    ae, be, _ = analysis.elliptic_ode(res.t)
-    return a / ae[0] - 1.0, b / be[0] - 1.0
+    return analysis.elliptic_error(x0, res.state.x, res.t)
 
 
 @pytest.mark.parametrize("c0_over_U", [5, 20, 200])
