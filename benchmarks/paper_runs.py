@@ -31,6 +31,11 @@ RUNS = {
     "dam-break-Hdx40": ("dam-break", 40, {}),
     "dam-break-Hdx80": ("dam-break", 80, {}),
     "martin-moyce-adx40": ("martin-moyce", 40, {}),
+    # issue 5 item 6: still water at three resolutions, snapshots every 0.1 t sqrt(g/H)
+    # for max |u| (the scene's own output is one per unit)
+    **{f"hydrostatic-Hdx{n}": ("hydrostatic", n, {"output.every": 0.1 * 0.31928,
+                                                  "output.vtu": False})
+       for n in (15, 30, 60)},
 }
 
 

@@ -246,9 +246,12 @@ savefig(fig, "06_coverage_obstacle")
 # At the acute toe a point is near *two* walls at once and the two midpoint errors
 # add: the error there equals the sum of the straight-wall errors at the distances to the
 # floor and to the face (within 0.004, `tests/test_boundary.py::test_acute_toe_is_two_walls`),
-# so the fill itself adds nothing, but only about 85% of the points in the 45° wedge are
-# within 0.02 (all within 0.03). That criterion of issue 5 cannot be met in a wedge this
-# narrow by *any* layering that continues the fluid lattice; the 0.05 bound holds.
+# so the fill itself adds nothing, but only 31 of the 36 points in the 45° wedge (86 %) are
+# within 0.02 (all within 0.024). That criterion of issue 5 cannot be met in a wedge this
+# narrow by *any* layering that continues the fluid lattice: two ideal midpoint-rule walls
+# at 45°, the closed form $ds\sum_k w_1(a + (k+\tfrac12)ds) - \int_a w_1$ of the kernel's 1D
+# marginal $w_1$ superposed with no corner at all, leave 1/6 of the same points beyond 0.02
+# (largest 0.0238; `test_toe_bound_of_the_midpoint_layering`). The 0.05 bound holds.
 
 # %%
 wall = geo.profile_from_spec({"start": [-20 * ds, 0], "path": [{"line": [20 * ds, 0]}]}, 1.0)
@@ -482,10 +485,22 @@ assert tall_a[1][:, 3].max() < tall[1][:, 3].max()
 # |---|---|---|
 # | 15 | 0.045 | 0.029 |
 # | 30 | 0.035 | 0.019 |
-# | 60 | not run | 0.012 (to $t\sqrt{g/H} = 1.5$) |
+# | 60 | not run | 0.012 |
 #
 # so the issue's bound (0.02 at $H/dx = 30$) holds with it (`tests/test_cases.py`), and the
-# transient falls roughly as $(H/dx)^{-0.6}$ with it (1.5x per doubling). It is not yet the default for
+# transient falls roughly as $(H/dx)^{-0.6}$ with it (1.5x per doubling). The scene itself
+# to $t\sqrt{g/H} = 10$ (`benchmarks/paper_runs.py --only hydrostatic-Hdx15 hydrostatic-Hdx30
+# hydrostatic-Hdx60`, fast backend, snapshots every 0.1; measured 2026-12-12):
+#
+# | H/dx | particles (fluid + boundary) | steps | P1 / $\rho_0gH$, mean over 8-10 | P2 / $(\rho_0gH/2)$ | max $\lvert u\rvert/\sqrt{gH}$ (at $t\sqrt{g/H}$) | max after 2 |
+# |---|---|---|---|---|---|---|
+# | 15 | 450 + 328 | 1 200 | 1.0033 | 1.0007 | 0.029 (0.5) | 0.0127 |
+# | 30 | 1 800 + 632 | 2 300 | 1.0041 | 1.0012 | 0.019 (0.3) | 0.0131 |
+# | 60 | 7 200 + 1 232 | 4 600 | 1.0050 | 1.0024 | 0.012 (0.2) | 0.0123 |
+#
+# Issue 5's bounds (2 % on the means, 0.02 on the speed at H/dx = 30) hold at all three;
+# after the start-up transient a residual ~0.012 $\sqrt{gH}$ remains at every resolution
+# (at the top corners), so the peak is the transient only at the two coarser ones. It is not yet the default for
 # the dam-break scenes: its effect on them has not been measured.
 #
 # **The δ-term.** With boundary particles in the δ-term or without, the probes and

@@ -508,6 +508,19 @@ if (P["T"] > 20).any():
 # $|P1/\rho_0gH - 1| < 2.5\,\%$, largest displacement $< 6\,\Delta x$ after $10^5$ steps;
 # the ambient variant meets the first and the last, not the second.
 #
+# *Why it drifts* (measured on the same two runs): the column settles into the half-cell gap
+# between the lattice and the walls. The lowest particle goes from 0.50 to 0.30 $\Delta x$
+# above the floor and the outermost ones from 0.50 to 0.30 $\Delta x$ off the side walls
+# (paper mirroring: 0.43 and 0.37 $\Delta x$), and a particle nearer the boundary layers is
+# held up by a smaller pressure (the boundary's share of $\sum_j \nabla W_{ij} V_j$ grows as it
+# approaches), so the whole column's pressure falls, not only the probe's: the
+# volume-weighted mean pressure ends at 0.894 of $\rho_0gH/2$ (paper mirroring 0.986). It is
+# not the δ-term at the ambient nodes (their $\rho_b = \rho_0$ against the fluid's surface
+# density was the first suspect): an experiment that took the ambient boundary particles
+# out of the δ-term (not kept) ended at $-6.2\,\%$ instead of $-7.6\,\%$, with the same
+# settling (0.36 / 0.32 $\Delta x$). So `mirror_ambient` is for runs of the hydrostatic
+# scene's length ($t\sqrt{g/H} = 10$, chapter 06), not for $10^5$ steps.
+#
 # ## Summary
 #
 # | extreme | what happens | where it is tested |

@@ -495,6 +495,54 @@ def coverage(points, bnd: Boundary, h: float):
 # wall contact: a kinematic safeguard (not in the paper)
 # ---------------------------------------------------------------------------
 
+class WallBand:
+    """Which points the wall-contact stage and the driver's body check measure exactly
+    (a driver device, not in the paper).
+
+    A point needs its exact signed distance to the walls when it lies within
+    ``reach_wall`` of a body surface (the surface sampled every dx/4: a point at most dx
+    behind or in front of a wall lies within dx + dx/8 of a sample, corners and knife edges
+    included) or within ``reach_b`` of a boundary particle (the layers fill 4 dx behind
+    every wall, so every point deeper than dx in a body is one of those). Asking two k-d
+    trees that for every fluid particle at every step costs as much as the rest of the stage
+    (10 ms of 14 ms at 6 700 particles); instead a table of cells of size dx/2 is built once:
+    a cell is *near* when its centre is within reach + half its diagonal of a sample or a
+    boundary particle, so that every point of every near cell is kept and the table
+    returns a superset of the two queries' answer (``tests/test_wall_contact.py``). Points
+    outside the table (farther than the reach from every wall) are not near.
+    """
+
+    def __init__(self, profiles, xb, dx: float, reach_wall: float = 1.25, reach_b: float = 1.0):
+        from scipy.spatial import cKDTree
+        samples = np.vstack([p.sample(0.25 * dx)[0] for p in profiles])
+        xb = np.asarray(xb, float).reshape(-1, 2)
+        self.cell = 0.5 * dx
+        half_diag = self.cell * np.sqrt(0.5)
+        rw, rb = reach_wall * dx + half_diag, reach_b * dx + half_diag
+        pts = np.vstack([samples, xb])
+        self.origin = pts.min(0) - max(rw, rb) - self.cell
+        self.shape = (np.ceil((pts.max(0) + max(rw, rb) + self.cell - self.origin)
+                              / self.cell).astype(int) + 1)
+        ix, iy = (np.arange(n) for n in self.shape)
+        near = np.zeros(self.shape, bool)
+        tw, tb = cKDTree(samples), cKDTree(xb) if len(xb) else None
+        for i0 in range(0, self.shape[0], 256):       # column blocks: bounded memory
+            X, Y = np.meshgrid(ix[i0:i0 + 256], iy, indexing="ij")
+            c = self.origin + (np.column_stack([X.ravel(), Y.ravel()]) + 0.5) * self.cell
+            nb = np.isfinite(tw.query(c, distance_upper_bound=rw)[0])
+            if tb is not None:
+                nb |= np.isfinite(tb.query(c, distance_upper_bound=rb)[0])
+            near[i0:i0 + 256] = nb.reshape(X.shape)
+        self.near = near
+
+    def candidates(self, x):
+        """Indices of the points of x (N,2) in near cells."""
+        k = np.floor((np.asarray(x, float) - self.origin) / self.cell)
+        inside = ((k >= 0) & (k < self.shape)).all(1)
+        k = np.where(inside[:, None], k, 0).astype(np.int64)
+        return np.flatnonzero(inside & self.near[k[:, 0], k[:, 1]])
+
+
 def _deepest(x, profiles):
     """Signed distance behind the deepest wall (positive: solid side), its nearest point
     and outward normal, over all profiles."""

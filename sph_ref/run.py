@@ -153,11 +153,9 @@ def simulate(scene, backend="fast", t_end=None, max_steps=None, out=None, resume
     dom = scene.domain()
     profiles = scene.profiles() if has_bodies else []
     if profiles:
-        from scipy.spatial import cKDTree
-        # the body surfaces sampled every dx/4: a point at most dx behind (or in front of) a
-        # wall lies within dx + dx/8 of a sample, corners and knife edges included
-        wall_tree = cKDTree(np.vstack([p.sample(0.25 * scene.dx)[0] for p in profiles]))
-        btree = cKDTree(bnd.x)  # the layers fill 4 dx behind every wall
+        # which particles are measured exactly: within 1.25 dx of a wall surface or dx of a
+        # boundary particle (boundary.WallBand, a table built once)
+        band = boundary_mod.WallBand(profiles, bnd.x, scene.dx)
     probe_names, probe_pts = scene.probe_points()
     timer = _Timer()
     # detection from the k1 rhs of the step after an output (see the module docstring)
@@ -196,13 +194,11 @@ def simulate(scene, backend="fast", t_end=None, max_steps=None, out=None, resume
 
     def wall_depth(f: Fluid, reflect_now: bool = False):
         """Signed distance behind the walls (-inf far from them); reflects when asked."""
-        # only particles within 1.25 dx of a wall surface, or within dx of a boundary particle
-        # (the band 4 dx deep behind every wall: a particle moves less than dx per step, so
-        # none gets deeper unseen) are measured exactly; one deeper than dx is reported, not
-        # reflected
-        near, _ = wall_tree.query(f.x, distance_upper_bound=1.25 * scene.dx)
-        nearb, _ = btree.query(f.x, distance_upper_bound=scene.dx)
-        cand = np.flatnonzero(np.isfinite(near) | np.isfinite(nearb))
+        # only particles near a wall (boundary.WallBand: within 1.25 dx of a wall surface or
+        # dx of a boundary particle, the band 4 dx deep behind every wall; a particle moves
+        # less than dx per step, so none gets deeper unseen) are measured exactly; one deeper
+        # than dx is reported, not reflected
+        cand = band.candidates(f.x)
         depth = np.full(f.n, -np.inf)
         if reflect_now:
             x, u, k, dc = boundary_mod.reflect_through_walls(f.x, f.u, profiles, cand, scene.dx)

@@ -190,6 +190,41 @@ def test_acute_toe_is_two_walls(dam):
     assert np.abs(err).max() <= 0.05
 
 
+def test_toe_bound_of_the_midpoint_layering(dam):
+    """Why issue 5 item 3's 95 %-within-0.02 cannot hold at the toe with the paper's layers
+    (item 2: layers at (k + 1/2) ds), whatever fills the corner.
+
+    Independent of the construction: the boundary sum of an infinite straight wall at
+    distance a is the midpoint rule ds sum_k w1(a + (k + 1/2) ds) for the integral of the
+    kernel's 1D marginal w1(y) = exp(-y^2/h^2) / (sqrt(pi) h) over the solid, so its error is
+    the midpoint rule's, ~ (ds^2/24) w1'(a) (Euler-Maclaurin): -0.0121 at a = ds. The
+    construction reproduces that formula to 1e-4. Two such walls at 45 deg, superposed with
+    no corner at all, put 1/6 of the toe window's points beyond 0.02 (max 0.0238); the
+    construction puts 5/36 there (max 0.0236, within 0.05). Halving the midpoint error
+    would break fluid + boundary = 1 on the lattice (test_straight_wall_error_is_the_midpoint_rule),
+    the property the scheme needs."""
+    from scipy.special import erf
+    a, e = wall_error_curve()
+    w1 = lambda y: np.exp(-(y / HS) ** 2) / (np.sqrt(np.pi) * HS)
+
+    def midpoint_error(d):
+        k = np.arange(bd.NLAYERS)
+        layers = DS * w1(d[:, None] + (k + 0.5) * DS).sum(1)
+        exact = 0.5 * (erf((d + bd.NLAYERS * DS) / HS) - erf(d / HS))
+        return layers - exact
+
+    sel = a >= 0.5 * DS
+    assert np.abs(e[sel] - midpoint_error(a[sel])).max() < 1e-4
+    p = window_points(WALL_TYPES["acute toe 45"])
+    p = p[p[:, 0] < 6 * H]
+    ideal = midpoint_error(p[:, 1]) + midpoint_error((6 * H - p[:, 0] - p[:, 1]) / np.sqrt(2))
+    assert np.mean(np.abs(ideal) <= 0.02) < 0.95
+    assert np.abs(ideal).max() < 0.025
+    b, _ = dam
+    err = bd.coverage(p, b, HS) - bd.solid_kernel_integral(p, lambda y: ~dam_fluid(y), HS)
+    assert np.mean(np.abs(err) <= 0.02) == pytest.approx(np.mean(np.abs(ideal) <= 0.02), abs=0.06)
+
+
 def test_straight_wall_error_is_the_midpoint_rule():
     """The straight-wall coverage error is the midpoint rule's, not a construction gap:
     fluid lattice + boundary layers sum to 1 within 1e-4 (full-lattice sums of the

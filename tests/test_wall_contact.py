@@ -80,6 +80,31 @@ def _droplet(sc, ck):
     ck["rho"][0] = 970.0
 
 
+BAND = boundary.WallBand(PROFILES, OBSTACLE.particles().boundary.x, DX)
+
+
+@given(st.lists(st.tuples(st.floats(-1.0, 11.0), st.floats(-1.0, 9.0)), min_size=1, max_size=50))
+@example([(5.0, 1.0), (6.0, 0.0), (7.0 + 1.2 * DX, 0.5), (5.0 - 1.24 * DX, 1.0), (0.5, -3.9 * DX)])
+def test_wall_band_keeps_every_point_the_direct_queries_keep(pts):
+    """boundary.WallBand (the driver's table of near cells) returns a superset of the two
+    k-d tree queries it replaces: within 1.25 dx of the surface sampled every dx/4, or
+    within dx of a boundary particle; and so every point behind a wall (depth > 0) is a
+    candidate. The superset is not much larger: the cells' half diagonal is 0.35 dx."""
+    from scipy.spatial import cKDTree
+    x = np.array(pts, float)
+    xb = OBSTACLE.particles().boundary.x
+    samples = np.vstack([p.sample(0.25 * DX)[0] for p in PROFILES])
+    direct = (np.isfinite(cKDTree(samples).query(x, distance_upper_bound=1.25 * DX)[0])
+              | np.isfinite(cKDTree(xb).query(x, distance_upper_bound=DX)[0]))
+    cand = np.zeros(len(x), bool)
+    cand[BAND.candidates(x)] = True
+    assert not (direct & ~cand).any()
+    assert not ((_depth(x) > 0) & (_depth(x) < 4 * DX) & ~cand).any()
+    # and nothing farther than reach + the cell diagonal is kept
+    far = (cKDTree(samples).query(x)[0] > (1.25 + 0.75) * DX) & (cKDTree(xb).query(x)[0] > 1.75 * DX)
+    assert not (far & cand).any()
+
+
 @pytest.mark.parametrize("splash", [True, False])
 def test_splash_stage_stops_the_wall_from_sucking_a_droplet_in(tmp_path, splash):
     # step 1: the wall pulls the droplet (mirrored p_b ~ p_i < 0; measured u_x = -0.52 m/s).
