@@ -22,6 +22,7 @@ OUT = ROOT / "results" / "paper"
 C1 = 88.63            # m/s = 10 sqrt(8 g H), H = 1 m: the paper's first sound speed
 RUNS = {
     # name: (scene, H/dx, overrides)
+    "obstacle-Hdx16.75-c1": ("dam-break-obstacle", 16.75, {}),   # P1 convergence only
     "obstacle-Hdx33.5-c1": ("dam-break-obstacle", 33.5, {}),
     "obstacle-Hdx33.5-c2": ("dam-break-obstacle", 33.5, {"physics.c0": 2 * C1}),
     "obstacle-Hdx67-c1": ("dam-break-obstacle", 67, {}),

@@ -164,6 +164,14 @@ ax.set_xlim(0, 7), ax.set_xlabel("t sqrt(g/H)"), ax.set_ylabel("p / (rho0 g H)")
 ax.set_title("dam break: P1 on the right wall, y = 0.2 H"), ax.legend(), ax.grid(alpha=0.3)
 savefig(fig, "08_dam_break_P1")
 print(table(rows, ["H/dx", "fluid", "boundary", "steps", "wall s"]))
+# convergence: mean |P1 difference| between successive resolutions (analysis.signal_difference)
+sig = {hdx: (lambda pr: (pr["t_nd"], pr["P1_nd"]))(load(have_run(f"dam-break-Hdx{hdx}")
+                                                        or WORK / f"dam-break-Hdx{hdx}")[2])
+       for hdx in res_db}
+rows = [[f"{a} -> {b}"] + [round(analysis.signal_difference(sig[a], sig[b], lo, hi), 3)
+                           for lo, hi in ((2.5, 5.5), (5.5, 7.0))]
+        for a, b in zip(res_db[:-1], res_db[1:])]
+print(table(rows, ["H/dx", "mean |dP1|/rho0gH, t* 2.5-5.5", "t* 5.5-7"]))
 
 # %% [markdown]
 # ## The paper's case
@@ -179,6 +187,11 @@ C1 = scene.load("dam-break-obstacle").physics().c0
 resolutions = pick([6, 9], [33.5] + [r for r in (67, 134) if have_run(f"obstacle-Hdx{r}-c1")])
 runs = {}
 for hdx in resolutions:
+    runs[(hdx, 1)] = get_run(f"obstacle-Hdx{hdx:g}-c1", "dam-break-obstacle", hdx)
+# one coarser resolution for the convergence of P1 (Fig. 5): the three successive doublings
+# 16.75 -> 33.5 -> 67 (-> 134); about a minute on 2 cores
+coarse = pick([], [16.75])
+for hdx in coarse:
     runs[(hdx, 1)] = get_run(f"obstacle-Hdx{hdx:g}-c1", "dam-break-obstacle", hdx)
 # the sound-speed check at the finest resolution that has both runs (the paper: 134)
 hdx_c = resolutions[0] if FAST else max(
@@ -225,8 +238,9 @@ print(table(rows, ["H/dx", "sound speed", "fluid", "boundary", "steps", "t sqrt(
 #   force of eq. 5 goes as $\nabla W \propto r_{ij}$), so without this a particle that got
 #   there stays.
 #
-# With both, $H/dx = 33.5$ runs to $t\sqrt{g/H} = 8$ (the table above counts the resets and
-# reflections: a few hundred reflections in $5.6\times10^7$ particle-steps). The splash stage
+# With both, every run reaches $t\sqrt{g/H} = 8$ (the table above counts the resets and
+# reflections: 278 reflections in $5.6\times10^7$ particle-steps at $H/dx = 33.5$, 1 915 in
+# $4.8\times10^8$ at 67). The splash stage
 # alone is not enough (a run resumed at $3.5$ with it but without wall contact still stopped,
 # at $3.76$: particles sliding up the left wall as a one-particle film were pushed
 # $0.5\,dx$ into it). The clip `physics.wall_suction = false` (walls push but never pull,
@@ -247,13 +261,39 @@ for (hdx, c), d in runs.items():
     assert worst <= 0.5
 
 # %% [markdown]
+# ### The jet up the 45° face gets faster with resolution
+#
+# The surge runs under the undercut, hits the toe and climbs the 45° face as a thin sheet that
+# leaves the knife edge (the paper's "violent fluid ejection"). Its tip is the fastest fluid
+# of the run, and it is faster the finer the resolution: the sheet is only a few particles
+# thick and its tip is a singular run-up, as in a flip-through impact. At $H/dx = 67$ the
+# lone droplet at its tip flies at $0.47\,c_0$ and hits the left wall at
+# $t\sqrt{g/H} = 2.39$, where the wall compresses it to $1.57\rho_0$ before it bounces; the
+# scene's `[time] rho_max` is therefore 2 rather than the default 1.5 (a run at 1.5 stopped
+# there). Largest speed at $t\sqrt{g/H} \approx 2$, against $c_0$ and against the
+# $\sqrt{8gH}$ that the paper's $c_0 = 10\sqrt{8gH}$ was sized for:
+
+# %%
+rows = []
+for key in sorted(runs):
+    sc_k, _, _, files = load(runs[key])
+    snap = snapshot_at(files, 2.02 * sc_k.t_ref)
+    s = np.hypot(*snap["u"].T)
+    c0_k = sc_k.physics().c0
+    rows.append([key[0], f"{key[1]} c0", round(float(snap["t"]) / sc_k.t_ref, 2), round(float(s.max()), 1),
+                 round(float(s.max()) / c0_k, 2), round(float(s.max()) / np.sqrt(8 * sc_k.g * sc_k.H), 1),
+                 int((s > np.sqrt(8 * sc_k.g * sc_k.H)).sum())])
+print(table(rows, ["H/dx", "c0", "t sqrt(g/H)", "max |u| m/s", "/ c0", "/ sqrt(8gH)",
+                   "particles above sqrt(8gH)"]))
+
+# %% [markdown]
 # ### Fig. 4: the flow at $t\sqrt{g/H} = 2.02$ and $7.32$
 #
 # Particles coloured by $p/(\rho_0 g H)$, free-surface particles (chapter 05) in red.
 
 # %%
 instants = (2.02, 7.32)
-res1 = [k for k in runs if k[1] == 1]
+res1 = [(hdx, 1) for hdx in resolutions]
 fig, axes = plt.subplots(len(instants), len(res1), figsize=(4.6 * len(res1), 3.0 * len(instants)),
                          squeeze=False, layout="constrained")
 for col, key in enumerate(res1):
@@ -272,13 +312,26 @@ savefig(fig, "08_fig4_snapshots")
 # ### Fig. 5: $P_1$ against resolution, and the velocity at the knife edge
 
 # %%
+conv = sorted([(hdx, 1) for hdx in coarse] + res1)
 fig, ax = plt.subplots(figsize=(7, 4))
-for key in res1:
+for key in conv:
     _, _, pr, _ = load(runs[key])
     ax.plot(pr["t_nd"], pr["P1_nd"], lw=0.9, label=f"H/dx = {key[0]:g}")
 ax.set_xlabel("t sqrt(g/H)"), ax.set_ylabel("P1 / (rho0 g H)"), ax.set_xlim(0, 8)
 ax.legend(), ax.grid(alpha=0.3), ax.set_title("P1 on the 45° face (paper Fig. 5 left)")
 savefig(fig, "08_fig5_P1_convergence")
+# convergence in numbers: mean |P1 difference| between successive resolutions over the
+# climb of the face (t* 2-4) and after (4-8), and the means of P1 over 2-4
+sig = {k[0]: (lambda pr: (pr["t_nd"], pr["P1_nd"]))(load(runs[k])[2]) for k in conv}
+t_done = {k[0]: load(runs[k])[1]["t_nd"] for k in conv}
+rows = []
+for (a, _), (b, _) in zip(conv[:-1], conv[1:]):
+    hi = min(8.0, t_done[a], t_done[b])
+    d = lambda lo_, hi_, w: round(analysis.signal_difference(sig[a], sig[b], lo_, hi_, window=w), 3)
+    rows.append([f"{a:g} -> {b:g}", d(2.0, 4.0, 0.0), d(4.0, hi, 0.0) if hi > 4 else "-",
+                 d(2.0, 4.0, 0.2), d(4.0, hi, 0.2) if hi > 4 else "-"])
+print(table(rows, ["H/dx", "mean |dP1|/rho0gH, t* 2-4", "t* 4-8", "running mean 0.2: t* 2-4",
+                   "t* 4-8"]))
 
 finest = runs[res1[-1]]
 sc_f, _, _, _ = load(finest)
@@ -307,6 +360,15 @@ for ax, n in zip(axes, ("P1", "P2", "P3")):
     ax.set_xlim(0, 8)
 axes[0].set_ylabel("p / (rho0 g H)"), axes[0].legend(fontsize=8)
 savefig(fig, "08_fig6_sound_speed")
+rows = []
+for hdx, c in sorted(runs):        # every run: the sound speed at hdx_c, resolution at c0
+    _, info, pr, _ = load(runs[(hdx, c)])
+    t = np.asarray(pr["t_nd"])
+    sel = (t >= 2.0) & (t <= 4.0)
+    rows.append([hdx, f"{c} c0"] + [round(float(np.asarray(pr[f"{n}_nd"])[sel].mean()), 3)
+                                     for n in ("P1", "P2", "P3")]
+                + [round(float(np.asarray(pr[f"{n}_nd"]).max()), 1) for n in ("P1", "P2", "P3")])
+print(table(rows, ["H/dx", "c0", "P1 mean t* 2-4", "P2", "P3", "P1 max", "P2 max", "P3 max"]))
 
 # %% [markdown]
 # ### All nine probes (the SPH side of the paper's Fig. 8)
@@ -334,11 +396,23 @@ savefig(fig, "08_fig8_probes")
 #   jet leaves, P5 and P6 only when the water lands on the roof ($t\sqrt{g/H}\approx 6$).
 #   The first peaks are acoustic water-hammer spikes of order $\rho_0 c_0 U$: at these
 #   coarse resolutions each impact is carried by a handful of particles.
-# * Doubling $c_0$ (the paper's Fig. 6, here at $H/dx = 33.5$, runs of 2026-12-12): the
+# * Doubling $c_0$ (the paper's Fig. 6, here at $H/dx = 33.5$; the $2c_0$ run was redone on
+#   2026-12-12 with the present wall-contact candidates, same means): the
 #   means of $P_1$/$P_2$/$P_3$ over $t\sqrt{g/H}\in[2, 4]$ are 1.465/3.015/3.877 $\rho_0 gH$ at
 #   $c_0$ and 1.384/3.019/4.157 at $2c_0$ (−6 %, 0 %, +7 %): the pressure *field* is almost
 #   unaffected, as the paper says; the first impact peaks are acoustic and are not (P3
 #   87.7 against 78.0, P2 28.0 against 58.1).
-# * Whether $P_1$ converges (Fig. 5) needs $H/dx = 67$ and $134$, which take hours on two
-#   cores: `benchmarks/paper_runs.py` makes them (resumable) and this chapter shows them
-#   when present. In fast mode the resolutions are far too coarse to judge.
+# * $P_1$ converges (Fig. 5; runs of 2026-12-12, $H/dx$ = 16.75, 33.5, 67 at $c_0$). The raw
+#   signals ring with acoustic noise of about $\pm 1\rho_0gH$ at every resolution, so their
+#   mean difference levels off at that noise (0.59 then 0.54 $\rho_0gH$ over
+#   $t\sqrt{g/H}\in[4, 8]$); their running means over 0.2 converge: the mean difference
+#   between successive resolutions falls from 0.84 to 0.16 $\rho_0gH$ over $[2, 4]$ and from
+#   0.24 to 0.065 over $[4, 8]$ (3.6-5x per doubling), and the mean of $P_1$ over $[2, 4]$ is
+#   2.32 / 1.465 / 1.461 $\rho_0gH$. $H/dx = 134$ (about 130 000 fluid particles, ~30 000
+#   steps: 4-5 hours on two quiet cores) has not been run; paper_runs.py makes it, resumable,
+#   and this chapter shows it when present. In fast mode the resolutions are far too coarse
+#   to judge.
+# * Cost: $H/dx = 67$ is 32 361 fluid and 10 491 boundary particles, 14 981 steps (the step
+#   falls with the jet's speed, $dt = h/(c_0 + |u|_{max})$); the segment from
+#   $t\sqrt{g/H} = 2.02$ to 8 took 2 068 s on two threads (5.7 steps/s), so about 45 min for
+#   the whole run. $H/dx = 33.5$ at $2c_0$: 12 650 steps in 661 s on two quiet threads.

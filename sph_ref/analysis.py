@@ -64,3 +64,22 @@ def martin_moyce_front(path: Path | None = None):
     path = DATA / "MM1952_n2_2_a2.25in_front_Table2.csv" if path is None else Path(path)
     d = read_csv(path)
     return d["T"], d["Z"]
+
+
+def signal_difference(a, b, lo: float, hi: float, dt: float = 0.01, window: float = 0.0):
+    """Mean |a - b| of two probe signals over lo <= t <= hi, both linearly interpolated on
+    one grid of spacing dt (the probes of two runs are not written at the same instants).
+    a, b: (t, p) pairs. The measure of convergence between two resolutions (book 08).
+
+    ``window`` > 0: both signals are first averaged over a centred window of that width
+    (a running mean on the grid, computed from samples in [lo - window/2, hi + window/2]),
+    which compares the pressure field's trend and leaves out the acoustic noise that a
+    weakly compressible impact rings with."""
+    half = int(round(0.5 * window / dt))
+    t = np.arange(lo - half * dt, hi + (half + 0.5) * dt, dt)
+    pa = np.interp(t, np.asarray(a[0], float), np.asarray(a[1], float))
+    pb = np.interp(t, np.asarray(b[0], float), np.asarray(b[1], float))
+    if half:
+        box = np.ones(2 * half + 1) / (2 * half + 1)
+        pa, pb = np.convolve(pa, box, "valid"), np.convolve(pb, box, "valid")
+    return float(np.abs(pa - pb).mean())

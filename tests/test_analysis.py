@@ -1,0 +1,36 @@
+"""sph_ref.analysis helpers that the book's convergence statements rest on."""
+import numpy as np
+from hypothesis import given, strategies as st
+
+from sph_ref import analysis
+
+
+@given(st.floats(-3.0, 3.0), st.integers(50, 400), st.integers(50, 400))
+def test_signal_difference_of_shifted_signals(c, na, nb):
+    """Two samplings (different instants) of sin t, one shifted by c: the mean difference is
+    |c| up to the linear interpolation error of sin, h^2/8 with h the coarser spacing."""
+    ta = np.sort(np.random.default_rng(na).uniform(0, 10, na))
+    ta = np.concatenate([[0.0], ta, [10.0]])
+    tb = np.linspace(0, 10, nb)
+    d = analysis.signal_difference((ta, np.sin(ta) + c), (tb, np.sin(tb)), 1.0, 9.0)
+    h = max(np.diff(ta).max(), np.diff(tb).max())
+    assert abs(d - abs(c)) <= h * h / 8 * 2 + 1e-12
+
+
+def test_signal_difference_window():
+    """Only lo <= t <= hi counts: a step outside the window is not seen."""
+    t = np.linspace(0, 10, 1001)
+    b = np.where(t > 8, 5.0, 0.0)
+    assert analysis.signal_difference((t, 0 * t), (t, b), 1.0, 7.0) == 0.0
+    assert analysis.signal_difference((t, 0 * t), (t, b), 9.0, 10.0) == 5.0
+
+
+def test_signal_difference_running_mean_removes_noise_not_offsets():
+    """A fast oscillation (period 0.02, a whole number of periods per window) averages out
+    over window = 0.2; a constant offset survives the averaging exactly."""
+    t = np.linspace(0, 10, 100001)
+    noisy = 0.7 + np.sin(2 * np.pi * t / 0.02)
+    plain = analysis.signal_difference((t, noisy), (t, 0 * t), 1.0, 9.0, dt=0.001)
+    smooth = analysis.signal_difference((t, noisy), (t, 0 * t), 1.0, 9.0, dt=0.001, window=0.2)
+    assert plain > 0.8
+    assert abs(smooth - 0.7) < 1e-3
