@@ -401,7 +401,9 @@ savefig(fig, "08_fig8_probes")
 #   means of $P_1$/$P_2$/$P_3$ over $t\sqrt{g/H}\in[2, 4]$ are 1.465/3.015/3.877 $\rho_0 gH$ at
 #   $c_0$ and 1.384/3.019/4.157 at $2c_0$ (−6 %, 0 %, +7 %): the pressure *field* is almost
 #   unaffected, as the paper says; the first impact peaks are acoustic and are not (P3
-#   87.7 against 78.0, P2 28.0 against 58.1).
+#   87.7 against 78.0, P2 28.0 against 58.1). At $H/dx = 67$ (Fig. 6 shows it when the run
+#   is present; 26 392 steps, about 76 min on two quiet threads) the means are
+#   1.461/2.796/3.413 at $c_0$ and 1.444/2.820/3.290 at $2c_0$ (−1 %, +1 %, −4 %).
 # * $P_1$ converges (Fig. 5; runs of 2026-12-12, $H/dx$ = 16.75, 33.5, 67 at $c_0$). The raw
 #   signals ring with acoustic noise of about $\pm 1\rho_0gH$ at every resolution, so their
 #   mean difference levels off at that noise (0.59 then 0.54 $\rho_0gH$ over
