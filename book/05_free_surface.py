@@ -494,15 +494,8 @@ def msum_without_exp(px, py, X0, X1, VV, lo, hi, T):
 def step1_without_exp(xs, Vs, n, h):
     """Step 1 of sph_fast.free_surface (same cells, windows, loop) with e = 1: a bound."""
     order, cs, origin, ncx, ncy, icw, ich = ffs.build_strips(xs, h, ffs.NX, ffs.NY)
+    X0, X1, VV = ffs._in_cell_order(xs, Vs, order)   # the same gather as detect()
     npos = order.shape[0]
-    X0 = np.empty(npos)
-    X1 = np.empty(npos)
-    VV = np.empty(npos)
-    for k in range(npos):
-        j = order[k]
-        X0[k] = xs[j, 0] if j >= 0 else ffs.FAR
-        X1[k] = xs[j, 1] if j >= 0 else ffs.FAR
-        VV[k] = Vs[j] if j >= 0 else 0.0
     T = fcells.r2_cut(h)
     R = 3.0 * h * (1.0 + 1e-9)
     out = np.zeros(n)
