@@ -459,7 +459,8 @@ def test_probe_linear_dry_nan_free():
 
 def test_hydrostatic_short_run():
     """Still water, H/dx = 10, 40 RK4 steps with mirroring every stage: the probes
-    stay within 3% of rho0 g H and rho0 g H / 2, the deep water stays put.
+    stay within 1.5 % of rho0 g H of their values rho0 g H and rho0 g H / 2 at every step, the deep
+    water stays put.
 
     (The longer runs, H/dx = 15 over t sqrt(g/H) = 4, are in book chapter 06.)"""
     prof, b, x0, dx = tank(10)
@@ -475,6 +476,8 @@ def test_hydrostatic_short_run():
         return dr, du, dxx
 
     dt = phys.h / c0
+    pts = np.array([[H, 0.0], [0.0, H / 2]])
+    dev = []
     for _ in range(40):
         k1 = f(x, u, rho)
         k2 = f(x + dt / 2 * k1[2], u + dt / 2 * k1[1], rho + dt / 2 * k1[0])
@@ -483,9 +486,11 @@ def test_hydrostatic_short_run():
         rho = rho + dt / 6 * (k1[0] + 2 * k2[0] + 2 * k3[0] + k4[0])
         u = u + dt / 6 * (k1[1] + 2 * k2[1] + 2 * k3[1] + k4[1])
         x = x + dt / 6 * (k1[2] + 2 * k2[2] + 2 * k3[2] + k4[2])
-    p = bd.probe(np.array([[H, 0.0], [0.0, H / 2]]), x, rho, m, phys) / (rho0 * g * H)
-    assert p[0] == pytest.approx(1.0, abs=0.03)
-    assert p[1] == pytest.approx(0.5, abs=0.03)
+        dev.append(bd.probe(pts, x, rho, m, phys) / (rho0 * g * H) - [1.0, 0.5])
+    # the start-up acoustic oscillation (the lattice starts at the hydrostatic density of
+    # the EOS, not at its discrete equilibrium): measured at most +1.0 % (floor, step 20)
+    # and +0.6 % (half depth) of rho0 g H; bound 1.5 %
+    assert np.abs(dev).max() < 0.015, np.abs(dev).max(0)
     disp = np.hypot(*(x - x0).T)
     # below 0.6 H the water stays put (measured 0.01 dx); the free-surface particles
     # at the walls move most (the surface transient of the initial lattice, 0.2 dx)

@@ -173,14 +173,16 @@ def test_sound_speed_from_5_to_200(c0_over_U):
     # U = A0 R = 100 m/s, the drop's largest speed. At t = 0.0005 s (A0 t = 0.05; 2 steps at
     # c0 = 5 U, 61 at 200 U) the run is stable and the density deviation is the weakly
     # compressible one, rho0 (U/c0)^2 / 2 at the centre (the initial p = rho0 A0^2 R^2 / 2),
-    # measured 0.0199 / 0.0023 / 0.00013 against 0.02 / 0.00125 / 1.25e-5: within
-    # 0.5 (U/c0)^2 + 2.5e-3 (the acoustic noise of the start).
+    # measured 0.0199 / 0.0023 / 0.00013 against 0.02 / 0.00125 / 1.25e-5. The excess is the
+    # acoustic noise of the start, proportional to the Mach number: (dev - theory) c0/U =
+    # 0.020 / 0.016 / 0.023 at c0/U = 20 / 50 / 200 (measured; -0.0005 at 5 and 10, where the
+    # start is resolved by 2-4 steps). Bound: 0.5 (U/c0)^2 + 0.04 U/c0, 1.4-1.7x the measured.
     sc = _drop(**{"physics.c0": 100.0 * c0_over_U})
     x0 = sc.particles().fluid.x
     res = run.simulate(sc, backend="fast", t_end=0.0005, threads=1)
     assert np.isfinite(res.state.x).all() and res.t == pytest.approx(0.0005)
     dev = np.abs(res.state.rho / 1000.0 - 1.0).max()
-    assert dev <= 0.5 / c0_over_U ** 2 + 2.5e-3
+    assert dev <= 0.5 / c0_over_U ** 2 + 0.04 / c0_over_U
     # semi-axes within 0.5 % of the ODE; measured 0.04 % at 5 U but 0.18 % at 200 U: the
     # artificial viscosity alpha h c0 and the delta term scale with c0 (chapter 10)
     ea, eb = _drop_error(sc, res, x0)
@@ -307,9 +309,11 @@ def test_nan_in_the_state_is_caught_at_the_next_step(tmp_path):
 def test_float32_storage_and_large_coordinate_offsets():
     # Semi-axis errors of the drop (R/dx = 8, t = 0.002 s, 19 steps) against the ODE, with
     # the drop at the origin and moved to (1e5, 1e5) m = 1e5 R.
-    # float64: translation invariant (measured: equal to 2e-11).
+    # float64: translation invariant to its rounding at 1e5 m (measured 1.6e-11; ulp(1e5 m) =
+    # 1.5e-11 m, rounded again at each of the 76 RK4 stages: bound 1e-9, ~60 ulp).
     # float32 storage (sph_ref.study.float32_storage) at the origin: ulp(1 m) = 1.2e-7 m,
-    # the result moves by ~1e-8 (measured 1.5e-8). At 1e5 m the float32 ulp is 2^-7 m =
+    # the result moves by ~1e-8 (measured 1.5e-8; bound: one float32 ulp of the drop's
+    # radius, 1.2e-7, the resolution of what is stored). At 1e5 m the float32 ulp is 2^-7 m =
     # 7.8e-3 m = 0.06 dx: every step rounds the positions by up to 3 % of dx, the pressure
     # sees lattice noise and the semi-axis b error grows from 0.24 % to 1.4 % (measured).
     # What breaks is the *storage* of absolute positions; the backends compute in float64.
@@ -322,9 +326,9 @@ def test_float32_storage_and_large_coordinate_offsets():
                 res = run.simulate(sc, backend="fast", t_end=0.002, threads=1)
             assert np.isfinite(res.state.x).all()
             out[off, f32] = np.array(_drop_error(sc, res, x0))
-    assert np.abs(out[1e5, False] - out[0.0, False]).max() < 1e-8
-    assert 0 < np.abs(out[0.0, True] - out[0.0, False]).max() < 1e-6
-    assert np.abs(out[1e5, True] - out[0.0, False]).max() > 3e-3
+    assert np.abs(out[1e5, False] - out[0.0, False]).max() < 1e-9
+    assert 0 < np.abs(out[0.0, True] - out[0.0, False]).max() < np.finfo(np.float32).eps
+    assert np.abs(out[1e5, True] - out[0.0, False]).max() > 3e-3   # measured 0.011
     # the context manager restores the driver
     assert run.rk4_step is __import__("sph_ref.integrate", fromlist=["rk4_step"]).rk4_step
 
