@@ -62,6 +62,7 @@ def main(N=80000):
     PLO = np.full(n, -np.inf)  # fluid sources only: no wall clip
     G0, G1, BAD = np.zeros(n), np.zeros(n), np.zeros(n, np.int8)
     WIN = operators._windows(X0, X1, FL, cs, org, ncx, ncy, ic, h, NSUB)
+    S = np.empty((n, 5))            # the gradient pass's moment sums (kept for the moments pass)
     ncand = int((WIN[:, :, 1] - WIN[:, :, 0]).sum())
 
     def copy():
@@ -72,8 +73,8 @@ def main(N=80000):
         "build": build,
         "copy": copy,
         "windows": lambda: operators._windows(X0, X1, FL, cs, org, ncx, ncy, ic, h, NSUB),
-        "grad+win": lambda: operators._grad_pass(X0, X1, RH, VV, FL, G0, G1, BAD, WIN, cs, org, ncx,
-                                                 ncy, ic, h, 0, NSUB),
+        "grad+win": lambda: operators._grad_pass(X0, X1, RH, VV, FL, G0, G1, BAD, WIN, S, cs, org,
+                                                 ncx, ncy, ic, h, 0, NSUB),
         "main": lambda: scheme._main_pass(X0, X1, U0, U1, RH, P, VV, G0, G1, DM, PLO, FL, o, WIN, n, h,
                                           phys.c0, phys.rho0, phys.alpha, phys.xi, phys.chi,
                                           phys.epsilon, phys.L, 0.0, -9.81),

@@ -435,10 +435,14 @@ savefig(fig, "05_criteria")
 #
 # The first sums of each bracket are moments the MLS density-gradient pass of every
 # right-hand side already accumulates (over fluid and boundary particles, as the
-# detection wants); the second are exponential-free, five multiply-adds per pair
-# (`sph_fast.scheme.rhs(..., moments=True)`; the `renorm` gradient computes $\mathbf M$
-# itself and needs two). The k1 evaluation of the step after an output is the
-# right-hand side at the output state, so the driver asks that one call for the
+# detection wants); the pass keeps them per particle. The second are exponential-free,
+# five multiply-adds per pair, in a short pass of their own over the gradient pass's
+# windows (`sph_fast.scheme.rhs(..., moments=True)`; the `renorm` gradient computes
+# $\mathbf M$ itself and only needs the eq. 7 sum, with its exponential). Not fused into
+# the gradient's loops: fused, the compiler (numba 0.68) reassociated the gradient's
+# sums differently from the loop without them, and a run's density came out different
+# in the last bit depending on when it wrote output. The k1 evaluation of the step after
+# an output is the right-hand side at the output state, so the driver asks that one call for the
 # moments and `detect(..., moments=...)` only runs step 2. The cost of detection is then
 # (b - a + c)/a: a = one right-hand side, b = the same with the moments, c = step 2.
 #
@@ -583,7 +587,13 @@ print(f"from the rhs's moments at N = {len(xs)}: flags equal: "
 # c = 0.62 ms) and **0.071-0.072** at 80k (a = 134.5 ms, b = 142.3 ms, c = 1.8 ms): the
 # extra sums cost 6-7.5 % of the right-hand side, step 2 about 1 %. That is the paper's
 # "about a tenth", and below the project's target of 0.2 with room (two threads on the loaded
-# machine: 0.06-0.10 at 80k). The rest of this section is about the plain detection
+# machine: 0.06-0.10 at 80k). Those numbers are for the fused sums; with the moment sums
+# in their own pass (above), on a later two-core Intel Xeon (2.0 GHz, one right-hand side
+# 1.7x slower than on the EPYC: a = 56-67 ms at 20k, 181-237 ms at 80k between
+# repeats of the same session) the ratio came out at 0.03-0.13 at 20k and 0.05-0.06 at
+# 80k, and the fused version's at 0.04 and -0.05 in the same session: b - a is inside
+# this machine's timing noise (10-20 % between best-of-5 repeats), step 2 stays about 1 %.
+# The rest of this section is about the plain detection
 # (what runs when the scheme has no density-gradient pass, $\xi = 0$, and at the last
 # output of a run, which has no next step).
 #
@@ -607,7 +617,7 @@ print(f"from the rhs's moments at N = {len(xs)}: flags equal: "
 # exponentials per pair, as the right-hand side's main pass does.
 #
 # Hence the route above, the one the paper hints at: the moments come with the
-# density-gradient pass for five multiply-adds per pair, against the plain detection's
+# density-gradient pass's sums for five multiply-adds per pair, against the plain detection's
 # own pass with its own exponential. Detection runs only at output times (the driver's
 # `free_surface` stage, which then counts step 2 plus the k1 call's time above a plain
 # right-hand side), so either way it costs a fraction of a per cent of a run.

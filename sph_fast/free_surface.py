@@ -34,8 +34,8 @@ depend on the number of threads):
 
 **From the rhs's moments** (``detect(..., moments=(M, gsum))``, the paper's "very low
 cost if the renormalization matrix is already computed"): sph_fast.scheme.rhs(...,
-moments=True) returns eq. 6's M_i and eq. 7's sum from its density-gradient pass
-(sph_fast.operators._grad_pass_m, 5 extra multiply-adds per pair), so step 1 is free
+moments=True) returns eq. 6's M_i and eq. 7's sum over the windows of its density-gradient
+pass (sph_fast.operators._moments_pass, no cell list or windows of its own), so step 1 is free
 and only step 2 runs: :func:`_classify_moments` (lambda, the normals where lambda <=
 0.75; serial, one pass over M) and :func:`_scan_candidates` (the scan region, serial,
 on cells of only the sources within reach of a candidate, :func:`_near_candidates`).

@@ -301,32 +301,17 @@ def _eq3_gradient(k, X0, X1, RH, VV, WIN, h):
     return cg * g0, cg * g1
 
 
-@njit(cache=True)
-def _grad_pass(X0, X1, RH, VV, FL, G0, G1, BAD, WIN, cell_start, origin, ncx, ncy, inv_cell,
-               h, kind, nsub):
-    """:func:`_grad_pass_m` without the free-surface moments (the signature the profiler uses)."""
-    _grad_pass_m(X0, X1, RH, VV, FL, G0, G1, BAD, WIN, cell_start, origin, ncx, ncy, inv_cell,
-                 h, kind, nsub, np.zeros(0, dtype=np.int64), np.zeros((0, 2, 2)),
-                 np.zeros((0, 2)))
-
-
 @njit(cache=True, parallel=True, fastmath=FASTMATH, error_model="numpy")
-def _grad_pass_m(X0, X1, RH, VV, FL, G0, G1, BAD, WIN, cell_start, origin, ncx, ncy, inv_cell,
-                 h, kind, nsub, order, MM, GS):
+def _grad_pass(X0, X1, RH, VV, FL, G0, G1, BAD, WIN, S, cell_start, origin, ncx, ncy,
+               inv_cell, h, kind, nsub):
     """<grad rho> of psi (eq. 5) at the fluid sources (FL[k] = 1) of the cell-sorted arrays.
 
-    When MM has rows (MM (n,2,2), GS (n,2), order[k] the original index of sorted
-    position k), also the free-surface moments of section 3 at each fluid target i =
-    order[k], over the same sources [fluid; boundary]: MM[i] = M_i of eq. 6 (un-inverted)
-    and GS[i] = sum_j grad_i W_ij V_j of eq. 7. With grad_i W_ij = -cw e r_ij
-    (e = exp(-r^2/h^2), cw = 2 nrm/h^2) and W = nrm (e - C0):
-    M_i = cw sum e V s (x) s and the eq. 7 sum = cw sum e V s (s = x_j - x_i), so kind 0
-    adds sum V s (x) s and sum V s to the MLS moments sum (e - C0) V s (x) s, sum (e - C0)
-    V s (5 multiply-adds per pair), kind 1 adds sum e V s to its eq. 6 sums (2).
-    Without rows (the rhs not asking) the loops are those without the extra sums.
-
     Also fills the x-windows WIN of each target (the integer work overlaps the
-    floating-point work of the sums).
+    floating-point work of the sums) and keeps in S (ns, 5) the moment sums that eq. 6
+    shares with the gradient, for :func:`_moments_pass`: kind 0 sum (e - C0) V s and
+    sum (e - C0) V s (x) s (xx, xy, yy), kind 1 sum e V s (x) s in S[k, 2:5]
+    (s = x_j - x_i). Always stored, whether or not the moments are wanted: the loops are
+    then one piece of code, and the derivatives bitwise the same either way.
 
     Twin of sph_ref.operators.density_gradient over [fluid; boundary], self included.
     kind 0: linear MLS (fallback eq. 3 where the h-scaled det <= DET_MLS_MIN);
@@ -341,8 +326,6 @@ def _grad_pass_m(X0, X1, RH, VV, FL, G0, G1, BAD, WIN, cell_start, origin, ncx, 
     inv_h2 = inv_h * inv_h
     cg = -2.0 * inv_h2 * nrm          # W'(r)/r = cg exp(-r^2/h^2)
     R = SUPPORT * h
-    mom = MM.shape[0] > 0
-    cw = -cg
     for k in prange(ns):
         if FL[k] == 0:
             continue
@@ -365,39 +348,10 @@ def _grad_pass_m(X0, X1, RH, VV, FL, G0, G1, BAD, WIN, cell_start, origin, ncx, 
         m00 = 0.0
         m01 = 0.0
         m11 = 0.0
-        c0x = 0.0                       # moments: sum V s (kind 0), sum e V s (kind 1)
-        c0y = 0.0
-        b00 = 0.0                       # moments: sum V s (x) s (kind 0)
-        b01 = 0.0
-        b11 = 0.0
         for rw in range(WIN.shape[1]):
             qa = np.uint64(WIN[k, rw, 0])
             qb = np.uint64(WIN[k, rw, 1])
-            if kind == 0 and mom:       # the MLS loop below plus the 5 moment sums
-                for q in range(qa, qb):
-                    sx = X0[q] - xi_
-                    sy = X1[q] - yi_
-                    r2 = sx * sx + sy * sy
-                    e = exp_neg(min(r2 * inv_h2, 10.0))
-                    v = VV[q] if r2 <= T else 0.0
-                    w = (e - C0) * v
-                    d = RH[q] - rhoi
-                    wd = w * d
-                    a00 += w
-                    a01 += w * sx
-                    a02 += w * sy
-                    a11 += w * sx * sx
-                    a12 += w * sx * sy
-                    a22 += w * sy * sy
-                    r0 += wd
-                    r1 += wd * sx
-                    r2s += wd * sy
-                    c0x += v * sx
-                    c0y += v * sy
-                    b00 += v * sx * sx
-                    b01 += v * sx * sy
-                    b11 += v * sy * sy
-            elif kind == 0:
+            if kind == 0:
                 for q in range(qa, qb):
                     sx = X0[q] - xi_           # x_j - x_i = -r_ij
                     sy = X1[q] - yi_
@@ -429,24 +383,16 @@ def _grad_pass_m(X0, X1, RH, VV, FL, G0, G1, BAD, WIN, cell_start, origin, ncx, 
                     m00 += fv * sx * sx
                     m01 += fv * sx * sy
                     m11 += fv * sy * sy
-                    if mom:
-                        c0x += fv * sx
-                        c0y += fv * sy
-        if mom:  # eq. 6 and the eq. 7 sum (see the docstring)
-            i = order[k]
-            if kind == 0:
-                MM[i, 0, 0] = cw * (a11 + C0 * b00)
-                MM[i, 0, 1] = cw * (a12 + C0 * b01)
-                MM[i, 1, 1] = cw * (a22 + C0 * b11)
-                GS[i, 0] = cw * (a01 + C0 * c0x)
-                GS[i, 1] = cw * (a02 + C0 * c0y)
-            else:
-                MM[i, 0, 0] = cw * m00
-                MM[i, 0, 1] = cw * m01
-                MM[i, 1, 1] = cw * m11
-                GS[i, 0] = cw * c0x
-                GS[i, 1] = cw * c0y
-            MM[i, 1, 0] = MM[i, 0, 1]
+        if kind == 0:
+            S[k, 0] = a01
+            S[k, 1] = a02
+            S[k, 2] = a11
+            S[k, 3] = a12
+            S[k, 4] = a22
+        else:
+            S[k, 2] = m00
+            S[k, 3] = m01
+            S[k, 4] = m11
         # grad_i W_ij = cg e r_ij = -cg e (x_j - x_i)
         g0 *= -cg
         g1 *= -cg
@@ -474,6 +420,72 @@ def _grad_pass_m(X0, X1, RH, VV, FL, G0, G1, BAD, WIN, cell_start, origin, ncx, 
             BAD[k] = 1 if bad else 0
 
 
+@njit(cache=True, parallel=True, fastmath=FASTMATH, error_model="numpy")
+def _moments_pass(X0, X1, VV, FL, WIN, S, h, kind, order, MM, GS):
+    """Section 3's free-surface moments at each fluid target i = order[k] (FL[k] = 1) of the
+    cell-sorted sources [fluid; boundary], after :func:`_grad_pass` (its windows WIN and
+    sums S): MM[i] = M_i of eq. 6 (un-inverted), GS[i] = sum_j grad_i W_ij V_j of eq. 7.
+
+    With grad_i W_ij = -cw e s (s = x_j - x_i, e = exp(-r^2/h^2), cw = 2 nrm/h^2) and
+    W = nrm (e - C0): M_i = cw sum e V s (x) s and the eq. 7 sum = cw sum e V s. Kind 0
+    adds the exponential-free sum V s (x) s, sum V s times C0 to the MLS sums
+    sum (e - C0) V s (x) s, sum (e - C0) V s (5 multiply-adds per pair); kind 1 has M's
+    sums and adds sum e V s (an exponential per pair). A pass of its own (the rhs asks for
+    moments at output steps only), not extra sums inside the gradient's loops: fused,
+    the compiler reassociated the gradient's sums differently (numba 0.68), a last-bit
+    difference in drho between runs with and without outputs.
+    """
+    ns = X0.shape[0]
+    T = cells.r2_cut(h)
+    inv_h2 = 1.0 / (h * h)
+    cw = 2.0 * inv_h2 * norm(h)
+    for k in prange(ns):
+        if FL[k] == 0:
+            continue
+        xi_ = X0[k]
+        yi_ = X1[k]
+        c0x = 0.0
+        c0y = 0.0
+        b00 = 0.0
+        b01 = 0.0
+        b11 = 0.0
+        for rw in range(WIN.shape[1]):
+            qa = np.uint64(WIN[k, rw, 0])
+            qb = np.uint64(WIN[k, rw, 1])
+            if kind == 0:
+                for q in range(qa, qb):
+                    sx = X0[q] - xi_
+                    sy = X1[q] - yi_
+                    v = VV[q] if sx * sx + sy * sy <= T else 0.0
+                    c0x += v * sx
+                    c0y += v * sy
+                    b00 += v * sx * sx
+                    b01 += v * sx * sy
+                    b11 += v * sy * sy
+            else:
+                for q in range(qa, qb):
+                    sx = X0[q] - xi_
+                    sy = X1[q] - yi_
+                    r2 = sx * sx + sy * sy
+                    fv = exp_neg(min(r2 * inv_h2, 10.0)) * (VV[q] if r2 <= T else 0.0)
+                    c0x += fv * sx
+                    c0y += fv * sy
+        i = order[k]
+        if kind == 0:
+            MM[i, 0, 0] = cw * (S[k, 2] + C0 * b00)
+            MM[i, 0, 1] = cw * (S[k, 3] + C0 * b01)
+            MM[i, 1, 1] = cw * (S[k, 4] + C0 * b11)
+            GS[i, 0] = cw * (S[k, 0] + C0 * c0x)
+            GS[i, 1] = cw * (S[k, 1] + C0 * c0y)
+        else:
+            MM[i, 0, 0] = cw * S[k, 2]
+            MM[i, 0, 1] = cw * S[k, 3]
+            MM[i, 1, 1] = cw * S[k, 4]
+            GS[i, 0] = cw * c0x
+            GS[i, 1] = cw * c0y
+        MM[i, 1, 0] = MM[i, 0, 1]
+
+
 @njit(cache=True, parallel=True)
 def _density_gradient(xs, rs, Vs, n, h, kind, nsub):
     """Density gradient at the first n sources (the fluid) over all sources, cell-sorted:
@@ -497,8 +509,9 @@ def _density_gradient(xs, rs, Vs, n, h, kind, nsub):
     G1 = np.zeros(ns)
     BAD = np.zeros(ns, dtype=np.int8)
     WIN = np.zeros((ns, 2 * nsub + 1, 2), dtype=np.int64)
-    _grad_pass(X0, X1, RH, VV, FL, G0, G1, BAD, WIN, cell_start, origin, ncx, ncy, inv_cell, h,
-               kind, nsub)
+    S = np.empty((ns, 5))
+    _grad_pass(X0, X1, RH, VV, FL, G0, G1, BAD, WIN, S, cell_start, origin, ncx, ncy, inv_cell,
+               h, kind, nsub)
     g = np.empty((n, 2))
     bad = np.empty(n, dtype=np.bool_)
     for k in prange(ns):

@@ -40,7 +40,7 @@ from sph_ref.scheme import GUARD, Physics, eos  # noqa: F401  (Physics re-export
 
 from . import cells
 from .kernel import FASTMATH, exp_neg, norm
-from .operators import NSUB, _grad_pass_m, _windows, grad_kind_code
+from .operators import NSUB, _grad_pass, _moments_pass, _windows, grad_kind_code
 
 
 @njit(cache=True, parallel=True, fastmath=FASTMATH, error_model="numpy")
@@ -130,10 +130,12 @@ def _main_pass(X0, X1, U0, U1, RH, P, VV, G0, G1, DM, PLO, FL, order, WIN, n, h,
 @njit(cache=True)
 def _alloc(ns, nsub, windows, nm):
     """The work arrays of _rhs_core, allocated outside its parallel region (in a
-    parallel function every np.zeros becomes a parallel region of its own); the last
-    two: the free-surface moments (nm rows: n when asked for, else 0)."""
+    parallel function every np.zeros becomes a parallel region of its own); the first:
+    the gradient pass's moment sums, the last two: the free-surface moments (nm rows: n
+    when asked for, else 0)."""
     WIN = np.zeros((ns if windows else 0, 2 * nsub + 1, 2), dtype=np.int64)
-    return (np.empty(ns), np.empty(ns), np.empty(ns), np.empty(ns), np.empty(ns), np.empty(ns),
+    S = np.empty((ns if windows else 0, 5))
+    return (S, np.empty(ns), np.empty(ns), np.empty(ns), np.empty(ns), np.empty(ns), np.empty(ns),
             np.empty(ns), np.zeros(ns), np.zeros(ns), np.empty(ns), np.empty(ns),
             np.empty(ns, dtype=np.int8), np.zeros(ns, dtype=np.int8), WIN,
             np.empty((nm, 2, 2)), np.empty((nm, 2)))
@@ -145,8 +147,8 @@ def _rhs_core(xs, us, rs, ps, Vs, gb, n, h, c0, rho0, alpha, xi, chi, eps, L, fx
     """Eq. 5 for the n fluid targets (the first n of the sources xs...; the rest boundary).
 
     gb (Ns-n, 2): mirrored boundary density gradients (used when xi != 0).
-    moments (with xi != 0): the density-gradient pass also returns eq. 6's M_i and the
-    eq. 7 sum (sph_fast.operators._grad_pass_m).
+    moments (with xi != 0): also eq. 6's M_i and the
+    eq. 7 sum (sph_fast.operators._moments_pass, from the gradient pass's windows and sums).
     Returns (drho (n,), du (n,2), dx (n,2), number of density-gradient fallbacks,
     M (n,2,2), eq. 7 sum (n,2)), the last two with 0 rows unless computed.
     """
@@ -154,7 +156,7 @@ def _rhs_core(xs, us, rs, ps, Vs, gb, n, h, c0, rho0, alpha, xi, chi, eps, L, fx
     order, cell_start, origin, ncx, ncy, inv_cell = cells.build_sub(xs, h, nsub)
     cells.sort_cells_by_x(order, cell_start, xs)  # rows sorted by x: see cells.x_window
     # sources in cell order, one array per component (k: sorted position)
-    X0, X1, U0, U1, RH, P, VV, G0, G1, DM, PLO, FL, BAD, WIN, MM, GS = _alloc(
+    S, X0, X1, U0, U1, RH, P, VV, G0, G1, DM, PLO, FL, BAD, WIN, MM, GS = _alloc(
         ns, nsub, xi != 0.0, n if (moments and xi != 0.0) else 0)
     for k in prange(ns):
         j = order[k]
@@ -173,8 +175,10 @@ def _rhs_core(xs, us, rs, ps, Vs, gb, n, h, c0, rho0, alpha, xi, chi, eps, L, fx
             G0[k] = gb[j - n, 0]
             G1[k] = gb[j - n, 1]
     if xi != 0.0:  # the gradient pass also fills the x-windows
-        _grad_pass_m(X0, X1, RH, VV, FL, G0, G1, BAD, WIN, cell_start, origin, ncx, ncy,
-                     inv_cell, h, kind, nsub, order, MM, GS)
+        _grad_pass(X0, X1, RH, VV, FL, G0, G1, BAD, WIN, S, cell_start, origin, ncx, ncy,
+                   inv_cell, h, kind, nsub)
+        if MM.shape[0] > 0:
+            _moments_pass(X0, X1, VV, FL, WIN, S, h, kind, order, MM, GS)
     else:
         WIN = _windows(X0, X1, FL, cell_start, origin, ncx, ncy, inv_cell, h, nsub)
     drho, du, dx = _main_pass(X0, X1, U0, U1, RH, P, VV, G0, G1, DM, PLO, FL, order, WIN, n, h, c0,
