@@ -10,7 +10,7 @@ DEMO_HDX   ?= 33.5
 DEMO_TEND  ?= 2.5542
 DEMO_OUT   ?= results/demo
 
-.PHONY: demo test book bench clean
+.PHONY: demo test test-random book bench clean
 
 $(STAMP): pyproject.toml
 	$(PY) -m venv $(VENV)
@@ -24,6 +24,12 @@ demo: $(STAMP)
 
 test: $(STAMP)
 	$(BIN)/python -m pytest -q
+
+# the property tests with fresh random examples (tests/conftest.py's "dev" profile, 200
+# per test) instead of CI's fixed, derandomized 25; about 4 min on 2 cores. Commit what it
+# finds as an @example of the test.
+test-random: $(STAMP)
+	HYPOTHESIS_PROFILE=dev $(BIN)/python -m pytest -q -p no:cacheprovider $(shell grep -l "@given" tests/*.py)
 
 # every chapter executed and rendered to book/_build/html (index.html); full mode by default.
 # Fast mode (small runs, a few minutes): make book BOOK_FLAGS=
