@@ -254,6 +254,37 @@ def test_unity_on_the_tank_lattice():
     assert deep.sum() > 0.7 * len(x)
 
 
+def test_unity_at_the_obstacle_corners():
+    """DESIGN section 3's "within about 1 % of 1 everywhere along the wall, corners
+    included" at the obstacle of the paper's case, on a fluid lattice that conforms to its
+    walls: at H/dx = 67 the top (y = H), the rear face (x = 7H) and the floor are lattice
+    lines, so the cell-centred lattice fills the fluid exactly and sum_j W_ij V_j over fluid
+    and boundary must be 1 at every fluid particle within 3h of them, at the convex rear
+    corner (7H, H) and the concave one (7H, 0) included (measured: largest 0.79 % at the
+    convex corner, 95 % of the points within 2e-5).
+
+    The 45-degree face, the knife edge, the toe and the fillet conform to no lattice (a
+    cell-centred lattice puts particles at every distance from them, the fluid sum alone is
+    off by up to ~14 %): there the boundary's part is tested against the exact solid
+    integral (test_coverage_by_wall_type, test_coverage_any_corner)."""
+    hdx = 67
+    ds = H / hdx
+    h = 1.33 * ds
+    b = bd.build([DAM], ds)
+    g = (np.arange(int(10 * hdx)) + 0.5) * ds
+    X, Y = np.meshgrid(g[(g > 4.5) & (g < 8.5)], g[g < 2.0])
+    lat = np.column_stack([X.ravel(), Y.ravel()])
+    lat = lat[DAM.signed_distance(lat) < 0]
+    dist = -DAM.signed_distance(lat)
+    to_face = np.abs(lat[:, 0] + lat[:, 1] - 6 * H) / np.sqrt(2)
+    q = lat[(dist < 3 * h) & (lat[:, 0] > 5.5) & (lat[:, 0] < 8.0) & (to_face > 4 * h)]
+    assert len(q) > 800 and (q[:, 0] > 7).any() and (q[:, 1] > H).any()
+    near = lambda c: np.hypot(*(q - c).T) < 2 * h
+    assert near([7 * H, H]).sum() > 10 and near([7 * H, 0.0]).sum() >= 5   # 3/4, 1/4 of a disc
+    s = sum_W(q, np.vstack([lat, b.x]), np.concatenate([np.full(len(lat), ds * ds), b.V]), h)
+    assert np.abs(s - 1).max() < 0.01, np.abs(s - 1).max()
+
+
 def _corner_profile(phi_deg, rot, ds):
     phi, r = np.radians(phi_deg), np.radians(rot)
     t1 = np.array([np.cos(r), np.sin(r)])
