@@ -451,10 +451,16 @@ savefig(fig, "08_fig8_probes")
 #   $t\sqrt{g/H}\in[4, 8]$); their running means over 0.2 converge: the mean difference
 #   between successive resolutions falls from 0.84 to 0.16 $\rho_0gH$ over $[2, 4]$ and from
 #   0.24 to 0.065 over $[4, 8]$ (3.6-5x per doubling), and the mean of $P_1$ over $[2, 4]$ is
-#   2.32 / 1.465 / 1.461 $\rho_0gH$. $H/dx = 134$ (about 130 000 fluid particles, ~30 000
-#   steps: 4-5 hours on two quiet cores) has not been run; paper_runs.py makes it, resumable,
-#   and this chapter shows it when present. In fast mode the resolutions are far too coarse
-#   to judge.
+#   2.32 / 1.465 / 1.461 $\rho_0gH$. $H/dx = 134$ (129 444 fluid particles) has been run to
+#   $t\sqrt{g/H} = 3.5$ only (13 268 steps, 2026-12-12, about 2.5 h on two threads of the
+#   EPYC machine at 1.6-1.7 steps/s): the step falls from 2 900 to 4 750 steps per unit of
+#   $t\sqrt{g/H}$ as the jet up the face forms, its tip reaching $0.65c_0$ at
+#   $t\sqrt{g/H} = 2.02$ (0.24 / 0.30 / 0.48 $c_0$ at 16.75 / 33.5 / 67: a thin jet whose
+#   speed grows with resolution), the density stayed below $1.07\rho_0$. The whole run
+#   needs about 34 000 steps, 5.5-6 h on two quiet cores, which no working session of the
+#   project had (its results are not kept between sessions); paper_runs.py makes it,
+#   resumable, and this chapter shows it when present. In fast mode the resolutions are far
+#   too coarse to judge.
 # * Cost: $H/dx = 67$ is 32 361 fluid and 10 491 boundary particles, 14 981 steps (the step
 #   falls with the jet's speed, $dt = h/(c_0 + |u|_{max})$); the segment from
 #   $t\sqrt{g/H} = 2.02$ to 8 took 2 068 s on two threads (5.7 steps/s), so about 45 min for

@@ -495,7 +495,7 @@ if (P["T"] > 20).any():
 #
 # | | default mirroring | `mirror_ambient = true` |
 # |---|---|---|
-# | max $\lvert u\rvert/\sqrt{gH}$ after $t\sqrt{g/H} = 20$ | 0.013 (one burst; median over the snapshots 0.0009) | 0.013 |
+# | max $\lvert u\rvert/\sqrt{gH}$ after $t\sqrt{g/H} = 20$ | 0.013 (one burst; median over the snapshots 0.0009; 0.011 in the build of 2026-12-17, another CPU and numba) | 0.013 (0.011) |
 # | largest / median displacement at the end | 3.9 / 0.92 $\Delta x$ | 1.0 / 0.53 $\Delta x$ |
 # | P1 $/\rho_0gH - 1$, mean over $t\sqrt{g/H}$ = 20-500 / 1000-1500 / 2000-2212 | +1.1 / +0.5 / $-1.5$ % | +1.0 / $-2.8$ / $-7.6$ % |
 #
