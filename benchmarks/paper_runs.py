@@ -45,7 +45,7 @@ RUNS = {
 
 
 def run_one(name: str, threads=None) -> dict:
-    from sph_ref import run, scene
+    from sph2d import run, scene
 
     sc_name, hdx, ov = RUNS[name]
     sc = scene.load(sc_name, H_dx=hdx, overrides=ov)
@@ -79,7 +79,7 @@ def status(names) -> list[str]:
         elif ck.exists():
             with np.load(ck) as z:
                 t, step = float(z["t"]), int(z["step"])
-            from sph_ref import scene
+            from sph2d import scene
             sc = scene.load(RUNS[name][0], H_dx=RUNS[name][1], overrides=RUNS[name][2])
             t_end = sc.t_end
             extra = f", last stop: {info['status']} ({info.get('reason', '')})" if info else ""
@@ -91,7 +91,7 @@ def status(names) -> list[str]:
 
 
 def main(argv=None) -> int:
-    from sph_ref.cli import _terminate
+    from sph2d.cli import _terminate
     signal.signal(signal.SIGTERM, _terminate)   # killed: run.json says "interrupted", resumable
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--only", nargs="*", default=None, choices=sorted(RUNS))
@@ -106,7 +106,7 @@ def main(argv=None) -> int:
     if a.status:
         print("\n".join(status(a.only or RUNS)))
         return 0
-    from sph_ref import run
+    from sph2d import run
     for name in a.only or RUNS:
         try:
             run_one(name, a.threads)

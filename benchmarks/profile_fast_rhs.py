@@ -25,7 +25,8 @@ import time
 import numba
 import numpy as np
 
-from sph_fast import bench, cells, operators, scheme
+from sph_fast import cells, operators, scheme
+from sph2d import bench
 from sph_fast.operators import NSUB
 
 

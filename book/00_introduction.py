@@ -48,7 +48,8 @@ import numpy as np
 import matplotlib.pyplot as plt
 
 from _common import FAST, lattice, savefig, table
-from sph_ref import kernel, neighbors, operators, scene
+from sph_ref import kernel, neighbors, operators
+from sph2d import scene
 
 dx = 1.0
 h = 1.33 * dx
@@ -121,7 +122,7 @@ print(f"interior points: {inner.sum()}, |sum W V - 1| max = {np.abs(fi - 1).max(
 # * **`sph_fast`** — numba twins of the hot functions with the same signatures and the
 #   same numbers to round-off (chapter 07). A run picks a backend by name, `"ref"` or
 #   `"fast"`; everything else (driver, scenes, IO, CLI) is shared.
-# * **The driver** `sph_ref.run.simulate(scene, backend=..., t_end=..., out=...)` assembles
+# * **The driver** `sph2d.run.simulate(scene, backend=..., t_end=..., out=...)` assembles
 #   only the stages a scene needs (no boundary stage without bodies, no density-gradient
 #   pass when $\xi = 0$, free-surface detection only when asked) and returns a `Result`.
 # * **Scenes** are TOML files, loaded by name with a resolution `H_dx`; the built-in ones:

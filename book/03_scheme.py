@@ -54,7 +54,8 @@ import numpy as np
 import matplotlib.pyplot as plt
 
 from _common import FAST, lattice, pick, savefig, table
-from sph_ref import kernel, scene, scheme
+from sph_ref import kernel, scheme
+from sph2d import scene
 from sph_ref.integrate import rk4_step, time_step
 from sph_ref.state import Fluid
 

@@ -38,7 +38,8 @@ import matplotlib.pyplot as plt
 from scipy.integrate import solve_ivp
 
 from _common import FAST, pick, savefig, table
-from sph_ref import integrate, kernel, operators, run, scene, scheme
+from sph_ref import integrate, kernel, operators, scheme
+from sph2d import run, scene
 
 # Fast mode runs on small shared CI machines, where numba's parallel loops slow down
 # badly when the cores are oversubscribed: one thread there, numba's default otherwise.
@@ -105,7 +106,7 @@ assert abs(w133 - np.sqrt(2) * np.exp(-0.5)) < 0.01     # the lattice sum is clo
 # not exactly at equilibrium — the free surface relaxes, so the particles move gently
 # ($|\mathbf u|\sim 10^{-4}c_0$) — which provides the small perturbations an instability
 # needs to grow from. Each run goes up to a fixed number of steps, or until
-# `sph_ref.run.simulate` raises `sph_ref.run.Unstable` (NaN, a density outside
+# `sph2d.run.simulate` raises `sph2d.run.Unstable` (NaN, a density outside
 # $[0.5, 1.5]\rho_0$ by default, `[time] rho_min, rho_max`, or a particle leaving the domain).
 
 # %%

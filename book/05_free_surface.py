@@ -49,7 +49,8 @@ import matplotlib.pyplot as plt
 from _common import FAST, lattice, pick, savefig, table
 import sph_fast.free_surface as ffs
 from sph_ref import free_surface as fs
-from sph_ref import kernel, operators, run, scene
+from sph_ref import kernel, operators
+from sph2d import run, scene
 
 dx = 1.0
 h = 1.33 * dx
@@ -222,7 +223,7 @@ print(table(rows, ["shape", "N", "candidates", "flagged", "deepest flagged (dx)"
 # The `elliptic-drop` scene (DESIGN §5): a disc with $\mathbf u = (-A_0x, A_0y)$ stretches
 # into an ellipse whose semi-axes follow $\dot a = -aA$, $b = R^2/a$,
 # $\dot A = A^2(a^4-R^4)/(a^4+R^4)$. We run it with the real driver
-# (`sph_ref.run.simulate`, `sph_fast` backend) and detect the surface on the final state;
+# (`sph2d.run.simulate`, `sph_fast` backend) and detect the surface on the final state;
 # the distance of the flagged particles to the analytic ellipse measures the detection
 # against a moving, curved surface.
 

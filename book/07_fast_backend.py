@@ -26,7 +26,8 @@ import numba
 import numpy as np
 
 from _common import FAST, lattice, pick, savefig, table
-from sph_fast import bench, cells
+from sph_fast import cells
+from sph2d import bench
 from sph_fast import operators as fops
 from sph_fast import scheme as fscheme
 from sph_ref import operators as rops

@@ -18,7 +18,7 @@
 # meeting the floor), an acute fluid wedge of 45° (the toe of the undercut), and a curved
 # wall joined smoothly to straight ones.
 #
-# The scene is `sph_ref/scenes/dam-break-obstacle.toml` (commented; lengths in units of
+# The scene is `sph2d/scenes/dam-break-obstacle.toml` (commented; lengths in units of
 # the obstacle height $H$). This chapter
 #
 # 1. draws the geometry with its boundary particles and the nine probes,
@@ -39,7 +39,7 @@ import matplotlib.pyplot as plt
 import numpy as np
 
 from _common import FAST, FIGURES, ROOT, pick, savefig, table
-from sph_ref import analysis, figures, io, run, scene
+from sph2d import analysis, figures, output, run, scene
 
 PAPER = ROOT / "results" / "paper"
 WORK = ROOT / "book" / "_build" / "runs"
@@ -76,7 +76,7 @@ def load(d):
     """(scene, run.json, probes dict, snapshot files) of a run folder."""
     info = json.loads((Path(d) / "run.json").read_text())
     sc = scene.load(Path(d) / "scene.toml")
-    pr = io.read_probes_csv(Path(d) / "probes.csv") if (Path(d) / "probes.csv").exists() else {}
+    pr = output.read_probes_csv(Path(d) / "probes.csv") if (Path(d) / "probes.csv").exists() else {}
     return sc, info, pr, figures.snapshot_files(d)
 
 
@@ -116,7 +116,7 @@ savefig(fig, "08_geometry")
 # **Martin & Moyce (1952).** A column $a$ wide and $2a$ high collapses on a dry floor. The
 # surge front $Z = x/a$ against $T = t\sqrt{2g/a}$ is the classical check of the early
 # dynamics (data: `../shared/data/MM1952_n2_2_a2.25in_front_Table2.csv`). The front is the
-# largest $x$ of the fluid particles plus $dx/2$ (`sph_ref.analysis.surge_front`).
+# largest $x$ of the fluid particles plus $dx/2$ (`sph2d.analysis.surge_front`).
 
 # %%
 res_mm = pick([8, 15], [20, 40, 80])
@@ -266,7 +266,7 @@ print(table(rows, ["H/dx", "sound speed", "fluid", "boundary", "steps", "t sqrt(
 # $0.956$-$1.046\rho_0$, i.e. isolated droplets at pressures down to $-35\rho_0 gH$ that
 # nothing can relax (no neighbours, no δ-diffusion). At the wall the mirrored pressure is
 # their own ($p_b \approx p_i < 0$, a Shepard fit) and the wall sucks them in. Two
-# mechanisms, two driver stages (`sph_ref/run.py`, both on by default, both off gives the
+# mechanisms, two driver stages (`sph2d/run.py`, both on by default, both off gives the
 # paper's scheme; `tests/test_wall_contact.py` shows each on one particle):
 #
 # * **`splash`** (`physics.splash_reset`): after each step, a particle in tension whose

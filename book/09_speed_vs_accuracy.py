@@ -11,7 +11,7 @@
 # # 09 · Speed against accuracy: `sph study`, and only the stages a scene needs
 #
 # Users trade speed for accuracy. This chapter measures that trade with the `sph study`
-# command (`sph_ref.study`): it takes a scene, varies one parameter at a time about the
+# command (`sph2d.study`): it takes a scene, varies one parameter at a time about the
 # scene's base point, runs every value on the fast backend and records
 #
 # * the **cost**: wall time of the run's compute stages (the `stages` of `run.json`
@@ -52,7 +52,7 @@ import numpy as np
 import matplotlib.pyplot as plt
 
 from _common import BOOK, FAST, pick, savefig, table
-from sph_ref import run, scene, study
+from sph2d import run, scene, study
 
 OUT = BOOK / "_build" / pick("study-fast", "study")   # fast (tests) and full runs never share a folder
 shutil.rmtree(OUT, ignore_errors=True)   # fresh timings on every build of the book
@@ -286,7 +286,7 @@ assert [r["key"] for r in again] == [r["key"] for r in drop]
 # %% [markdown]
 # ## Model only what a scene requires: the stages and their time
 #
-# The driver (`sph_ref.run.simulate`) assembles only the stages a scene needs and
+# The driver (`sph2d.run.simulate`) assembles only the stages a scene needs and
 # `run.json` lists the seconds spent in each stage that ran, and only those:
 # `boundary` (mirroring onto the boundary particles) only with `[[bodies]]`, `probes` only
 # with `[[probes]]`, `free_surface` only with `[output] free_surface = true`, the

@@ -18,10 +18,10 @@
 # limit, a particle pushed through a wall, float32 storage far from the origin, and a long
 # still-water run.
 #
-# The driver's checks after every step (`sph_ref.run.simulate`): NaN or infinity in
+# The driver's checks after every step (`sph2d.run.simulate`): NaN or infinity in
 # $(x, u, \rho)$; density outside `[time] rho_min, rho_max` ($0.5$-$1.5\,\rho_0$ by
 # default); a particle outside `[domain]`; a particle inside a body. Any of them raises
-# `sph_ref.run.Unstable` naming the step, the time and the reason, writes `run.json` with
+# `sph2d.run.Unstable` naming the step, the time and the reason, writes `run.json` with
 # `status = "unstable"`, keeps the last good checkpoint, and `sph run` exits with status 3.
 
 # %%
@@ -36,7 +36,7 @@ import matplotlib.pyplot as plt
 
 from _common import BOOK, FAST, pick, savefig, table
 from sph_fast import scheme as fast_scheme
-from sph_ref import analysis, io, run, scene, study
+from sph2d import analysis, output, run, scene, study
 from sph_ref import scheme as ref_scheme
 from sph_ref.kernel import SUPPORT
 
@@ -302,9 +302,9 @@ def resume_with(sc, edit, steps, name):
     d = OUT / name
     shutil.rmtree(d, ignore_errors=True)
     run.simulate(sc, backend="fast", max_steps=0, out=d, threads=1)
-    ck = dict(io.load_checkpoint(d))
+    ck = dict(output.load_checkpoint(d))
     edit(ck)
-    io.save_checkpoint(d, **ck)
+    output.save_checkpoint(d, **ck)
     return run.simulate(sc, backend="fast", max_steps=steps, resume=d, threads=1)
 
 
@@ -408,7 +408,7 @@ N_STEPS = pick(1500, 100_000)
 DMAX_BOUND = pick(1.0, 6.0)   # measured 0.30 / 3.9 dx (fast / full, default mirroring)
 VARIANTS = {"default mirroring": False, "mirror_ambient": True}
 t_ref = scene.load("hydrostatic").t_ref
-CLI = "import sys; from sph_ref.cli import main; sys.exit(main(sys.argv[1:]))"
+CLI = "import sys; from sph2d.cli import main; sys.exit(main(sys.argv[1:]))"
 procs = {}
 for name, amb in VARIANTS.items():
     d = OUT / f"still-water-ambient-{str(amb).lower()}"
@@ -439,7 +439,7 @@ for name, (d, pr_) in procs.items():
             DMAX.append(disp.max())
             DMED.append(np.median(disp))
             RHO.append(np.abs(z["rho"] / 1000 - 1).max())
-    probes = io.read_probes_csv(d / "probes.csv")
+    probes = output.read_probes_csv(d / "probes.csv")
     long_runs[name] = dict(info=info, T=np.array(T), U=np.array(U), DMAX=np.array(DMAX),
                            DMED=np.array(DMED), RHO=np.array(RHO), tp=np.asarray(probes["t_nd"]),
                            p1=np.asarray(probes["P1"]) / (1000.0 * 9.81 * sc.H) - 1.0)

@@ -29,7 +29,7 @@ FIGURES = BOOK / "_build" / ("figures-fast" if FAST else "figures")
 if str(ROOT) not in sys.path:  # chapters run from anywhere import the project
     sys.path.insert(0, str(ROOT))
 
-from sph_ref.scene import lattice  # noqa: F401  (the cell-centred lattice of the scene fills)
+from sph2d.scene import lattice  # noqa: F401  (the cell-centred lattice of the scene fills)
 
 
 def pick(fast, full):
@@ -82,6 +82,6 @@ def table(rows, header) -> str:
 
 if in_notebook():
     # start the inline backend now (its figure formatter is set up on the first pyplot
-    # figure): a later matplotlib.use("Agg"), as in sph_ref.figures, would hide every figure
+    # figure): a later matplotlib.use("Agg"), as in sph2d.figures, would hide every figure
     import matplotlib.pyplot as _plt
     _plt.close(_plt.figure())

@@ -1,7 +1,7 @@
 """sph_fast: numba twins of sph_ref's hot functions (same signatures, same numbers).
 
 Modules (``kernel``, ``operators``, ``scheme``, ``free_surface`` and ``boundary``
-mirror the sph_ref modules of the same names; ``cells`` and ``bench`` are its own):
+mirror the sph_ref modules of the same names; ``cells`` is its own):
 
 * ``cells``        cell-linked list by counting sort (3h cells; finer cells and
                    x-windows for the hot loops) and the neighbour-visit pattern
@@ -11,9 +11,18 @@ mirror the sph_ref modules of the same names; ``cells`` and ``bench`` are its ow
 * ``scheme``       rhs: the full eq. 4-5 right-hand side, one fused pass
 * ``free_surface`` detect (eq. 6-7 and the scan region)
 * ``boundary``     mirror, probe (DESIGN.md section 3)
-* ``bench``        ``sph bench``
 
 The particle loops are numba ``prange`` gathers (each particle accumulates only into
 itself; the few serial loops say so), float64, ``cache=True``: results do not depend
 on the thread count.
 """
+import importlib
+
+__all__ = ["boundary", "cells", "free_surface", "kernel", "operators", "scheme"]
+
+
+def __getattr__(name):
+    # submodules on first use (each loads its compiled functions from numba's cache)
+    if name in __all__:
+        return importlib.import_module(f"{__name__}.{name}")
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

@@ -40,7 +40,7 @@ and only step 2 runs: :func:`_classify_moments` (lambda, the normals where lambd
 0.75; serial, one pass over M) and :func:`_scan_candidates` (the scan region, serial,
 on cells of only the sources within reach of a candidate, :func:`_near_candidates`).
 Same result as without moments (flags identical, lambda and normals to round-off).
-The driver (sph_ref.run) uses it at output times: the k1 rhs of the next step is the
+The driver (sph2d.run) uses it at output times: the k1 rhs of the next step is the
 rhs at the output state.
 
 Agreement with sph_ref: sums run in cell order (re-associated by the vector loop)

@@ -117,7 +117,7 @@ def F_clump(r, h: float):
 
 
 def splash_reset(rho, lam, rho0: float, lam_splash: float = 0.2):
-    """Splash particles carry no tension (a driver stage, not in the paper; sph_ref.run).
+    """Splash particles carry no tension (a driver stage, not in the paper; sph2d.run).
 
     A particle whose eq. 6 matrix over FLUID neighbours has min eigenvalue lam <= 0.2
     (DESIGN.md section 3's class "splashes, isolated particles" of eq. 6, here without the

@@ -3,7 +3,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from sph_ref.scene import lattice  # noqa: F401  (the shared lattice of tests and book)
+from sph2d.scene import lattice  # noqa: F401  (the shared lattice of tests and book)
 
 
 def random_fields(n: int, seed: int = 0, rho0: float = 1000.0, drho: float = 10.0, du: float = 1.0):

@@ -1,9 +1,9 @@
-"""sph_ref.analysis helpers that the book's convergence statements rest on."""
+"""sph2d.analysis helpers that the book's convergence statements rest on."""
 import numpy as np
 import pytest
 from hypothesis import given, strategies as st
 
-from sph_ref import analysis
+from sph2d import analysis
 
 
 @given(st.floats(-3.0, 3.0), st.integers(50, 400), st.integers(50, 400))

@@ -9,7 +9,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from sph_ref import analysis, run, scene
+from sph2d import analysis, run, scene
 
 
 @pytest.fixture(scope="module")

@@ -5,11 +5,11 @@ import sys
 
 import numpy as np
 
-from sph_ref import cli, io
+from sph2d import cli, output
 
 
 def _sph(*args):
-    return subprocess.run([sys.executable, "-m", "sph_ref.cli", *args], capture_output=True, text=True)
+    return subprocess.run([sys.executable, "-m", "sph2d.cli", *args], capture_output=True, text=True)
 
 
 def test_list_shows_scenes():

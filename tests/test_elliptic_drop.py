@@ -16,8 +16,8 @@ target on a is not met (see the issue 2 closing note).
 import numpy as np
 import pytest
 
-from sph_ref import run, scene
-from sph_ref.analysis import elliptic_ode, semi_axes
+from sph2d import run, scene
+from sph2d.analysis import elliptic_ode, semi_axes
 
 R, A0, T = 1.0, 100.0, 0.008
 

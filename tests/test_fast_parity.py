@@ -370,7 +370,7 @@ def test_scene_few_steps_same_state_on_both_backends():
     step is 4 rhs evaluations whose parity is tested above to 1e-10; 3 steps add
     dt-weighted errors that stay far below 1e-10 of these scales.
     """
-    from sph_ref import run, scene
+    from sph2d import run, scene
 
     sc = scene.load("dam-break", H_dx=10, overrides={"output.figures": False, "output.vtu": False})
     a = run.simulate(sc, backend="ref", max_steps=3)
@@ -383,10 +383,10 @@ def test_scene_few_steps_same_state_on_both_backends():
 
 
 def test_bench_writes_table_and_json(tmp_path):
-    """`sph bench` (sph_fast.bench.main) on a tiny size: both files, both backends, sane numbers."""
+    """`sph bench` (sph2d.bench.main) on a tiny size: both files, both backends, sane numbers."""
     import json
 
-    from sph_fast import bench
+    from sph2d import bench
 
     assert bench.main(["--sizes", "300", "--threads", "1", "--repeats", "1", "--no-compile",
                        "--free-surface", "2000", "--out", str(tmp_path)]) == 0

@@ -243,11 +243,11 @@ def test_detect_moments_isolated_and_splash():
 
 
 def test_driver_detects_from_k1_moments_and_resumes_bitwise(tmp_path, monkeypatch):
-    """sph_ref.run with [output] free_surface on the fast backend: every output but the
+    """sph2d.run with [output] free_surface on the fast backend: every output but the
     last is detected from the moments of the next step's k1 (the rhs at the output state);
     the snapshots' flags equal a plain detection of the snapshot state (normals to 1e-10);
     an interrupted and resumed run is bitwise the uninterrupted one (same snapshots)."""
-    from sph_ref import run, scene
+    from sph2d import run, scene
 
     calls = []
     real = ffs.detect

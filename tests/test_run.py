@@ -5,7 +5,7 @@ import json
 import numpy as np
 import pytest
 
-from sph_ref import cli, io, run, scene
+from sph2d import cli, output, run, scene
 
 
 def _drop(**ov):
@@ -45,7 +45,7 @@ def test_instability_exit_3_keeps_checkpoint(tmp_path, capsys):
     assert "unstable at step" in err and "t =" in err and "checkpoint" in err
     info = json.loads((out / "run.json").read_text())
     assert info["status"] == "unstable" and info["reason"]
-    ck = io.load_checkpoint(out)
+    ck = output.load_checkpoint(out)
     assert np.isfinite(ck["x"]).all() and np.isfinite(ck["rho"]).all()
     # the kept checkpoint is the last output before the failure, not the t = 0 one
     # (measured: 7 outputs, the blow-up at step 24, t = 7.3 ms, the checkpoint at 7 ms)
@@ -91,7 +91,7 @@ def test_cli_resume_keeps_the_runs_scene_and_wall_time(tmp_path, capsys):
     assert cli.main(["run", "elliptic-drop", "--H-dx", "10", "--resume", str(out), "--quiet"]) == 2
     assert "H/dx = 8" in capsys.readouterr().err
     (tmp_path / "bad").mkdir()
-    (tmp_path / "bad" / io.CHECKPOINT).write_bytes(b"not an npz")
+    (tmp_path / "bad" / output.CHECKPOINT).write_bytes(b"not an npz")
     assert cli.main(["run", "elliptic-drop", "--resume", str(tmp_path / "bad"), "--quiet"]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "not a readable checkpoint" in err[0]
@@ -107,7 +107,7 @@ def test_probes_csv_and_particle_counts(tmp_path):
     run.simulate(sc, backend="fast", max_steps=4, out=out, threads=1)
     header = (out / "probes.csv").read_text().splitlines()[0].split(",")
     assert header == ["t", "t_nd", "P1", "P1_nd"]
-    pr = io.read_probes_csv(out / "probes.csv")
+    pr = output.read_probes_csv(out / "probes.csv")
     assert len(pr["t"]) >= 2 and pr["t"][0] == 0.0
     g, H, rho0 = sc.g, sc.H, sc.data["physics"]["rho0"]
     assert np.allclose(pr["t_nd"], pr["t"] * np.sqrt(g / H), rtol=1e-9)
@@ -143,7 +143,7 @@ def test_interrupt_keeps_outputs_and_resumes(tmp_path, monkeypatch, capsys):
     assert code == 130 and "interrupted after step 8" in err[-1] and "--resume" in err[-1]
     info = json.loads((out / "run.json").read_text())
     assert info["status"] == "interrupted" and info["steps"] == 8
-    ck = io.load_checkpoint(out)
+    ck = output.load_checkpoint(out)
     assert 0 < int(ck["step"]) <= 8 and float(ck["t"]) == pytest.approx(0.0008)
     monkeypatch.setattr(run, "rk4_step", step)
     res = run.simulate(sc, backend="fast", t_end=0.0016, resume=out)
@@ -158,13 +158,13 @@ def test_sigterm_ends_a_cli_run_like_ctrl_c(tmp_path):
     import sys
     import time
     out = tmp_path / "o"
-    pr = subprocess.Popen([sys.executable, "-m", "sph_ref.cli", "run", "elliptic-drop", "--H-dx", "8",
+    pr = subprocess.Popen([sys.executable, "-m", "sph2d.cli", "run", "elliptic-drop", "--H-dx", "8",
                            "--backend", "ref", "--out", str(out), "--t-end", "100", "--quiet",
                            "--set", "output.every=0.0004", "--set", "output.vtu=false",
                            "--set", "output.figures=false"], stderr=subprocess.PIPE, text=True)
     for _ in range(600):                      # wait for the first checkpoint (0.0004 s)
         time.sleep(0.1)
-        if (out / io.CHECKPOINT).exists() and len(list(out.glob("snap_*.npz"))) >= 2:
+        if (out / output.CHECKPOINT).exists() and len(list(out.glob("snap_*.npz"))) >= 2:
             break
     pr.send_signal(signal.SIGTERM)
     _, err = pr.communicate(timeout=60)

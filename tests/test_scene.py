@@ -1,7 +1,7 @@
 """Scene loading and validation: one clear line naming file, key and allowed range."""
 import pytest
 
-from sph_ref import scene
+from sph2d import scene
 
 
 def _write(tmp_path, text):

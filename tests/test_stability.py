@@ -15,7 +15,7 @@ from hypothesis import example, given
 from hypothesis import strategies as st
 
 from sph_fast import scheme as fast_scheme
-from sph_ref import analysis, cli, io, run, scene, study
+from sph2d import analysis, cli, output, run, scene, study
 from sph_ref import scheme as ref_scheme
 from sph_ref.kernel import SUPPORT
 
@@ -257,9 +257,9 @@ def _resume_with(tmp_path, sc, edit, steps=1):
     """Write the t = 0 checkpoint of sc, apply ``edit(ck)`` to its arrays, resume ``steps``."""
     d = tmp_path / "ck"
     run.simulate(sc, backend="fast", max_steps=0, out=d, threads=1)
-    ck = dict(io.load_checkpoint(d))
+    ck = dict(output.load_checkpoint(d))
     edit(ck)
-    io.save_checkpoint(d, **ck)
+    output.save_checkpoint(d, **ck)
     return run.simulate(sc, backend="fast", max_steps=steps, resume=d, threads=1)
 
 
@@ -311,7 +311,7 @@ def test_float32_storage_and_large_coordinate_offsets():
     # the drop at the origin and moved to (1e5, 1e5) m = 1e5 R.
     # float64: translation invariant to its rounding at 1e5 m (measured 1.6e-11; ulp(1e5 m) =
     # 1.5e-11 m, rounded again at each of the 76 RK4 stages: bound 1e-9, ~60 ulp).
-    # float32 storage (sph_ref.study.float32_storage) at the origin: ulp(1 m) = 1.2e-7 m,
+    # float32 storage (sph2d.study.float32_storage) at the origin: ulp(1 m) = 1.2e-7 m,
     # the result moves by ~1e-8 (measured 1.5e-8; bound: one float32 ulp of the drop's
     # radius, 1.2e-7, the resolution of what is stored). At 1e5 m the float32 ulp is 2^-7 m =
     # 7.8e-3 m = 0.06 dx: every step rounds the positions by up to 3 % of dx, the pressure

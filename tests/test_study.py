@@ -16,7 +16,7 @@ import pytest
 from hypothesis import example, given
 from hypothesis import strategies as st
 
-from sph_ref import cli, study
+from sph2d import cli, study
 
 
 def _rows(path):
@@ -126,7 +126,7 @@ def test_binned_signal_error_is_a_distance():
 
 @given(st.floats(3.0, 60.0))
 def test_fitting_resolution_fills_every_block_exactly(target):
-    from sph_ref import scene
+    from sph2d import scene
     for name in ("hydrostatic", "dam-break-obstacle", "martin-moyce"):
         sc = scene.load(name)
         n = study.fitting_resolution(sc, target)

@@ -12,7 +12,8 @@ import pytest
 from hypothesis import example, given
 from hypothesis import strategies as st
 
-from sph_ref import boundary, io, run, scene
+from sph_ref import boundary
+from sph2d import output, run, scene
 from sph_ref.scheme import splash_reset
 
 NOOUT = {"output.figures": False, "output.vtu": False, "output.snapshots": False}
@@ -64,9 +65,9 @@ def _edited(tmp_path, edit, **ov):
     sc = scene.load("hydrostatic", H_dx=8, overrides=dict(NOOUT, **ov))
     d = tmp_path / "ck"
     run.simulate(sc, backend="fast", max_steps=0, out=d, threads=1)
-    ck = {k: np.array(v) for k, v in io.load_checkpoint(d).items()}
+    ck = {k: np.array(v) for k, v in output.load_checkpoint(d).items()}
     edit(sc, ck)
-    io.save_checkpoint(d, **ck)
+    output.save_checkpoint(d, **ck)
     return sc, d
 
 

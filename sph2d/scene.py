@@ -9,7 +9,7 @@ Lengths in a scene file are in units of the reference length ``[scene] H``
 :data:`SCHEMA`; a bad value raises :class:`SceneError` whose message is one line
 naming the file, the key and the allowed range (the CLI prints it and exits 2).
 
-Sections and keys (see the commented built-in scenes in ``sph_ref/scenes/``):
+Sections and keys (see the commented built-in scenes in ``sph2d/scenes/``):
 
 ``[scene]``    name, description, H (m), H_dx (default resolution H/dx)
 ``[domain]``   x, y: the box (units of H) that every particle must stay in
@@ -42,8 +42,8 @@ from pathlib import Path
 
 import numpy as np
 
-from .scheme import Physics, eos_inverse
-from .state import Boundary, Fluid, Particles
+from sph_ref.scheme import Physics, eos_inverse
+from sph_ref.state import Boundary, Fluid, Particles
 
 
 BODY_KEYS = ("name", "slip", "u_wall", "closed", "start", "path")   # sph_ref.geometry's format
@@ -117,7 +117,7 @@ PRESSURES = ("zero", "hydrostatic", "elliptic")
 
 def builtin_dir() -> Path:
     """Folder of the built-in scene files."""
-    return Path(str(resources.files("sph_ref.scenes")))
+    return Path(str(resources.files("sph2d.scenes")))
 
 
 def builtin_names() -> list[str]:
@@ -207,7 +207,7 @@ class Scene:
         """Body profiles (sph_ref.geometry.Profile) of the [[bodies]] tables."""
         if not self.bodies:
             return []
-        from . import geometry
+        from sph_ref import geometry
         return [geometry.profile_from_spec(b, self.H) for b in self.bodies]
 
     def particles(self) -> Particles:
@@ -219,7 +219,7 @@ class Scene:
         fluid = _fill(self)
         if self._boundary is None:
             if self.bodies:
-                from . import boundary, geometry
+                from sph_ref import boundary, geometry
                 profiles = self.profiles()
                 solid = geometry.inside_solid(fluid.x, profiles)
                 if solid.any():
@@ -416,7 +416,7 @@ def validate(data: dict, path) -> dict:
     bodies = data.get("bodies", [])
     if not isinstance(bodies, list):
         raise SceneError(f"{path}: [[bodies]] must be an array of tables")
-    from . import geometry
+    from sph_ref import geometry
     for n, body in enumerate(bodies):
         where = f"{path}: [[bodies]] #{n + 1}"
         bad = sorted(set(body) - set(BODY_KEYS))

@@ -113,7 +113,7 @@ CSV_COLUMNS = ["scene", "param", "value", "H_dx", "c0", "cfl", "float", "grad_ki
 # ---------------------------------------------------------------------------
 
 def _round32(f):
-    from .state import Fluid
+    from sph_ref.state import Fluid
     c = lambda a: np.asarray(a, np.float32).astype(np.float64)
     return Fluid(c(f.x), c(f.u), c(f.rho), f.m)
 
@@ -125,7 +125,7 @@ _F32_USERS = [0, None]            # threads inside the context, the driver's own
 
 def _rk4_dispatch(f, t, dt, deriv, k1=None):
     """The driver's RK4 step, with float32 storage in the threads that asked for it."""
-    from . import integrate
+    from sph_ref import integrate
     if getattr(_F32, "on", 0):
         d32 = lambda g, tt: deriv(_round32(g), tt)
         return _round32(integrate.rk4_step(_round32(f), t, dt, d32, k1))
@@ -134,7 +134,7 @@ def _rk4_dispatch(f, t, dt, deriv, k1=None):
 
 @contextlib.contextmanager
 def float32_storage():
-    """Run sph_ref.run.simulate with the state (x, u, rho) stored in float32.
+    """Run sph2d.run.simulate with the state (x, u, rho) stored in float32.
 
     What it measures, honestly: the backends compute in float64; inside this context the
     RK4 step of the driver rounds the state to float32 after every step and the input
@@ -143,7 +143,7 @@ def float32_storage():
     the sums of eq. 5. Round-off of float32 *arithmetic* would add to this; storage alone
     already shows the main failure, positions far from the origin (chapter 10).
 
-    Implementation: the driver calls ``sph_ref.run.rk4_step``; while any thread is inside
+    Implementation: the driver calls ``sph2d.run.rk4_step``; while any thread is inside
     this context it is replaced by a dispatcher that rounds only in the threads inside
     it (a thread-local flag). Runs in other threads of the same process, as on a threaded
     Dask worker, keep float64 storage.

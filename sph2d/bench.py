@@ -68,7 +68,7 @@ def calibration_ns() -> float:
 
 
 def mean_neighbours(x, h) -> float:
-    from . import cells
+    from sph_fast import cells
 
     x = np.ascontiguousarray(x, float)
     cnt = cells.pair_count(x, x, float(h), True, *cells.build(x, float(h)))
@@ -138,7 +138,7 @@ def run_bench(sizes, threads, repeats: int = 3, ref_max: int = 20000, compile_ch
     """Time every (size, backend, threads); returns the dict written to bench.json."""
     import numba
 
-    from . import scheme  # noqa: F401  (compile before timing)
+    from sph_fast import scheme  # noqa: F401  (compile before timing)
 
     threads = [t for t in threads if t <= numba.config.NUMBA_NUM_THREADS]
     rows = []
@@ -162,7 +162,7 @@ def run_bench(sizes, threads, repeats: int = 3, ref_max: int = 20000, compile_ch
             for name, t, rep in runs:
                 if name == "fast":
                     numba.set_num_threads(t)
-                    from .scheme import rhs
+                    from sph_fast.scheme import rhs
                     rhs(x, u, rho, m, phys)  # warm: compile/load outside the timing
                 rw, rc, sw, sc = time_backend(name, x, u, rho, m, phys, rep)
                 row = {"N": n, "neighbours": nb, "backend": name, "threads": t,
@@ -289,7 +289,7 @@ def free_surface_cost(n: int):
 
 def main(argv=None) -> int:
     """``sph bench [--sizes 5000,20000,...] [--threads 1,2] [--out DIR]``."""
-    from sph_ref.cli import _Parser   # one-line errors, exit 2
+    from .cli import _Parser   # one-line errors, exit 2
 
     ap = _Parser(prog="sph bench", description=__doc__.split("\n\n")[0])
     ap.add_argument("--sizes", default=",".join(map(str, DEFAULT_SIZES)),
@@ -326,10 +326,10 @@ def main(argv=None) -> int:
                 md += (f"As the driver runs it (step 2 only, M and the eq. 7 sum from the k1 rhs "
                        f"with moments=True): {fs['reuse_ratio']:.3f} of one rhs "
                        f"(CPU time {fs['reuse_ratio_cpu']:.3f}).\n")
-    from sph_ref import io
+    from . import output
     out = Path(a.out)
-    io.write_text(out / "bench.json", json.dumps(res, indent=1))
-    io.write_text(out / "bench.md", md)
+    output.write_text(out / "bench.json", json.dumps(res, indent=1))
+    output.write_text(out / "bench.md", md)
     print(md)
     print(f"wrote {out / 'bench.md'} and {out / 'bench.json'}")
     return 0

@@ -38,12 +38,12 @@ from pathlib import Path
 
 import numpy as np
 
-from . import boundary as boundary_mod
-from . import io
-from .integrate import rk4_step, time_step
-from .free_surface import LAM_SURFACE, min_eigenvalue
-from .scheme import eos, splash_reset
-from .state import Fluid
+from sph_ref import boundary as boundary_mod
+from . import output
+from sph_ref.integrate import rk4_step, time_step
+from sph_ref.free_surface import LAM_SURFACE, min_eigenvalue
+from sph_ref.scheme import eos, splash_reset
+from sph_ref.state import Fluid
 
 BACKENDS = {"ref": "sph_ref", "fast": "sph_fast"}
 
@@ -186,7 +186,7 @@ def simulate(scene, backend="fast", t_end=None, max_steps=None, out=None, resume
     counts0 = [0, 0, 0]  # grad_fallback, splash resets, wall reflections
     wall_prev, segments = 0.0, 1   # a resumed run adds its segments' wall times
     if resume is not None:
-        ck = io.load_checkpoint(out)
+        ck = output.load_checkpoint(out)
         fluid = Fluid(ck["x"], ck["u"], ck["rho"], ck["m"])
         t, step, snap_k = float(ck["t"]), int(ck["step"]), int(ck["snap_k"])
         probe_t = list(ck["probe_t"])
@@ -199,7 +199,7 @@ def simulate(scene, backend="fast", t_end=None, max_steps=None, out=None, resume
         segments = int(ck["segments"]) + 1 if int(ck.get("segments", 0)) > 0 else 0  # 0: unknown
     elif out is not None:
         out.mkdir(parents=True, exist_ok=True)
-        io.write_text(out / "scene.toml", scene.to_toml())
+        output.write_text(out / "scene.toml", scene.to_toml())
 
     grad_fallback = [counts0[0]]   # running totals, carried by the checkpoint
     splash = bool(scene.data["physics"]["splash_reset"])
@@ -299,17 +299,17 @@ def simulate(scene, backend="fast", t_end=None, max_steps=None, out=None, resume
             extra = {}
         if out is not None and o["snapshots"]:
             p = eos(f.rho, phys.c0, phys.rho0)
-            io.write_snapshot(out, snap_k, t=tt, t_nd=tt / t_ref, x=f.x, u=f.u, rho=f.rho, p=p,
+            output.write_snapshot(out, snap_k, t=tt, t_nd=tt / t_ref, x=f.x, u=f.u, rho=f.rho, p=p,
                               m=f.m, **extra)
             if o["vtu"]:
                 vname = f"snap_{snap_k:05d}.vtu"
-                io.write_vtu(out / vname, f.x, {"u": f.u, "rho": f.rho, "p": p, **extra})
+                output.write_vtu(out / vname, f.x, {"u": f.u, "rho": f.rho, "p": p, **extra})
                 pvd.append((tt, vname))
-                io.write_pvd(out / "particles.pvd", pvd)
+                output.write_pvd(out / "particles.pvd", pvd)
         snap_k += 1
         if out is not None:
             _write_probes(out)
-            io.save_checkpoint(out, x=f.x, u=f.u, rho=f.rho, m=f.m, t=tt, step=step, snap_k=snap_k,
+            output.save_checkpoint(out, x=f.x, u=f.u, rho=f.rho, m=f.m, t=tt, step=step, snap_k=snap_k,
                                probe_t=np.asarray(probe_t, float),
                                probe_p=np.asarray(probe_p, float).reshape(-1),
                                pvd_t=np.asarray([a for a, _ in pvd], float),
@@ -323,7 +323,7 @@ def simulate(scene, backend="fast", t_end=None, max_steps=None, out=None, resume
 
     def _write_probes(d: Path):
         if probe_names:
-            io.write_probes_csv(d / "probes.csv", probe_names, probe_t, t_ref,
+            output.write_probes_csv(d / "probes.csv", probe_names, probe_t, t_ref,
                                 np.asarray(probe_p, float).reshape(-1, len(probe_names)), p_ref)
 
     def run_json(status: str, reason: str = ""):
@@ -345,7 +345,7 @@ def simulate(scene, backend="fast", t_end=None, max_steps=None, out=None, resume
             "wall_reflections": n_reflect[0] if reflect else None,
             "threads": _threads(name), "versions": _versions(),
         }
-        io.write_json(out / "run.json", info)
+        output.write_json(out / "run.json", info)
 
     def check(f: Fluid, wall_contact=None) -> str:
         t0 = time.perf_counter()
@@ -425,7 +425,7 @@ def simulate(scene, backend="fast", t_end=None, max_steps=None, out=None, resume
                         from . import figures
                         figures.run_figures(out, scene)
                 run_json("unstable", reason)
-                ck = (out / io.CHECKPOINT) if out is not None and (out / io.CHECKPOINT).exists() else None
+                ck = (out / output.CHECKPOINT) if out is not None and (out / output.CHECKPOINT).exists() else None
                 raise Unstable(step + 1, t + dt, (t + dt) / t_ref if scene.g > 0 else None, reason, ck)
             fluid, t, step = new, t + dt, step + 1
             dt_min, dt_max = min(dt_min, dt), max(dt_max, dt)
@@ -446,7 +446,7 @@ def simulate(scene, backend="fast", t_end=None, max_steps=None, out=None, resume
     except KeyboardInterrupt:   # Ctrl-C (or SIGTERM through the CLI): keep what was computed
         if bar:
             bar.close()
-        ck = (out / io.CHECKPOINT) if out is not None and (out / io.CHECKPOINT).exists() else None
+        ck = (out / output.CHECKPOINT) if out is not None and (out / output.CHECKPOINT).exists() else None
         if out is not None:
             _write_probes(out)
             run_json("interrupted", f"interrupted after step {step}")

@@ -3,8 +3,8 @@
     sph run SCENE [--H-dx N] [--backend ref|fast] [--t-end T] [--out DIR]
                   [--set KEY=VALUE ...] [--resume DIR] [--threads N] [--max-steps N]
     sph list
-    sph bench [...]          (sph_fast.bench)
-    sph study SCENE [...]    (sph_ref.study)
+    sph bench [...]          (sph2d.bench)
+    sph study SCENE [...]    (sph2d.study)
 
 Exit status: 0 success; 2 bad scene or argument (one line: what and where);
 3 the run became unstable (step, time, reason, last good checkpoint kept);
@@ -50,7 +50,7 @@ def _overrides(pairs: list[str]) -> dict:
 
 
 def cmd_run(a) -> int:
-    from . import io, run, scene
+    from . import output, run, scene
 
     if a.H_dx is not None and a.H_dx <= 0:
         return _fail(f"--H-dx {a.H_dx}: must be > 0")
@@ -73,9 +73,9 @@ def cmd_run(a) -> int:
         if not (Path(a.resume) / "checkpoint.npz").exists():
             return _fail(f"--resume {a.resume}: no checkpoint.npz there")
         try:
-            io.load_checkpoint(a.resume)
+            output.load_checkpoint(a.resume)
             was = scene.load(Path(a.resume) / "scene.toml", overrides=_overrides(a.set))
-        except (io.CheckpointError, scene.SceneError) as e:
+        except (output.CheckpointError, scene.SceneError) as e:
             return _fail(f"--resume {a.resume}: {e}")
         if was.name != sc.name or (a.H_dx is not None and was.dx != sc.dx):
             return _fail(f"--resume {a.resume}: that run is {was.name} at H/dx = {was.H_dx:g}, "
@@ -134,7 +134,7 @@ def cmd_list(a) -> int:
 
 
 def cmd_bench(rest: list[str]) -> int:
-    from sph_fast import bench
+    from . import bench
 
     return int(bench.main(rest) or 0)
 

@@ -9,7 +9,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
-from . import io  # noqa: E402
+from . import output  # noqa: E402
 
 
 def snapshot_files(out: Path) -> list[Path]:
@@ -88,7 +88,7 @@ def animate(out: Path, scene, path: Path | None = None, max_frames: int = 80, fp
                 draw(f)
                 w.grab_frame()
 
-    io.atomic_write_path(path, write)
+    output.atomic_write_path(path, write)
     plt.close(fig)
     return path
 
@@ -153,7 +153,7 @@ def run_figures(out: Path, scene) -> list[Path]:
         if o["animation"] and len(files) > 2:
             written.append(animate(out, scene))
     if (out / "probes.csv").exists():
-        d = io.read_probes_csv(out / "probes.csv")
+        d = output.read_probes_csv(out / "probes.csv")
         names = [k for k in d if k not in ("t", "t_nd") and not k.endswith("_nd")]
         if names:
             fig, ax = plt.subplots(figsize=(7, 4))
@@ -168,6 +168,6 @@ def run_figures(out: Path, scene) -> list[Path]:
 
 
 def _save(fig, path: Path) -> Path:
-    io.atomic_write(path, lambda f: fig.savefig(f, format="png", dpi=110, bbox_inches="tight"))
+    output.atomic_write(path, lambda f: fig.savefig(f, format="png", dpi=110, bbox_inches="tight"))
     plt.close(fig)
     return path
