@@ -1,5 +1,5 @@
-"""Post-processing shared by tests, the book and `sph study`: reference solutions and the
-quantities compared with them (DESIGN.md section 5)."""
+"""Post-processing used by tests, the book and `sph study`: reference solutions and the
+quantities compared with them (the scenes and their references: docs/scenes.md)."""
 from __future__ import annotations
 
 from pathlib import Path
@@ -7,14 +7,17 @@ from pathlib import Path
 import numpy as np
 from scipy.integrate import solve_ivp
 
-import os
-
-#: experimental data: ../shared/data beside the repository (override with SPH_DATA)
-DATA = Path(os.environ.get("SPH_DATA", Path(__file__).resolve().parents[1].parent / "shared" / "data"))
+# The reference data are one folder with one README: data/ at the repository root. A
+# source checkout (PYTHONPATH=. or `pip install -e .`) reads it there; a built wheel carries
+# the same folder as sph2d/data (pyproject.toml maps the package sph2d.data onto data/),
+# which is then found beside this file. Nothing outside the checkout or the install is read.
+_HERE = Path(__file__).resolve().parent
+#: the folder of the reference data files (data/README.md: sources, columns, units)
+DATA = _HERE / "data" if (_HERE / "data").is_dir() else _HERE.parent / "data"
 
 
 def read_csv(path: Path) -> dict[str, np.ndarray]:
-    """A data file of ../shared/data: '#' comment lines, a header row, numbers (blank = NaN)."""
+    """A file of data/: '#' comment lines, a header row, numbers (blank = NaN)."""
     rows = [ln for ln in Path(path).read_text().splitlines() if ln.strip() and not ln.startswith("#")]
     header = [h.strip() for h in rows[0].split(",")]
     vals = [[float(v) if v.strip() else np.nan for v in ln.split(",")] for ln in rows[1:]]
@@ -23,7 +26,8 @@ def read_csv(path: Path) -> dict[str, np.ndarray]:
 
 
 def elliptic_ode(t, R: float = 1.0, A0: float = 100.0):
-    """DESIGN.md section 5: da/dt = -a A, dA/dt = A^2 (a^4 - R^4)/(a^4 + R^4), b = R^2/a.
+    """The elliptic drop's exact semi-axes (docs/scenes.md, elliptic-drop):
+    da/dt = -a A, dA/dt = A^2 (a^4 - R^4)/(a^4 + R^4), b = R^2/a.
 
     Returns (a, b, A) at the times t (array-like, t >= 0)."""
     t = np.atleast_1d(np.asarray(t, float))
@@ -46,7 +50,7 @@ def semi_axes(x0, x, R: float = 1.0):
 
 def elliptic_error(x0, x, t: float, R: float = 1.0, A0: float = 100.0):
     """Relative errors (a/a_ODE - 1, b/b_ODE - 1) of the drop's semi-axes (:func:`semi_axes`)
-    against the ODE of DESIGN.md section 5 (:func:`elliptic_ode`) at time t."""
+    against the ODE of the elliptic drop (:func:`elliptic_ode`) at time t."""
     a, b = semi_axes(x0, x, R)
     ae, be, _ = elliptic_ode(t, R, A0)
     return float(a / ae[0] - 1.0), float(b / be[0] - 1.0)
@@ -78,6 +82,14 @@ def koshizuka_oka_front(series: str = "KO_MPS", path: Path | None = None):
                          f"{', '.join(sorted({r[0] for r in rows}))}")
     sel = np.array([[float(r[1]), float(r[2])] for r in rows if r[0] == series])
     return sel[:, 0], sel[:, 1]
+
+
+def buchner_p1_pressure(path: Path | None = None):
+    """Buchner (2002), the standard dam break (column 2H x H, tank 5.366H, H = 0.6 m):
+    pressure at sensor P1 on the downstream wall, (t sqrt(g/H), p/(rho0 g H))."""
+    path = DATA / "Buchner2002_P1_pressure.csv" if path is None else Path(path)
+    d = read_csv(path)
+    return d["t_sqrt_g_over_H"], d["p_over_rhogH"]
 
 
 def signal_difference(a, b, lo: float, hi: float, dt: float = 0.01, window: float = 0.0):
