@@ -15,7 +15,7 @@ DEMO_OUT   ?= results/demo
 $(STAMP): pyproject.toml
 	$(PY) -m venv $(VENV)
 	$(BIN)/pip install -q --upgrade pip
-	$(BIN)/pip install -q -e '.[test,book]'
+	$(BIN)/pip install -q -e '.[test,book,dask]'
 	touch $(STAMP)
 
 demo: $(STAMP)
