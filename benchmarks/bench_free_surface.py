@@ -1,10 +1,10 @@
-"""Cost of free-surface detection against one right-hand-side evaluation (issue 4 item 3).
+"""Cost of free-surface detection against one right-hand-side evaluation (book chapter 05).
 
 The paper (section 1) claims the detection costs "an order of magnitude" less than
 the particle-interaction pass; the issue asks for <= 0.2x one sph_fast rhs at 80k
 particles. Same particles for both: a dam-break-like block of fluid at rest
 (width 2 x height 1, square lattice, h = 1.33 dx) in a tank whose floor and left and
-right walls carry four layers of boundary particles (DESIGN section 3).
+right walls carry four layers of boundary particles (docs/physics.md, solid boundary).
 
 ``run(n_particles=80_000, repeat=5, threads=None) -> dict`` is what ``sph bench`` calls;
 the keys ``detect_s`` (best of ``repeat`` sph_fast.free_surface.detect calls), ``rhs_s``
@@ -96,7 +96,7 @@ def _best(fns, repeat):
 
 
 def run(n_particles: int = 80_000, repeat: int = 5, threads: int | None = None) -> dict:
-    """Detection vs one sph_fast rhs on the same particles (issue 4 item 3), with
+    """Detection vs one sph_fast rhs on the same particles, with
     ``threads`` numba threads (None: the current setting; restored afterwards)."""
     import numba
 
@@ -161,7 +161,7 @@ def main(argv=None) -> int:
     argv = sys.argv[1:] if argv is None else argv
     sizes = [int(a) for a in argv] or [20_000, 80_000]
     thread_counts = [t for t in (1, 2) if t <= numba.config.NUMBA_NUM_THREADS]
-    print("free-surface detection vs one rhs, sph_fast (issue 4: ratio <= 0.2; paper: ~0.1)")
+    print("free-surface detection vs one rhs, sph_fast (target: ratio <= 0.2; paper: ~0.1)")
     print("plain: detect() alone; reuse: step 2 from the rhs's moments, (b - a + c) / a with")
     print("a = rhs, b = rhs(moments=True), c = detect(moments=...) (CPU times, ms)")
     print("N fluid  N bound  threads  detect ms  rhs ms  ratio (wall)  ratio (CPU)  "

@@ -1,4 +1,4 @@
-"""Full-resolution runs behind book chapter 08 (issue 6): the paper's case at three
+"""Full-resolution runs behind book chapter 08: the paper's case at three
 resolutions and two sound speeds, the standard dam break at three resolutions, and Martin &
 Moyce. Results go to results/paper/<name>/ (not committed); the chapter loads them when
 present. Usage:
@@ -36,7 +36,7 @@ RUNS = {
     # the front's convergence (book 08): snapshots only
     **{f"martin-moyce-adx{n}": ("martin-moyce", n, {"output.vtu": False, "output.figures": False})
        for n in (20, 80)},
-    # issue 5 item 6: still water at three resolutions, snapshots every 0.1 t sqrt(g/H)
+    # docs/physics.md, targets: still water at three resolutions, snapshots every 0.1 t sqrt(g/H)
     # for max |u| (the scene's own output is one per unit)
     **{f"hydrostatic-Hdx{n}": ("hydrostatic", n, {"output.every": 0.1 * 0.31928,
                                                   "output.vtu": False})

@@ -13,7 +13,8 @@
 # This book is a guided reading of a small, complete 2D solver for free-surface flows
 # with *Smoothed Particle Hydrodynamics* (SPH), following Marrone, Antuono, Colagrossi,
 # Colicchio and Graziani, *Enhanced boundary treatment in 2D SPH models*
-# (the paper is in `shared/paper/`; the design of the code in `shared/DESIGN.md`).
+# (what the paper leaves open and the choices made here are in `docs/physics.md`; the
+# layout of the code in `docs/layout.md`, the scenes in `docs/scenes.md`).
 # Every number and every figure in the book is computed by the real code when the
 # chapter runs: no equation lives only in the book.
 #

@@ -70,7 +70,7 @@ assert np.abs(naive[bulk]).max() > 0.01 * 7     # the naive form is visibly wron
 # $\det M_i \le 10^{-3}$: isolated particles, thin jets).
 #
 # The smallest eigenvalue $\lambda$ of $M_i$ is what the free-surface detection of
-# chapter 05 thresholds. On a regular lattice with a flat surface, DESIGN.md §3 quotes
+# chapter 05 thresholds. On a regular lattice with a flat surface, `docs/physics.md` quotes
 # $\lambda\approx 0.50$ on the surface row, $0.77$ one row down and $0.97$ two rows down:
 
 # %%
@@ -84,7 +84,7 @@ lam_rows = lam[col][order]
 print(table([[int(k), f"{l:.3f}", f"{a:.3f}"] for k, l, a in
              zip(rows_from_top[order][:6], lam_rows[:6], np.linalg.eigvalsh(0.5 * (M + np.swapaxes(M, 1, 2)))[col][order][:6, 1])],
             ["row below surface", "lambda_min", "lambda_max"]))
-assert np.allclose(lam_rows[:3], [0.50, 0.77, 0.97], atol=0.01)   # DESIGN.md section 3 (2 digits)
+assert np.allclose(lam_rows[:3], [0.50, 0.77, 0.97], atol=0.01)   # docs/physics.md, free-surface detection (2 digits)
 Mj = operators.matrix_M(x, V, h)
 lamj = np.linalg.eigvalsh(0.5 * (Mj + np.swapaxes(Mj, 1, 2)))[:, 0]
 B, bad = operators.guarded_inverse(Mj)
@@ -96,7 +96,7 @@ sc = ax[0].scatter(x[:, 0], x[:, 1], c=lamj, s=14, cmap="magma", vmin=0, vmax=1.
 ax[0].set_aspect("equal"); ax[0].set_title(r"$\lambda_{min}(M_i)$, 10 % jittered lattice")
 fig.colorbar(sc, ax=ax[0], shrink=0.8)
 ax[1].plot(rows_from_top[order][:8], lam_rows[:8], "o-", label="regular lattice")
-ax[1].plot([0, 1, 2], [0.50, 0.77, 0.97], "kx", ms=9, label="DESIGN.md §3")
+ax[1].plot([0, 1, 2], [0.50, 0.77, 0.97], "kx", ms=9, label="docs/physics.md")
 ax[1].axhline(0.75, color="0.6", ls=":"); ax[1].axhline(0.2, color="0.6", ls=":")
 ax[1].set_xlabel("rows below the free surface"); ax[1].set_ylabel(r"$\lambda_{min}$")
 ax[1].legend(); ax[1].set_title("thresholds 0.2 / 0.75 of chapter 05")

@@ -19,7 +19,7 @@
 #   k_4 = F(y_n + \Delta t\,k_3),\qquad y_{n+1} = y_n + \tfrac{\Delta t}6(k_1 + 2k_2 + 2k_3 + k_4).$$
 #
 # Every stage recomputes the neighbour pairs, so nothing is frozen within a step. The
-# step size follows DESIGN.md §3 (`sph_ref.integrate.time_step`):
+# step size follows `docs/physics.md`, time stepping (`sph_ref.integrate.time_step`):
 #
 # $$\Delta t = \mathrm{CFL}\cdot\min\Bigl(\frac{h}{c_0 + |\mathbf u|_{max}},\;
 #   0.25\sqrt{\frac{h}{|\mathbf a|_{max}}}\Bigr),$$
@@ -178,7 +178,7 @@ R, A0 = 1.0, 100.0
 
 
 def ellipse_ode(t_end=ODE_T):
-    """DESIGN.md section 5: da/dt = -a A, dA/dt = A^2 (a^4 - R^4)/(a^4 + R^4), b = R^2/a."""
+    """The elliptic drop (docs/scenes.md): da/dt = -a A, dA/dt = A^2 (a^4 - R^4)/(a^4 + R^4), b = R^2/a."""
     rhs = lambda t, y: [-y[0] * y[1], y[1] ** 2 * (y[0] ** 4 - R ** 4) / (y[0] ** 4 + R ** 4)]
     return solve_ivp(rhs, (0.0, t_end), [R, A0], rtol=1e-11, atol=1e-12, dense_output=True)
 
@@ -251,7 +251,7 @@ assert np.ptp(ca[:, 2]) < 0.005                                            # CFL
 # %% [markdown]
 # ## The elliptic drop against its ODE
 #
-# The scene `elliptic-drop` (DESIGN.md §5) is a free circular patch of radius $R = 1$ m with
+# The scene `elliptic-drop` (`docs/scenes.md`) is a free circular patch of radius $R = 1$ m with
 # the velocity $\mathbf u = A_0(-x, y)$, $A_0 = 100$ s$^{-1}$, and the pressure
 # $p = \rho_0A_0^2(R^2-r^2)/2$ that balances it. Inviscid and incompressible, it stays an
 # ellipse with semi-axes $a$ (along $x$, shrinking) and $b = R^2/a$, and the velocity stays

@@ -220,7 +220,7 @@ print(table(rows, ["shape", "N", "candidates", "flagged", "deepest flagged (dx)"
 # %% [markdown]
 # ## The elliptic drop
 #
-# The `elliptic-drop` scene (DESIGN §5): a disc with $\mathbf u = (-A_0x, A_0y)$ stretches
+# The `elliptic-drop` scene (`docs/scenes.md`): a disc with $\mathbf u = (-A_0x, A_0y)$ stretches
 # into an ellipse whose semi-axes follow $\dot a = -aA$, $b = R^2/a$,
 # $\dot A = A^2(a^4-R^4)/(a^4+R^4)$. We run it with the real driver
 # (`sph2d.run.simulate`, `sph_fast` backend) and detect the surface on the final state;
@@ -277,7 +277,7 @@ savefig(fig, "05_elliptic_drop")
 # %% [markdown]
 # ## A dam-break snapshot, with walls
 #
-# The `dam-break` scene (DESIGN §5; it asks for detection at its output times,
+# The `dam-break` scene (`docs/scenes.md`; it asks for detection at its output times,
 # `[output] free_surface = true`, so its snapshots carry `is_surface` and `normal`). Here
 # we run it to $t\sqrt{g/H}$ = 2 (1 in the book's fast mode) and detect on the final state with the boundary
 # particles as neighbours (grey crosses): the fluid along the floor and the walls is not

@@ -24,7 +24,7 @@
 # depend on where the fluid particles are — so curved walls, convex and concave
 # corners and sharp edges can all be built once, before the run.
 #
-# This chapter builds them step by step on the paper's geometry (DESIGN §5:
+# This chapter builds them step by step on the paper's geometry (`docs/scenes.md`:
 # tank, sharp-edged obstacle, fillet), measures how well they cover the kernel
 # support, shows the mirroring of pressure and velocity, and runs still water.
 #
@@ -67,7 +67,7 @@ print(f"H/dx = {HDX}: {bnd.n} boundary particles, {len(dam.arcs)} smooth arcs, "
 #   45° wedge at the toe of the obstacle's undercut face;
 # * $\alpha > 180°$, **convex**: the obstacle's back edge (270°) and the knife edge (315°).
 #
-# The dam-break chain of DESIGN §5, one closed profile for tank and obstacle:
+# The dam-break chain of the paper's case (`docs/scenes.md`), one closed profile for tank and obstacle:
 
 # %%
 rows = [[f"({c.vertex[0]:g}, {c.vertex[1]:g})", f"{np.degrees(c.alpha):.0f}",
@@ -98,7 +98,7 @@ print(table(rows, ["vertex / H", "fluid angle (deg)", "treatment"]))
 #    wedge, 135° at the toe, is wider than the fluid wedge, 45°), so there the reflection
 #    is compressed in angle into the fluid wedge; any node still on the solid side
 #    (e.g. the mirror of a floor particle just before the toe) is pulled back along its
-#    ray to the fluid's edge. Mirroring uses $\mathbf r_b - \mathbf r_n$ where DESIGN.md §3
+#    ray to the fluid's edge. Mirroring uses $\mathbf r_b - \mathbf r_n$ where `docs/physics.md`
 #    writes $2d\,\mathbf n$ (the same thing for a plain mirror image).
 #
 # The figure shows the result at the five kinds of places of the paper's Fig. 2 (plus
@@ -204,7 +204,7 @@ for name, cs in types.items():
     p = window(cs)
     err = np.abs(bd.coverage(p, bnd, h) - bd.solid_kernel_integral(p, solid, h))
     rows.append([name, len(p), f"{np.mean(err <= 0.02):.1%}", f"{err.max():.4f}", f"{err.mean():.4f}"])
-    assert err.max() <= 0.05, name                   # issue 5 item 3, every wall type
+    assert err.max() <= 0.05, name                   # docs/physics.md, targets: every wall type
     assert name == "acute toe 45" or np.mean(err <= 0.02) >= 0.95, name   # (the toe: see below)
 print(table(rows, ["wall type", "points", "within 0.02", "max |err|", "mean |err|"]))
 
@@ -241,13 +241,13 @@ savefig(fig, "06_coverage_obstacle")
 # (Euler–Maclaurin). Fluid lattice + boundary layers together sum to 1 within $2\cdot10^{-5}$
 # (full-lattice sums of a Gaussian this wide are that accurate), so the boundary particles'
 # error is exactly minus the fluid's: what matters for the scheme, $\sum_j W_{ij}V_j \approx 1$
-# at the fluid particles (DESIGN §3's 1% requirement), holds to $10^{-5}$ along the walls.
+# at the fluid particles (the 1 % of `docs/physics.md`, solid boundary), holds to $10^{-5}$ along the walls.
 #
 # At the acute toe a point is near *two* walls at once and the two midpoint errors
 # add: the error there equals the sum of the straight-wall errors at the distances to the
 # floor and to the face (within 0.004, `tests/test_boundary.py::test_acute_toe_is_two_walls`),
 # so the fill itself adds nothing, but only 31 of the 36 points in the 45° wedge (86 %) are
-# within 0.02 (all within 0.024). That criterion of issue 5 cannot be met in a wedge this
+# within 0.02 (all within 0.024). That criterion (`docs/physics.md`, targets) cannot be met in a wedge this
 # narrow by *any* layering that continues the fluid lattice: two ideal midpoint-rule walls
 # at 45°, the closed form $ds\sum_k w_1(a + (k+\tfrac12)ds) - \int_a w_1$ of the kernel's 1D
 # marginal $w_1$ superposed with no corner at all, leave 1/6 of the same points beyond 0.02
@@ -276,13 +276,13 @@ print(f"largest straight-wall error {e_wall.min():.4f} at {a[np.argmin(e_wall)] 
 # %% [markdown]
 # ## 4. Mirroring
 #
-# At every stage (DESIGN §3), for each boundary particle, from the **fluid particles only**:
+# At every stage (`docs/physics.md`, solid boundary), for each boundary particle, from the **fluid particles only**:
 #
 # * MLS with a linear basis at the node gives $\tilde p, \tilde\rho, \tilde{\mathbf u}$
 #   (Shepard where the moment matrix is ill-conditioned; no fluid at all: $p = 0$,
 #   $\mathbf u = \mathbf u_{wall}$);
 # * $p_b = \tilde p + \tilde\rho\,(\mathbf g - \mathbf a_{wall})\cdot(\mathbf r_b - \mathbf r_n)$
-#   — DESIGN.md's $\tilde p + 2d\tilde\rho(\mathbf f - \mathbf a)\cdot\mathbf n$ — so that the
+#   — `docs/physics.md`'s $\tilde p + 2d\tilde\rho(\mathbf f - \mathbf a)\cdot\mathbf n$ — so that the
 #   hydrostatic pressure is continued linearly *through* the wall, and
 #   $\rho_b = \rho_0 + p_b/c_0^2$;
 # * free slip: $\mathbf u_b = \tilde{\mathbf u} - 2((\tilde{\mathbf u}-\mathbf u_{wall})\cdot\mathbf n)\mathbf n$
@@ -340,7 +340,7 @@ print(f"max |p_b - exact linear continuation| / rho0 g H under water: "
 # %% [markdown]
 # ## 5. Still water
 #
-# The hydrostatic scene (DESIGN §5): depth $H$ in a tank $2H$ wide (open top), at
+# The hydrostatic scene (`docs/scenes.md`): depth $H$ in a tank $2H$ wide (open top), at
 # rest with $p = \rho_0 g(H-y)$ at $t=0$, $c_0 = 10\sqrt{gH}$, RK4 with CFL = 1,
 # mirroring at every stage. Probes: P1 at the middle of the floor, P2 on the left
 # wall at $y = H/2$. This runs the numba backend (`sph_fast.scheme.rhs` with
@@ -464,24 +464,24 @@ assert tall_a[1][:, 3].max() < tall[1][:, 3].max()
 # What the wall particles above the surface *should* carry is the fluid's pressure field
 # continued linearly through the surface: it is negative there, so that $p_i + p_b$
 # nearly vanishes for the surface particle, as if the neighbour were not there. The MLS
-# fit gives exactly that, but DESIGN's fallback test (Shepard where the $h$-scaled
+# fit gives exactly that, but the fallback test of `docs/physics.md` (Shepard where the $h$-scaled
 # determinant of the moment matrix is below $10^{-3}$) rejects it as soon as the node's
 # support is only partly filled, because that determinant scales with the cube of the
 # fluid's kernel sum $A_{00}$ at the node. `boundary.MIRROR_CONDITION = "normalised"`
 # applies the same test to $A/A_{00}$ instead: scale-free, it keeps the linear fit of
 # a partly filled support and still rejects a degenerate cloud (a line of particles).
 # It cuts the transient by more than half here. It is **off by default**: it departs
-# from DESIGN's criterion and fits weakly determined clouds (a few sources at the edge
+# from that criterion and fits weakly determined clouds (a few sources at the edge
 # of the support); in a dam break it doubled the largest velocities.
 #
 # A narrower rule is what the `hydrostatic` scene uses, `[physics] mirror_ambient = true`
-# (`Physics.mirror_ambient`): keep DESIGN's test and its Shepard fallback, but a Shepard
+# (`Physics.mirror_ambient`): keep that test and its Shepard fallback, but a Shepard
 # node whose fluid kernel sum $\Gamma = \sum_j W V_j$ is below $1/2$ (a node on a flat free
 # surface has $\Gamma = 1/2$) lies in the air, and there the fluid's pressure is the ambient
 # one, $\tilde p = 0$. Only wall particles above the water line change. Measured with the
 # scene (fast backend, max $|u|/\sqrt{gH}$ over $t\sqrt{g/H} \le 2$, snapshots every 0.1):
 #
-# | H/dx | DESIGN's Shepard value | `mirror_ambient` |
+# | H/dx | Shepard value | `mirror_ambient` |
 # |---|---|---|
 # | 15 | 0.045 | 0.029 |
 # | 30 | 0.035 | 0.019 |

@@ -115,7 +115,7 @@ savefig(fig, "08_geometry")
 #
 # **Martin & Moyce (1952).** A column $a$ wide and $2a$ high collapses on a dry floor. The
 # surge front $Z = x/a$ against $T = t\sqrt{2g/a}$ is the classical check of the early
-# dynamics (data: `../shared/data/MM1952_n2_2_a2.25in_front_Table2.csv`). The front is the
+# dynamics (data: `data/MM1952_n2_2_a2.25in_front_Table2.csv`, sources in `data/README.md`). The front is the
 # largest $x$ of the fluid particles plus $dx/2$ (`sph2d.analysis.surge_front`).
 
 # %%
@@ -216,7 +216,7 @@ print(table(rows, ["H/dx", "mean |dP1|/rho0gH, t* 2.5-5.5", "t* 5.5-7"]))
 #
 # Resolutions $H/dx = 33.5, 67, 134$ and two sound speeds, $c_0 = 10\sqrt{8gH}\approx
 # 28.3\sqrt{gH}$ and twice that (the paper compares two $c_0$ without giving them; these are
-# DESIGN.md §5's). In fast mode the chapter runs much coarser resolutions (the trends are
+# those of `docs/scenes.md`). In fast mode the chapter runs much coarser resolutions (the trends are
 # already visible; the numbers are not the paper's).
 
 # %%
@@ -270,7 +270,7 @@ print(table(rows, ["H/dx", "sound speed", "fluid", "boundary", "steps", "t sqrt(
 # paper's scheme; `tests/test_wall_contact.py` shows each on one particle):
 #
 # * **`splash`** (`physics.splash_reset`): after each step, a particle in tension whose
-#   eq. 6 matrix over *fluid* neighbours has $\lambda \le 0.2$ (DESIGN.md §3's class "splashes,
+#   eq. 6 matrix over *fluid* neighbours has $\lambda \le 0.2$ (the class "splashes,
 #   isolated particles") is set back to $\rho_0$, i.e. ambient pressure. Bulk water is
 #   never touched ($\lambda \approx 0.5$ even at a wall, a half-space).
 # * **`wall_contact`** (`physics.wall_contact`): a particle whose centre has crossed a body
@@ -313,7 +313,7 @@ for (hdx, c), d in runs.items():
 # $t\sqrt{g/H} = 2.39$, where the wall compresses it to $1.57\rho_0$ before it bounces; the
 # scene's `[time] rho_max` is therefore 2 rather than the default 1.5 (a run at 1.5 stopped
 # there). Largest speed at $t\sqrt{g/H} \approx 2$, against $c_0$ and against the
-# $\sqrt{8gH}$ that DESIGN's $c_0 = 10\sqrt{8gH}$ was sized for:
+# $\sqrt{8gH}$ that the scene's $c_0 = 10\sqrt{8gH}$ was sized for:
 
 # %%
 rows = []

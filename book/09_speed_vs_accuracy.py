@@ -99,7 +99,7 @@ def sweep_panels(rows, name, title):
 # ## The elliptic drop: every sweep
 #
 # No walls, no gravity, an exact reference: the semi-axes $a(t)$, $b(t)$ of the ODE
-# (DESIGN.md section 5), measured from the second moments of the particle positions. The
+# (`docs/scenes.md`), measured from the second moments of the particle positions. The
 # error is $\max(|a/a_{ODE}-1|, |b/b_{ODE}-1|)$ at $t_{end}$.
 
 # %%

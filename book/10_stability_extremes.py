@@ -256,7 +256,7 @@ assert R_[-1, 6] < 0.1 * R_[-1, 5]                              # chi is the cor
 # ## CFL at and past the limit
 #
 # RK4 with $\Delta t = \mathrm{CFL}\,\min(h/(c_0+|u|_{max}), 0.25\sqrt{h/|a|_{max}})$
-# (DESIGN.md section 3). On the elliptic drop ($R/\Delta x = 8$, to $A_0t = 0.8$) we raise
+# (`docs/physics.md`, time stepping). On the elliptic drop ($R/\Delta x = 8$, to $A_0t = 0.8$) we raise
 # CFL until the run stops; the message names the step, the time and the reason.
 
 # %%

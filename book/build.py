@@ -1,4 +1,4 @@
-"""Build the book: execute every chapter and render it to HTML (issue 7, item 4).
+"""Build the book: execute every chapter and render it to HTML.
 
     python book/build.py [--full] [--only NN [NN ...]] [--timeout S] [--src DIR] [--out DIR]
 

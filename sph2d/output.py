@@ -1,4 +1,4 @@
-"""Outputs (DESIGN.md section 4): snapshots (.npz, .vtu + one .pvd), probes CSV,
+"""Outputs (docs/layout.md, outputs): snapshots (.npz, .vtu + one .pvd), probes CSV,
 checkpoints and run.json. Every file is written atomically: to a temporary file
 in the same folder, then ``os.replace``, so an interrupted run never leaves a
 half-written file where a good one was.
@@ -81,7 +81,7 @@ def snapshot_name(k: int) -> str:
 
 
 def write_snapshot(out: Path, k: int, **arrays) -> Path:
-    """``snap_NNNNN.npz`` with at least t, x, u, rho, p, m (DESIGN.md section 6)."""
+    """``snap_NNNNN.npz`` with at least t, x, u, rho, p, m (docs/layout.md, outputs)."""
     return write_npz(Path(out) / snapshot_name(k), **arrays)
 
 

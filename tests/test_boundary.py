@@ -1,4 +1,4 @@
-"""Boundary particles, coverage, mirroring and probes (issue 5 items 2-5)."""
+"""Boundary particles, coverage, mirroring and probes (paper section 4; docs/physics.md)."""
 import numpy as np
 import pytest
 from hypothesis import assume, example, given, settings, strategies as st
@@ -104,7 +104,7 @@ def test_no_bodies_no_boundary():
 
 
 # ---------------------------------------------------------------------------
-# coverage (issue 5 item 3)
+# coverage (docs/physics.md, targets)
 # ---------------------------------------------------------------------------
 
 #: feature windows of the dam-break geometry (centres in H) by wall type
@@ -154,7 +154,7 @@ def test_reference_quadrature_half_plane():
 
 @pytest.mark.parametrize("wall_type", [k for k in WALL_TYPES if k != "acute toe 45"])
 def test_coverage_by_wall_type(dam, wall_type):
-    """Issue 5 item 3: sum_b W V_b = int of W over the solid part of the support within
+    """docs/physics.md, targets: sum_b W V_b = int of W over the solid part of the support within
     0.02 at 95% of the points and 0.05 at all, by an independent quadrature of the
     independent indicator ``dam_fluid``.
 
@@ -191,8 +191,8 @@ def test_acute_toe_is_two_walls(dam):
 
 
 def test_toe_bound_of_the_midpoint_layering(dam):
-    """Why issue 5 item 3's 95 %-within-0.02 cannot hold at the toe with the paper's layers
-    (item 2: layers at (k + 1/2) ds), whatever fills the corner.
+    """Why the coverage target's 95 %-within-0.02 cannot hold at the toe with the paper's
+    layers (at (k + 1/2) ds), whatever fills the corner.
 
     Independent of the construction: the boundary sum of an infinite straight wall at
     distance a is the midpoint rule ds sum_k w1(a + (k + 1/2) ds) for the integral of the
@@ -243,7 +243,7 @@ def test_straight_wall_error_is_the_midpoint_rule():
 
 
 def test_unity_on_the_tank_lattice():
-    """DESIGN section 3: sum_j W_ij V_j over fluid and boundary within 1% of 1 along the
+    """docs/physics.md, solid boundary: sum_j W_ij V_j over fluid and boundary within 1% of 1 along the
     walls and in the corners of the hydrostatic tank (cell-centred fluid lattice),
     away from the free surface."""
     _, b, x, dx = tank(30)
@@ -255,7 +255,7 @@ def test_unity_on_the_tank_lattice():
 
 
 def test_unity_at_the_obstacle_corners():
-    """DESIGN section 3's "within about 1 % of 1 everywhere along the wall, corners
+    """docs/physics.md's "within about 1 % of 1 everywhere along the wall, corners
     included" at the obstacle of the paper's case, on a fluid lattice that conforms to its
     walls: at H/dx = 67 the top (y = H), the rear face (x = 7H) and the floor are lattice
     lines, so the cell-centred lattice fills the fluid exactly and sum_j W_ij V_j over fluid
@@ -308,7 +308,7 @@ def _corner_profile(phi_deg, rot, ds):
 @example(90.0, 17.0, 0.3, 0.7)    # a rotated tank corner
 def test_coverage_any_corner(phi, rot, u, v):
     """Any corner angle, any orientation: coverage within 0.05 near the vertex (the
-    all-points bound of DESIGN's coverage target; the 95 % bound, 0.02, is tested per wall
+    all-points bound of the coverage target; the 95 % bound, 0.02, is tested per wall
     type above, and the acute toe's largest error is 0.0236, test_toe_bound_...)."""
     ds, h = 0.1, 0.133
     prof, fluid = _corner_profile(phi, rot, ds)
@@ -409,7 +409,7 @@ def test_mirror_normalised_condition():
 def test_mirror_ambient_beyond_the_free_surface():
     """phys.mirror_ambient: still water of depth H; on the side walls, the boundary
     particles whose node lies in the air (fluid kernel sum < 1/2, a Shepard fit) read
-    p_b = 0 exactly (vertical wall: no hydrostatic term), where DESIGN's Shepard value
+    p_b = 0 exactly (vertical wall: no hydrostatic term), where the plain Shepard value
     is the positive average of the water below. Everything else is unchanged."""
     import dataclasses
     prof, b, x, dx = tank(10)

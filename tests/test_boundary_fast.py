@@ -1,4 +1,4 @@
-"""sph_fast.boundary.mirror / probe against sph_ref (issue 5 item 7): 1e-10 relative."""
+"""sph_fast.boundary.mirror / probe against sph_ref: 1e-10 relative (docs/physics.md, targets)."""
 import dataclasses
 
 import numpy as np
@@ -81,7 +81,7 @@ def test_mirror_and_probe_match_ref(Hdx, jitter, depth, free, uw, seed):
 
 
 def test_dam_break_geometry_and_empty():
-    """The DESIGN section 5 geometry (all corner types), a column of water at rest."""
+    """The paper's case geometry (docs/scenes.md; all corner types), a column of water at rest."""
     dx = 1 / 20
     prof = geo.profile_from_spec(geo.dam_break_obstacle_spec(), H)
     b = rb.build([prof], dx)

@@ -1,4 +1,4 @@
-"""Whole scenes on the fast backend against their references (issues 5 and 6).
+"""Whole scenes on the fast backend against their references (docs/physics.md, targets).
 
 These are the slowest tests of the suite (about a minute together on 2 cores): they run
 the physics end to end, so that a regression anywhere in the pipeline shows up here.
@@ -21,7 +21,7 @@ def hydro(tmp_path_factory):
 
 
 def test_hydrostatic_pressure_and_rest(hydro):
-    # issue 5 item 6: over t sqrt(g/H) in [8, 10] the probe means are within 2 % of
+    # docs/physics.md, targets: over t sqrt(g/H) in [8, 10] the probe means are within 2 % of
     # rho0 g H (P1, floor) and rho0 g H / 2 (P2, half depth)
     sc, res, out = hydro
     g, H, rho0 = sc.g, sc.H, sc.physics().rho0
@@ -30,10 +30,10 @@ def test_hydrostatic_pressure_and_rest(hydro):
         late = t / sc.t_ref >= 8.0
         mean = p[late].mean() / (rho0 * g * H * depth)
         assert abs(mean - 1) < 0.02, (name, mean)
-    # max |u| in the snapshots (every 0.1 t sqrt(g/H)) stays <= 0.02 sqrt(gH) (issue 5 item 6).
+    # max |u| in the snapshots (every 0.1 t sqrt(g/H)) stays <= 0.02 sqrt(gH) (same target).
     # The start-up transient at the two top corners (free surface against a wall) is the
     # largest: 0.019 sqrt(gH) at t sqrt(g/H) ~ 0.3 with the scene's mirror_ambient = true,
-    # 0.035 with DESIGN's Shepard value above the water line (measured, book chapter 06)
+    # 0.035 with the plain Shepard value above the water line (measured, book chapter 06)
     umax = []
     for f in sorted(out.glob("snap_*.npz")):
         with np.load(f) as z:
@@ -43,7 +43,7 @@ def test_hydrostatic_pressure_and_rest(hydro):
 
 
 def test_martin_moyce_front():
-    # issue 6 item 5: the surge front Z = x/a against Martin & Moyce (1952), n^2 = 2, for
+    # docs/scenes.md, martin-moyce: the surge front Z = x/a against Martin & Moyce (1952), n^2 = 2, for
     # 1 <= T <= 3. Measured (book 08): at a/dx = 20/40/80 the SPH front runs 11.6/13.6/14.3 %
     # ahead on average (largest 15.5/18.4/20.1 %, at T = 1.19), converging: the inviscid,
     # instantly released model, not the discretisation. Koshizuka & Oka's MPS computation of

@@ -1,4 +1,4 @@
-"""The sph command: exit codes and one-line errors (DESIGN.md section 6)."""
+"""The sph command: exit codes and one-line errors (docs/layout.md, interfaces)."""
 import json
 import subprocess
 import sys

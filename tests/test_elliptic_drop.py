@@ -1,4 +1,4 @@
-"""The elliptic drop (DESIGN.md section 5) end to end against its ODE.
+"""The elliptic drop (docs/scenes.md) end to end against its ODE.
 
 Semi-axes from second moments of the particle positions: the exact flow is affine, so
 a(t)/R = sqrt(<x^2>(t)/<x^2>(0)) and b(t)/R = sqrt(<y^2>(t)/<y^2>(0)) for particles moving
@@ -11,7 +11,7 @@ c0 = 700 or 2800, with alpha, xi, chi, epsilon switched off one at a time or all
 coefficient, nor the time step: it is the free-surface layer of the symmetric pressure form
 (the x-surface particles end ~dx/2 further out than the exact ellipse). The tolerances below
 are the measured values plus a margin, so a regression in the scheme fails them; the 1 %
-target on a is not met (see the issue 2 closing note).
+target on a is not met (docs/physics.md, targets; book chapter 04).
 """
 import numpy as np
 import pytest

@@ -1,4 +1,4 @@
-"""sph_fast.free_surface equals sph_ref.free_surface (issue 4 item 2, "fast equals ref").
+"""sph_fast.free_surface equals sph_ref.free_surface ("fast equals ref", docs/layout.md).
 
 lambda and normals agree to 1e-10: the two backends sum the same terms in a different
 order (cell order vs index order) and the fast one uses a polynomial exp (1e-12

@@ -1,4 +1,4 @@
-"""Body profiles (issue 5 item 1): pieces, smooth joins and corners, sampling,
+"""Body profiles (paper section 4; docs/physics.md): pieces, smooth joins and corners, sampling,
 nearest points, the solid side."""
 import numpy as np
 import pytest
@@ -11,7 +11,7 @@ DAM = geo.profile_from_spec(geo.dam_break_obstacle_spec(), H)
 
 
 def dam_fluid(p):
-    """Independent indicator of the DESIGN section 5 fluid region (lengths in H)."""
+    """Independent indicator of the paper's case fluid region (docs/scenes.md) (lengths in H)."""
     x, y = p[:, 0] / H, p[:, 1] / H
     f = (x > 0) & (x < 10) & (y > 0) & (y < 8)
     f &= ~((y < 1) & (x < 7) & (x + y > 6))                      # obstacle
@@ -40,7 +40,7 @@ def test_piece_lengths_and_ends():
 
 
 def test_dam_break_arcs_and_corners():
-    """DESIGN section 5 chain: 9 pieces, smooth at (9,0) and (10,1), 7 corners."""
+    """The paper's case chain (docs/scenes.md): 9 pieces, smooth at (9,0) and (10,1), 7 corners."""
     assert len(DAM.pieces) == 9
     lengths = sorted(a.length for a in DAM.arcs)
     # arcs: left wall 8, floor 6, face sqrt(2), roof 2, back face 1,

@@ -39,7 +39,7 @@ def test_renormalised_and_mls_gradients_exact_for_linear_fields(jitter, seed, a,
 
 
 def test_matrix_on_lattice_and_surface_eigenvalues():
-    # M ~ I in the bulk; half-space rows: lambda ~ 0.50, 0.77, 0.97 (DESIGN section 3), the
+    # M ~ I in the bulk; half-space rows: lambda ~ 0.50, 0.77, 0.97 (docs/physics.md), the
     # values follow from integrals of the Gaussian over a half plane, not from this code
     x = lattice(30, 15, 1.0)
     V = np.ones(len(x))

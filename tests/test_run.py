@@ -1,5 +1,5 @@
 """The driver: resume gives the same state, instability stops with exit 3 and keeps
-the last good checkpoint, outputs are complete (DESIGN.md sections 4 and 6)."""
+the last good checkpoint, outputs are complete (docs/layout.md, outputs and interfaces)."""
 import json
 
 import numpy as np
@@ -56,7 +56,7 @@ def test_instability_exit_3_keeps_checkpoint(tmp_path, capsys):
 
 def test_stages_only_what_the_scene_needs(tmp_path, monkeypatch):
     """Model only what a scene requires: no walls, no probes, no free-surface output, and
-    with xi = 0 no density-gradient pass (DESIGN.md section 3) for this drop."""
+    with xi = 0 no density-gradient pass (docs/layout.md, sph2d) for this drop."""
     from sph_ref import operators
 
     def no_pass(*a, **k):
@@ -100,7 +100,7 @@ def test_cli_resume_keeps_the_runs_scene_and_wall_time(tmp_path, capsys):
 
 
 def test_probes_csv_and_particle_counts(tmp_path):
-    """DESIGN.md section 4: probes.csv is ``t,t_nd,P1,P1_nd`` with t_nd = t sqrt(g/H) and
+    """docs/layout.md, outputs: probes.csv is ``t,t_nd,P1,P1_nd`` with t_nd = t sqrt(g/H) and
     P_nd = p/(rho0 g H); run.json's particles are the scene's fluid and boundary counts."""
     sc = scene.load("dam-break", H_dx=5, overrides={"output.vtu": False, "output.figures": False})
     out = tmp_path / "o"
@@ -113,7 +113,7 @@ def test_probes_csv_and_particle_counts(tmp_path):
     assert np.allclose(pr["t_nd"], pr["t"] * np.sqrt(g / H), rtol=1e-9)
     assert np.allclose(pr["P1_nd"], pr["P1"] / (rho0 * g * H), rtol=1e-9)
     # P1 is on the right wall, 3.4 H from the column: dry in these first steps, so exactly 0
-    # (a dry probe reads the ambient pressure, never NaN: DESIGN.md section 3, "Probes")
+    # (a dry probe reads the ambient pressure, never NaN: docs/physics.md, "Probes")
     assert np.array_equal(pr["P1"], np.zeros(len(pr["t"])))
     info = json.loads((out / "run.json").read_text())
     parts = sc.particles()

@@ -48,7 +48,7 @@ def test_diffusive_term_conserves_mass(seed, jitter, kind):
 @given(st.floats(0.05, 1.2))
 def test_two_particles_pushed_together_separate(r):
     # two particles at rest at reference density: only the anti-clumping term acts; it must
-    # push them apart (DESIGN section 3), and with pressure too when compressed
+    # push them apart (docs/physics.md, the scheme), and with pressure too when compressed
     x = np.array([[0.0, 0.0], [r, 0.0]])
     u = np.zeros((2, 2))
     for rho in (1000.0, 1010.0):

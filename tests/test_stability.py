@@ -1,4 +1,4 @@
-"""Stability at the extremes (issue 7, item 2; DESIGN.md section 1): the scheme either
+"""Stability at the extremes (book chapter 10): the scheme either
 stays finite and physical or the driver stops with a clear message -- never silent NaN.
 
 All runs use one numba thread (the machine is shared; a thread count does not change the
@@ -82,7 +82,7 @@ def test_two_particles_conserve_momentum_and_agree(r, ang, u, rho):
     out = {k: _rhs(k, x, u, rho, m, PHYS0) for k in RHS}
     for drho, du, dx, _ in out.values():
         assert np.isfinite(drho).all() and np.isfinite(du).all() and np.isfinite(dx).all()
-        # pairwise antisymmetric forces (DESIGN.md section 3): sum m du = 0 to round-off
+        # pairwise antisymmetric forces (docs/physics.md, the scheme): sum m du = 0 to round-off
         scale = np.abs(m[:, None] * du).sum() + 1e-300
         assert np.abs((m[:, None] * du).sum(0)).max() <= 1e-12 * scale
         if r > SUPPORT * PHYS.h * (1 + 1e-9):     # out of the support: no interaction
@@ -97,7 +97,7 @@ def test_two_particles_conserve_momentum_and_agree(r, ang, u, rho):
 @given(r=st.floats(1e-3 * PHYS.h, 0.99 * SUPPORT * PHYS.h))
 def test_two_particles_at_rest_repel(r):
     # p = 0 (rho = rho0), u = 0: only the anti-clumping term acts, and it must push the
-    # particles apart (its sign, DESIGN.md section 3), for every separation in the support
+    # particles apart (its sign, docs/physics.md, the scheme), for every separation in the support
     x = np.array([[0.0, 0.0], [r, 0.0]])
     rho = np.full(2, 1000.0)
     for k in RHS:
