@@ -12,7 +12,7 @@ DEMO_OUT   ?= results/demo
 
 .PHONY: demo test test-random book bench clean
 
-$(STAMP): pyproject.toml
+$(STAMP): pyproject.toml Makefile
 	$(PY) -m venv $(VENV)
 	$(BIN)/pip install -q --upgrade pip
 	$(BIN)/pip install -q -e '.[test,book,dask]'

@@ -38,7 +38,7 @@ IN_COPY = [
     "tests/test_self_contained.py::test_data_files_parse_and_are_documented",
     "tests/test_self_contained.py::test_buchner_p1_pressure_is_the_impact_record",
     "tests/test_cases.py::test_martin_moyce_front",
-    "tests/test_book.py::test_chapter_runs[01_kernel]",
+    "tests/test_book.py::test_chapter_runs[00_introduction]",
 ]
 
 
@@ -112,7 +112,9 @@ def _clean_env(copy: Path) -> dict[str, str]:
     SPH_DATA (an old data override), no variable naming a "shared" folder, and PYTHONPATH =
     the copy alone."""
     env = {k: v for k, v in os.environ.items() if k != "SPH_DATA" and not _points_outside(v)}
-    env.update(PYTHONPATH=str(copy), MPLBACKEND="Agg")
+    # one numba thread: the results do not depend on it (the fast backend's gathers are
+    # thread-independent), and on busy cores its spinning threads cost several times the CPU
+    env.update(PYTHONPATH=str(copy), MPLBACKEND="Agg", NUMBA_NUM_THREADS="1")
     return env
 
 
@@ -143,10 +145,12 @@ def test_clone_without_shared(tmp_path):
         assert Path(path).resolve().is_relative_to(copy.resolve()), (path, copy)
 
     t0 = time.perf_counter()
-    r = subprocess.run([sys.executable, "-m", "pytest", "-q", "-p", "no:cacheprovider", *IN_COPY],
+    r = subprocess.run([sys.executable, "-m", "pytest", "-q", "-p", "no:cacheprovider",
+                        "--durations=5", *IN_COPY],
                        cwd=copy, env=env, capture_output=True, text=True, timeout=600)
     wall = time.perf_counter() - t0
     assert r.returncode == 0, f"in the copy ({wall:.0f} s):\n{r.stdout[-4000:]}\n{r.stderr[-2000:]}"
+    print(f"in the copy: {wall:.1f} s\n{r.stdout[-1500:]}")   # shown with -s or -rP
     summary = r.stdout.strip().splitlines()[-1]
     m = re.search(r"(\d+) passed", summary)
     assert m and int(m.group(1)) >= len(IN_COPY), summary
