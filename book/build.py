@@ -1,4 +1,4 @@
-"""Build the book: execute every chapter and render it to HTML (issue 7, item 4).
+"""Build the book: execute every chapter and render it to HTML.
 
     python book/build.py [--full] [--only NN [NN ...]] [--timeout S] [--src DIR] [--out DIR]
 
@@ -17,6 +17,10 @@ built chapter (status, seconds, figures embedded in its page against figures it 
 a page that shows fewer figures than its chapter saved (``NN_*.png`` written by
 ``_common.savefig`` during the run), or links an image that does not exist, fails the
 build too.
+
+The pages typeset their formulas offline: MathJax 2.7 is copied from the Python package
+``jupyter-server-mathjax`` (the ``[book]`` extra) to ``html/mathjax/`` and referenced by a
+relative URL, and the pages load nothing else from the network (no require.js, no mermaid).
 """
 from __future__ import annotations
 
@@ -25,6 +29,7 @@ import html
 import json
 import os
 import re
+import shutil
 import sys
 import time
 from pathlib import Path
@@ -52,13 +57,66 @@ def title_of(path: Path) -> str:
     return path.stem
 
 
+MATHJAX_DIR = "mathjax"   # under the HTML folder
+# the package ships the HTML-CSS output with STIX-Web fonts only (no TeX fonts, no CommonHTML
+# config): this local config tells MathJax to use them instead of looking for the TeX web fonts
+MATHJAX_LOCAL = """MathJax.Hub.Config({
+  "HTML-CSS": {availableFonts: [], preferredFont: null, webFont: "STIX-Web", imageFont: null}
+});
+MathJax.Ajax.loadComplete("[MathJax]/config/local/sph2d.js");
+"""
+MATHJAX_URL = f"{MATHJAX_DIR}/MathJax.js?config=TeX-AMS-MML_HTMLorMML-full,Safe,local/sph2d"
+
+# the lab template without its network scripts: require.js (only for widgets, which the
+# chapters do not use) and mermaid (no diagrams) would be fetched from a CDN
+PAGE_TEMPLATE = """{%- extends 'index.html.j2' -%}
+{%- block html_head_js_requirejs -%}{%- endblock html_head_js_requirejs -%}
+{%- block html_head_js_mermaidjs -%}{%- endblock html_head_js_mermaidjs -%}
+"""
+
+
+class MathJaxMissing(RuntimeError):
+    """The MathJax package of the [book] extra is not installed."""
+
+
+def install_mathjax(html_dir: Path) -> str:
+    """Copy MathJax (from jupyter-server-mathjax) to ``html_dir/mathjax`` once; return the
+    relative URL the pages load it from."""
+    try:
+        import jupyter_server_mathjax
+    except ImportError:
+        raise MathJaxMissing("book/build.py: MathJax not installed: pip install jupyter-server-mathjax "
+                             "(the project's [book] extra) so the pages typeset formulas offline") from None
+    src = Path(jupyter_server_mathjax.__file__).parent / "static"
+    dst = html_dir / MATHJAX_DIR
+    if not (dst / "MathJax.js").exists():
+        tmp = html_dir / f".{MATHJAX_DIR}.tmp"
+        shutil.rmtree(tmp, ignore_errors=True)
+        shutil.copytree(src, tmp)
+        shutil.rmtree(dst, ignore_errors=True)
+        tmp.rename(dst)
+    local = dst / "config" / "local" / "sph2d.js"
+    local.parent.mkdir(parents=True, exist_ok=True)
+    local.write_text(MATHJAX_LOCAL, encoding="utf-8")
+    return MATHJAX_URL
+
+
+def exporter():
+    """nbconvert's HTMLExporter: the lab template less its CDN scripts, MathJax from html/mathjax."""
+    import jinja2
+    from nbconvert import HTMLExporter
+
+    return HTMLExporter(template_name="lab", template_file="sph2d_page.html.j2",
+                        extra_loaders=[jinja2.DictLoader({"sph2d_page.html.j2": PAGE_TEMPLATE})],
+                        mathjax_url=MATHJAX_URL)
+
+
 def run_chapter(path: Path, html_dir: Path, nb_dir: Path, timeout: int) -> tuple[bool, float, str]:
     """Execute one chapter as a notebook and render it. Returns (ok, seconds, error text)."""
     import jupytext
     import nbformat
     from nbclient import NotebookClient
     from nbclient.exceptions import CellExecutionError, CellTimeoutError, DeadKernelError
-    from nbconvert import HTMLExporter
 
     nb = jupytext.read(path)
     nb.metadata["kernelspec"] = {"name": "python3", "display_name": "Python 3", "language": "python"}
@@ -76,8 +134,7 @@ def run_chapter(path: Path, html_dir: Path, nb_dir: Path, timeout: int) -> tuple
         err = f"{type(e).__name__}: {e}"
     dt = time.perf_counter() - t0
     nbformat.write(nb, nb_dir / f"{path.stem}.ipynb")
-    exporter = HTMLExporter(template_name="lab")
-    body, _ = exporter.from_notebook_node(nb, resources={"metadata": {"name": title_of(path)}})
+    body, _ = exporter().from_notebook_node(nb, resources={"metadata": {"name": title_of(path)}})
     (html_dir / f"{path.stem}.html").write_text(body, encoding="utf-8")
     return not err, dt, err
 
@@ -146,6 +203,11 @@ def main(argv=None) -> int:
     todo = chapters(src, a.only)
     if not todo:
         print(f"no chapters matched in {src}", file=sys.stderr)
+        return 2
+    try:
+        install_mathjax(html_dir)
+    except MathJaxMissing as e:
+        print(e, file=sys.stderr)
         return 2
     # the kernel inherits this environment: fast-mode flag, and no Agg backend
     # (the inline backend lets figures show in the notebook)

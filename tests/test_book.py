@@ -95,3 +95,48 @@ def test_text_has_no_control_characters(path):
     bad = [(n + 1, repr(c)) for n, line in enumerate(path.read_text().splitlines())
            for c in line if ord(c) < 32]
     assert not bad, bad
+
+
+TOY_MATH = '''# %% [markdown]
+# # A chapter with formulas
+# Inline $W(q) = (1 - q/2)^4 (2q + 1)$ and displayed:
+#
+# $$ \\frac{D\\rho_i}{Dt} = -\\rho_i \\sum_j (u_j - u_i) \\cdot \\nabla_i W_{ij} V_j $$
+
+# %%
+print("ok")
+'''
+
+# a resource the page would fetch from the network: a script, stylesheet, image or frame with
+# an absolute URL, a CSS url(http...), or a CDN host named anywhere (dynamic imports)
+CDN_RE = re.compile(r'<(?:script|link|img|iframe)\b[^>]*\s(?:src|href)\s*=\s*["\']?(?:https?:)?//'
+                    r'|url\(\s*["\']?(?:https?:)?//|cdnjs|unpkg\.com|jsdelivr|cdn\.mathjax')
+
+
+def test_build_math_offline(tmp_path):
+    """A page typesets its formulas without network: it loads MathJax from a relative path
+    that exists in the build (copied from the [book] extra's package), and no script or
+    stylesheet from a CDN. (That the formulas render was checked with a headless browser.)"""
+    src = tmp_path / "book"
+    src.mkdir()
+    (src / "_common.py").write_text((BOOK / "_common.py").read_text())
+    (src / "00_math.py").write_text(TOY_MATH)
+    out = tmp_path / "build"
+    r = subprocess.run([sys.executable, str(BOOK / "build.py"), "--src", str(src), "--out", str(out)],
+                       cwd=ROOT, env=dict(os.environ), capture_output=True, text=True, timeout=TIMEOUT_S)
+    assert r.returncode == 0, r.stdout + r.stderr
+    page_path = out / "html" / "00_math.html"
+    page = page_path.read_text()
+    assert "\\frac{D\\rho_i}{Dt}" in page          # the TeX is in the page for MathJax to typeset
+    scripts = re.findall(r'<script[^>]+src="([^"]+)"', page)
+    mj = [s for s in scripts if "MathJax.js" in s]
+    assert len(mj) == 1, scripts
+    local = mj[0].split("?")[0]
+    assert not re.match(r"^(?:[a-z]+:)?//|^/", local), f"MathJax is not loaded by a relative path: {mj[0]}"
+    assert (page_path.parent / local).is_file(), f"{local} referenced but not in the build"
+    # every config file named in ?config= is there too (a missing one stalls MathJax)
+    for cfg in mj[0].split("config=")[1].split("&")[0].split(","):
+        assert (page_path.parent / local).parent.joinpath("config", f"{cfg}.js").is_file(), cfg
+    # the HTML-CSS output's web fonts that the local config selects
+    assert any((page_path.parent / local).parent.glob("fonts/HTML-CSS/STIX-Web/woff/*.woff"))
+    assert not CDN_RE.search(page), CDN_RE.search(page).group(0)
