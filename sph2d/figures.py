@@ -1,6 +1,15 @@
-"""Figures of a run (matplotlib, Agg): particles coloured by pressure, probe signals."""
+"""Figures of a run (matplotlib, Agg): snapshots coloured by pressure, probe signals,
+an animation and the velocity field near a feature.
+
+Every figure is in the scene's units: lengths x/H, times t sqrt(g/H) (seconds without
+gravity), pressures p/(rho0 g H) (Pa without gravity). The builders (``*_figure``) return
+the matplotlib Figure, :func:`run_figures` writes them atomically as PNG. Figures are laid
+out with matplotlib's constrained layout and saved at the figure's own dpi without
+cropping, so a figure's axes positions are those of the written image.
+"""
 from __future__ import annotations
 
+import shutil
 from pathlib import Path
 
 import matplotlib
@@ -8,34 +17,52 @@ import matplotlib
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
+from matplotlib.lines import Line2D  # noqa: E402
 
 from . import output  # noqa: E402
+
+DPI = 110
+CMAP = "viridis"             # perceptually uniform; free-surface particles in red stand out
+SURFACE_COLOR = "red"
+BOUNDARY_COLOR = "0.6"
+MEAN_WINDOW_ND = 0.1         # running-mean window of the probe signals, in t sqrt(g/H)
+STRAY = 0.001                # framing ignores this fraction of stray particles on each side
+MARGIN_DX = 3                # frame margin around the water, in particle spacings
+
+
+# ---------------------------------------------------------------------------
+# units and files
+# ---------------------------------------------------------------------------
+
+def _pref(scene) -> float:
+    ph = scene.data["physics"]
+    return ph["rho0"] * ph["g"] * scene.H if ph["g"] > 0 else 1.0
+
+
+def _p_label(scene) -> str:
+    return r"$p\,/\,(\rho_0 g H)$" if scene.g > 0 else "p (Pa)"
+
+
+def _t_label(scene) -> str:
+    return r"$t\,\sqrt{g/H}$" if scene.g > 0 else "t (s)"
+
+
+def _t_text(scene, t: float) -> str:
+    return f"t sqrt(g/H) = {t / scene.t_ref:.3g}" if scene.g > 0 else f"t = {t:.4g} s"
 
 
 def snapshot_files(out: Path) -> list[Path]:
     return sorted(Path(out).glob("snap_*.npz"))
 
 
-def plot_snapshot(ax, snap: dict, scene, vmax=None, boundary=None, size=None):
-    """Particles coloured by p/(rho0 g H) (or p in Pa without gravity), free surface marked."""
-    H = scene.H
-    ph = scene.data["physics"]
-    pref = ph["rho0"] * ph["g"] * H if ph["g"] > 0 else 1.0
-    x = snap["x"] / H
-    s = size if size is not None else max(0.3, 2000.0 / max(len(x), 1))
-    if boundary is not None and len(boundary):
-        ax.scatter(boundary[:, 0] / H, boundary[:, 1] / H, s=s, c="0.6", lw=0)
-    sc = ax.scatter(x[:, 0], x[:, 1], c=snap["p"] / pref, s=s, lw=0, cmap="viridis",
-                    vmin=0, vmax=vmax)
-    if "is_surface" in snap:
-        fs = snap["is_surface"].astype(bool)
-        ax.scatter(x[fs, 0], x[fs, 1], s=s, c="red", lw=0)
-    ax.set_aspect("equal")
-    ax.set_xlabel("x / H")
-    ax.set_ylabel("y / H")
-    tn = float(snap["t"]) / scene.t_ref
-    ax.set_title(f"t sqrt(g/H) = {tn:.3g}" if ph["g"] > 0 else f"t = {float(snap['t']):.4g} s")
-    return sc
+def frame_files(out: Path) -> list[Path]:
+    """The animation frames ``frames/frame_NNNNN.npz`` (output.write_frame) in order."""
+    return sorted((Path(out) / output.FRAMES_DIR).glob("frame_*.npz"))
+
+
+def _load(f: Path) -> dict:
+    with np.load(f) as z:
+        return {k: z[k] for k in z.files}
 
 
 def _snap_times(files) -> np.ndarray:
@@ -44,6 +71,109 @@ def _snap_times(files) -> np.ndarray:
         with np.load(f) as z:
             out.append(float(z["t"]))
     return np.asarray(out)
+
+
+def _boundary_x(scene):
+    return scene.particles().boundary.x if scene.bodies else None
+
+
+# ---------------------------------------------------------------------------
+# framing and colour scale
+# ---------------------------------------------------------------------------
+
+def frame_window(scene, xs) -> tuple[float, float, float, float]:
+    """(x0, x1, y0, y1) in units of H: ``[output] window`` when the scene sets one, else the
+    box of the water over the particle sets ``xs`` (m) plus MARGIN_DX spacings, clipped to
+    the domain. The box leaves out the STRAY fraction of particles on each side (lone
+    splash droplets would otherwise frame the whole tank)."""
+    w = scene.data["output"].get("window") or []
+    if w:
+        return tuple(float(a) for a in w)
+    H = scene.H
+    pts = np.vstack([np.asarray(x, float) for x in xs]) / H
+    lo = np.quantile(pts, STRAY, axis=0) if len(pts) * STRAY >= 1 else pts.min(axis=0)
+    hi = np.quantile(pts, 1 - STRAY, axis=0) if len(pts) * STRAY >= 1 else pts.max(axis=0)
+    m = MARGIN_DX / scene.H_dx
+    d = scene.domain() / H
+    x0, x1 = max(lo[0] - m, d[0, 0] - m), min(hi[0] + m, d[0, 1] + m)
+    y0, y1 = max(lo[1] - m, d[1, 0] - m), min(hi[1] + m, d[1, 1] + m)
+    return x0, x1, y0, y1
+
+
+def running_mean(t, y, window: float) -> np.ndarray:
+    """Centred running mean of y(t) over ``window`` (same units as t), weighted by time:
+    the integral of the piecewise-linear y over [t - w/2, t + w/2] (cut to the record)
+    divided by the length covered, so uneven sampling (every step) is handled."""
+    t, y = np.asarray(t, float), np.asarray(y, float)
+    if len(t) < 2 or window <= 0:
+        return y.copy()
+    c = np.concatenate([[0.0], np.cumsum(0.5 * (y[1:] + y[:-1]) * np.diff(t))])
+    a = np.clip(t - 0.5 * window, t[0], t[-1])
+    b = np.clip(t + 0.5 * window, t[0], t[-1])
+    span = b - a
+    with np.errstate(invalid="ignore", divide="ignore"):
+        m = (np.interp(b, t, c) - np.interp(a, t, c)) / span
+    return np.where(span > 0, m, y)
+
+
+def _probe_mean_peak(out: Path, scene) -> float | None:
+    """Largest running-mean probe pressure of the run (units of p_ref), None without probes."""
+    path = Path(out) / "probes.csv"
+    if not path.exists():
+        return None
+    d = output.read_probes_csv(path)
+    names = _probe_names(d)
+    if not names or len(d["t"]) == 0:
+        return None
+    return max(float(np.max(running_mean(d["t_nd"], d[f"{n}_nd"], _mean_window(scene))))
+               for n in names)
+
+
+def pressure_scale(out: Path, scene, snaps: list[dict]) -> float:
+    """The fixed upper end of the pressure colour scale (units of p_ref): the larger of the
+    median over ``snaps`` of each one's 99th percentile of p and the largest running-mean
+    probe pressure; impact spikes do not set it, so the flow keeps its colours."""
+    pref = _pref(scene)
+    q = [float(np.percentile(s["p"], 99)) / pref for s in snaps if len(s["p"])]
+    v = float(np.median(q)) if q else 0.0
+    peak = _probe_mean_peak(out, scene) if scene.g > 0 else None   # same unit only with gravity
+    if peak is not None:
+        v = max(v, peak)
+    return v if v > 0 else 1.0
+
+
+def _marker_size(ax, fig, window, dx_H: float) -> float:
+    """Scatter size (points^2) of a disc one particle spacing across in this axes."""
+    fig.canvas.draw()
+    bb = ax.get_window_extent()
+    x0, x1, y0, y1 = window
+    pts_per_H = min(bb.width / (x1 - x0), bb.height / (y1 - y0)) * 72.0 / fig.dpi
+    return max(0.05, (0.9 * dx_H * pts_per_H) ** 2)
+
+
+# ---------------------------------------------------------------------------
+# snapshots
+# ---------------------------------------------------------------------------
+
+def plot_snapshot(ax, snap: dict, scene, vmax=None, boundary=None, size=None, vmin=0.0):
+    """Particles coloured by p/(rho0 g H) (or p in Pa without gravity), free surface in red
+    (when the snapshot has is_surface), boundary particles in grey. Returns the fluid scatter."""
+    H = scene.H
+    pref = _pref(scene)
+    x = np.asarray(snap["x"], float) / H
+    s = size if size is not None else max(0.3, 2000.0 / max(len(x), 1))
+    if boundary is not None and len(boundary):
+        ax.scatter(boundary[:, 0] / H, boundary[:, 1] / H, s=s, c=BOUNDARY_COLOR, lw=0)
+    sc = ax.scatter(x[:, 0], x[:, 1], c=np.asarray(snap["p"], float) / pref, s=s, lw=0, cmap=CMAP,
+                    vmin=vmin, vmax=vmax)
+    if "is_surface" in snap:
+        fs = np.asarray(snap["is_surface"]).astype(bool)
+        ax.scatter(x[fs, 0], x[fs, 1], s=s, c=SURFACE_COLOR, lw=0)
+    ax.set_aspect("equal")
+    ax.set_xlabel("x / H")
+    ax.set_ylabel("y / H")
+    ax.set_title(_t_text(scene, float(snap["t"])))
+    return sc
 
 
 def pick_snapshots(files, scene, n: int = 4) -> list[Path]:
@@ -59,115 +189,355 @@ def pick_snapshots(files, scene, n: int = 4) -> list[Path]:
     return [files[k] for k in idx]
 
 
-def animate(out: Path, scene, path: Path | None = None, max_frames: int = 80, fps: int = 8) -> Path:
-    """A GIF of the snapshots (particles coloured by pressure), written atomically."""
-    from matplotlib.animation import PillowWriter
+def _grid(n: int, aspect: float, width: float = 11.0, target: float = 1.6) -> tuple[int, int]:
+    """(rows, cols) for n panels of width/height ``aspect`` whose figure is nearest ``target``."""
+    best = None
+    for cols in range(1, n + 1):
+        rows = -(-n // cols)
+        fig_aspect = cols * aspect / rows
+        score = abs(np.log(fig_aspect / target))
+        if best is None or score < best[0]:
+            best = (score, rows, cols)
+    return best[1], best[2]
 
+
+def snapshots_figure(out: Path, scene, files=None):
+    """Panels of the picked snapshots framed on the water (or ``[output] window``), equal
+    aspect, one colour bar p/(rho0 g H) beside them. Returns the Figure."""
+    files = pick_snapshots(snapshot_files(out), scene) if files is None else list(files)
+    snaps = [_load(f) for f in files]
+    win = frame_window(scene, [s["x"] for s in snaps])
+    x0, x1, y0, y1 = win
+    rows, cols = _grid(len(snaps), (x1 - x0) / (y1 - y0))
+    pw = 11.0 / cols
+    fig, axes = plt.subplots(rows, cols, figsize=(11.0 + 1.2, max(2.2, rows * pw * (y1 - y0) / (x1 - x0)) + 0.6),
+                             squeeze=False, layout="constrained", dpi=DPI)
+    flat = axes.ravel()
+    for ax in flat[len(snaps):]:
+        ax.remove()
+    vmax = pressure_scale(out, scene, snaps)
+    bnd = _boundary_x(scene)
+    if bnd is not None:
+        bnd = bnd[_inside(bnd / scene.H, win, 2 / scene.H_dx)]
+    scs = []
+    for ax, snap in zip(flat, snaps):
+        scs.append(plot_snapshot(ax, snap, scene, vmax=vmax, boundary=bnd, size=1.0))
+        ax.set_xlim(x0, x1), ax.set_ylim(y0, y1)
+    shown = list(flat[:len(snaps)])
+    cb = fig.colorbar(scs[0], ax=shown, shrink=0.9, extend="max", label=_p_label(scene))
+    cb.ax.set_label("colorbar")
+    has_fs = any("is_surface" in s for s in snaps)
+    fig.suptitle(f"{scene.name}: particles coloured by pressure"
+                 + (", free surface in red" if has_fs else "")
+                 + (", walls grey" if bnd is not None else ""), fontsize=10)
+    s = _marker_size(shown[0], fig, win, 1.0 / scene.H_dx)
+    for ax in shown:
+        for coll in ax.collections:
+            coll.set_sizes([s])
+    return fig
+
+
+def _inside(x, win, pad: float = 0.0):
+    x0, x1, y0, y1 = win
+    return (x[:, 0] > x0 - pad) & (x[:, 0] < x1 + pad) & (x[:, 1] > y0 - pad) & (x[:, 1] < y1 + pad)
+
+
+# ---------------------------------------------------------------------------
+# probes
+# ---------------------------------------------------------------------------
+
+def _probe_names(d: dict) -> list[str]:
+    return [k for k in d if k not in ("t", "t_nd") and not k.endswith("_nd")]
+
+
+def _mean_window(scene) -> float:
+    """The running-mean window in the units of probes.csv's t_nd column (t / t_ref)."""
+    return MEAN_WINDOW_ND
+
+
+def probe_groups(scene, names: list[str]) -> list[list[str]]:
+    """``[output] probe_groups`` (names not in ``names`` dropped), else groups of 3 in
+    order (all in one group when there are at most 3)."""
+    groups = scene.data["output"].get("probe_groups") or []
+    if groups:
+        groups = [[n for n in g if n in names] for g in groups]
+        groups = [g for g in groups if g]
+        if groups:
+            return groups
+    if len(names) <= 3:
+        return [list(names)]
+    return [list(names[k:k + 3]) for k in range(0, len(names), 3)]
+
+
+def _spikes(t, y, lo, hi, most: int = 50):
+    """(times, +1 above / -1 below) of the extreme sample of each run of samples outside
+    [lo, hi]; at most ``most``, the largest excursions first."""
+    out = []
+    for sign, bad in ((1, y > hi), (-1, y < lo)):
+        if not bad.any():
+            continue
+        edges = np.flatnonzero(np.diff(np.concatenate([[0], bad.astype(int), [0]])))
+        for a, b in zip(edges[::2], edges[1::2]):
+            k = a + int(np.argmax(sign * y[a:b]))
+            out.append((abs(y[k] - (hi if sign > 0 else lo)), t[k], sign))
+    out.sort(reverse=True)
+    return [(tk, s) for _, tk, s in out[:most]]
+
+
+def probes_figure(out: Path, scene):
+    """One panel per probe group: each signal thin, its running mean over 0.1 t_ref thick;
+    the y-range is set by the running means and spikes beyond it are marked by a triangle on
+    the panel's edge; each legend entry gives the probe's position (x/H, y/H). Returns the
+    Figure, or None without probe data."""
+    path = Path(out) / "probes.csv"
+    if not path.exists():
+        return None
+    d = output.read_probes_csv(path)
+    names = _probe_names(d)
+    if not names or len(d["t"]) == 0:
+        return None
+    at = {p["name"]: p["at"] for p in scene.probes}
+    groups = probe_groups(scene, names)
+    w = _mean_window(scene)
+    tt = d["t_nd"]
+    fig, axes = plt.subplots(len(groups), 1, figsize=(9, 2.3 + 2.1 * len(groups)), sharex=True,
+                             squeeze=False, layout="constrained", dpi=DPI)
+    colors = plt.rcParams["axes.prop_cycle"].by_key()["color"]
+    for ax, group in zip(axes[:, 0], groups):
+        means = {n: running_mean(tt, d[f"{n}_nd"], w) for n in group}
+        lo = min(0.0, min(float(np.min(m)) for m in means.values()))
+        hi = max(float(np.max(m)) for m in means.values())
+        # margin: a tenth of the range, or the noise band about the means (twice the 95th
+        # percentile of |raw - mean|: short spikes do not widen it) when that is wider
+        noise = max(float(np.percentile(np.abs(d[f"{n}_nd"] - means[n]), 95)) for n in group)
+        pad = max(0.1 * (hi - lo), 2.0 * noise)
+        if not pad > 0:
+            pad = 0.1 * max(abs(hi), 1.0)
+        ylo, yhi = lo - pad, hi + pad
+        n_spk = 0
+        for k, n in enumerate(group):
+            c = colors[k % len(colors)]
+            y = d[f"{n}_nd"]
+            ax.plot(tt, y, lw=0.5, color=c, alpha=0.45)
+            pos = f" at ({at[n][0]:.3g}, {at[n][1]:.3g})" if n in at else ""
+            ax.plot(tt, means[n], lw=2.0, color=c, label=f"{n}{pos}")
+            spk = _spikes(tt, y, ylo, yhi)
+            n_spk += len(spk)
+            for tk, sg in spk:
+                ax.plot([tk], [yhi if sg > 0 else ylo], ls="none", marker="^" if sg > 0 else "v",
+                        ms=6, color=c, mec="k", mew=0.4, clip_on=False, zorder=5)
+        ax.set_ylim(ylo, yhi)
+        ax.set_ylabel(_probe_label(scene))
+        ax.grid(alpha=0.3)
+        ax.set_title(", ".join(group), fontsize=9, loc="left")
+        h, lab = ax.get_legend_handles_labels()
+        h += [Line2D([], [], color="0.4", lw=0.5, alpha=0.6), Line2D([], [], color="0.4", lw=2.0)]
+        lab += ["raw signal", f"running mean over {w:g} " + ("t_ref" if scene.g > 0 else "s")]
+        if n_spk:
+            h.append(Line2D([], [], ls="none", marker="^", color="0.6", mec="k", mew=0.4))
+            lab.append("raw peak beyond the range")
+        ax.legend(h, lab, fontsize=7, ncol=2, loc="upper left", framealpha=0.8)
+    axes[-1, 0].set_xlabel(_t_label(scene))
+    ref = f"; t_ref = sqrt(H/g) = {scene.t_ref:.3g} s" if scene.g > 0 else ""
+    fig.suptitle(f"{scene.name}: wall pressure at the probes (positions x/H, y/H{ref})", fontsize=10)
+    return fig
+
+
+def _probe_label(scene) -> str:
+    """probes.csv's P_nd: p / (rho0 g H), or p / (rho0 c0^2) without gravity."""
+    return r"$p\,/\,(\rho_0 g H)$" if scene.g > 0 else r"$p\,/\,(\rho_0 c_0^2)$"
+
+
+# ---------------------------------------------------------------------------
+# animation
+# ---------------------------------------------------------------------------
+
+def animation_sources(out: Path) -> list[Path]:
+    """frames/ when the run wrote at least two frames, else the snapshots."""
+    fr = frame_files(out)
+    return fr if len(fr) >= 2 else snapshot_files(out)
+
+
+def animate(out: Path, scene, path: Path | None = None, max_frames: int = 200, fps: int = 10) -> Path:
+    """animation.gif (and animation.mp4 when ffmpeg is on PATH) of frames/ or else the
+    snapshots: a fixed frame on the water, fixed colour range (:func:`pressure_scale`),
+    colour bar, time stamp, free surface in red. Written atomically; returns the GIF's path.
+
+    The axes, colour bar and walls are drawn once; each frame redraws only the particles and
+    the time stamp on that background (blitting), so a frame costs milliseconds."""
     out = Path(out)
-    files = snapshot_files(out)
+    files = animation_sources(out)
     if len(files) > max_frames:
         files = [files[k] for k in np.linspace(0, len(files) - 1, max_frames).round().astype(int)]
     path = out / "animation.gif" if path is None else Path(path)
-    bnd = scene.particles().boundary.x if scene.bodies else None
-    with np.load(files[0]) as z:
-        first = dict(z)
-    vmax = float(np.percentile(first["p"], 99.5)) / _pref(scene) or None
-    fig, ax = plt.subplots(figsize=(7, 4.5))
+    frames = [_load(f) for f in files]
+    win = frame_window(scene, [f["x"] for f in frames])
+    x0, x1, y0, y1 = win
+    vmax = pressure_scale(out, scene, frames)
+    H, pref = scene.H, _pref(scene)
+    aspect = (x1 - x0) / (y1 - y0)
+    w_in = 8.0
+    fig, ax = plt.subplots(figsize=(w_in + 1.2, max(2.5, w_in / aspect) + 0.7), layout="constrained", dpi=80)
+    bnd = _boundary_x(scene)
+    if bnd is not None:
+        b = bnd[_inside(bnd / H, win, 2 / scene.H_dx)] / H
+        ax.scatter(b[:, 0], b[:, 1], s=1, c=BOUNDARY_COLOR, lw=0)
+    x = frames[0]["x"] / H
+    sc = ax.scatter(x[:, 0], x[:, 1], c=frames[0]["p"] / pref, s=1, lw=0, cmap=CMAP, vmin=0, vmax=vmax,
+                    animated=True)
+    fs = ax.scatter([], [], s=1, c=SURFACE_COLOR, lw=0, animated=True)
+    ax.set_xlim(x0, x1), ax.set_ylim(y0, y1), ax.set_aspect("equal")
+    ax.set_xlabel("x / H"), ax.set_ylabel("y / H")
+    fig.colorbar(sc, ax=ax, shrink=0.9, extend="max", label=_p_label(scene))
+    stamp = ax.text(0.01, 0.98, "", transform=ax.transAxes, va="top", ha="left", fontsize=11,
+                    bbox=dict(boxstyle="round", fc="white", ec="0.7", alpha=0.85), animated=True)
+    ax.set_title(scene.name + (" (free surface in red)" if any("is_surface" in f for f in frames) else ""),
+                 fontsize=10)
+    s = _marker_size(ax, fig, win, 1.0 / scene.H_dx)
+    for coll in ax.collections:
+        coll.set_sizes([s])
+    fig.set_layout_engine("none")     # laid out once, by _marker_size's draw
+    canvas = fig.canvas
+    canvas.draw()                     # the background: everything but the animated artists
+    background = canvas.copy_from_bbox(fig.bbox)
 
-    def draw(f):
-        ax.clear()
-        with np.load(f) as z:
-            plot_snapshot(ax, dict(z), scene, vmax=vmax, boundary=bnd)
-        d = scene.domain() / scene.H
-        ax.set_xlim(d[0]), ax.set_ylim(d[1])
+    def render(fr) -> np.ndarray:
+        xx = np.asarray(fr["x"], float) / H
+        sc.set_offsets(xx)
+        sc.set_array(np.asarray(fr["p"], float) / pref)
+        surf = np.asarray(fr["is_surface"]).astype(bool) if "is_surface" in fr else np.zeros(len(xx), bool)
+        fs.set_offsets(xx[surf] if surf.any() else np.zeros((0, 2)))
+        stamp.set_text(_t_text(scene, float(fr["t"])))
+        canvas.restore_region(background)
+        for art in (sc, fs, stamp):
+            ax.draw_artist(art)
+        return np.array(canvas.buffer_rgba())[:, :, :3]
 
-    def write(tmp):
-        w = PillowWriter(fps=fps)
-        with w.saving(fig, tmp, dpi=80):
-            for f in files:
-                draw(f)
-                w.grab_frame()
-
-    output.atomic_write_path(path, write)
+    images = [render(fr) for fr in frames]
     plt.close(fig)
+    _write_gif(path, images, fps)
+    if shutil.which("ffmpeg"):
+        try:
+            _write_mp4(path.with_suffix(".mp4"), images, fps)
+        except (OSError, RuntimeError):   # an ffmpeg that fails (no libx264...): the GIF remains
+            pass
     return path
 
 
-def _pref(scene) -> float:
-    ph = scene.data["physics"]
-    return ph["rho0"] * ph["g"] * scene.H if ph["g"] > 0 else 1.0
+def _write_gif(path: Path, images: list[np.ndarray], fps: int) -> Path:
+    """An endlessly looping GIF of RGB frames (Pillow), written atomically. One 256-colour
+    palette, taken from the first, middle and last frames, serves every frame (colours do
+    not flicker from frame to frame, and mapping to a fixed palette is fast)."""
+    from PIL import Image
+
+    probe = np.vstack([images[0], images[len(images) // 2], images[-1]])
+    pal = Image.fromarray(probe).quantize(colors=256, method=Image.Quantize.MEDIANCUT)
+    pil = [Image.fromarray(im).quantize(palette=pal, dither=Image.Dither.NONE) for im in images]
+
+    def write(f):
+        pil[0].save(f, format="GIF", save_all=True, append_images=pil[1:], duration=int(1000 / fps),
+                    loop=0)
+    return output.atomic_write(path, write)
 
 
-def velocity_figure(out: Path, scene, t_nd: float, window, path: Path | None = None) -> Path:
-    """Velocity vectors near a feature (the paper's Fig. 5 right: the knife edge at t* = 2.02)."""
+def _write_mp4(path: Path, images: list[np.ndarray], fps: int) -> Path:
+    """An H.264 MP4 of RGB frames piped to ffmpeg, written atomically."""
+    import subprocess
+
+    h, w = images[0].shape[:2]
+
+    def write(tmp):
+        cmd = ["ffmpeg", "-y", "-loglevel", "error", "-f", "rawvideo", "-pix_fmt", "rgb24",
+               "-s", f"{w}x{h}", "-r", str(fps), "-i", "-", "-vf", "pad=ceil(iw/2)*2:ceil(ih/2)*2",
+               "-c:v", "libx264", "-pix_fmt", "yuv420p", "-f", "mp4", str(tmp)]
+        r = subprocess.run(cmd, input=b"".join(np.ascontiguousarray(im).tobytes() for im in images),
+                           capture_output=True, timeout=600)
+        if r.returncode != 0:
+            raise RuntimeError(r.stderr.decode(errors="replace").strip().splitlines()[-1:])
+    return output.atomic_write_path(path, write)
+
+
+# ---------------------------------------------------------------------------
+# velocity
+# ---------------------------------------------------------------------------
+
+def _round_speed(v: float) -> float:
+    """A round number (1, 2 or 5 times a power of ten) near v."""
+    if not v > 0:
+        return 1.0
+    e = np.floor(np.log10(v))
+    m = v / 10 ** e
+    return float((1 if m < 1.5 else 2 if m < 3.5 else 5 if m < 7.5 else 10) * 10 ** e)
+
+
+def velocity_figure_obj(out: Path, scene, t_nd: float, window):
+    """The Figure of :func:`velocity_figure`."""
     out = Path(out)
     files = snapshot_files(out)
     ts = _snap_times(files)
-    f = files[int(np.argmin(np.abs(ts - t_nd * scene.t_ref)))]
-    with np.load(f) as z:
-        snap = dict(z)
+    snap = _load(files[int(np.argmin(np.abs(ts - t_nd * scene.t_ref)))])
     H = scene.H
-    x, u = snap["x"] / H, snap["u"] / np.sqrt(scene.g * H) if scene.g > 0 else snap["u"]
+    U = np.sqrt(scene.g * H) if scene.g > 0 else 1.0
+    x, u = snap["x"] / H, snap["u"] / U
     x0, x1, y0, y1 = window
-    sel = (x[:, 0] > x0) & (x[:, 0] < x1) & (x[:, 1] > y0) & (x[:, 1] < y1)
-    fig, ax = plt.subplots(figsize=(6, 6 * (y1 - y0) / (x1 - x0)))
+    sel = _inside(x, window)
+    fig, ax = plt.subplots(figsize=(6.6, max(2.5, 6 * (y1 - y0) / (x1 - x0)) + 0.6), layout="constrained",
+                           dpi=DPI)
+    bpts = None
     if scene.bodies:
         b = scene.particles().boundary.x / H
-        bs = (b[:, 0] > x0) & (b[:, 0] < x1) & (b[:, 1] > y0) & (b[:, 1] < y1)
-        ax.scatter(b[bs, 0], b[bs, 1], s=2, c="0.6", lw=0)
+        b = b[_inside(b, window)]
+        bpts = ax.scatter(b[:, 0], b[:, 1], s=2, c=BOUNDARY_COLOR, lw=0)
     speed = np.linalg.norm(u[sel], axis=1)
+    # a typical speed (90th percentile, rounded) is drawn two particle spacings long: the key
+    arrow = 2.0 / scene.H_dx
+    key = _round_speed(float(np.percentile(speed, 90)) if len(speed) else 1.0)
     q = ax.quiver(x[sel, 0], x[sel, 1], u[sel, 0], u[sel, 1], speed, cmap="plasma",
-                  scale=40, width=0.002)
-    fig.colorbar(q, ax=ax, shrink=0.8, label="|u| / sqrt(g H)")
+                  angles="xy", scale_units="xy", scale=key / arrow, width=0.002)
+    unit = "sqrt(gH)" if scene.g > 0 else "m/s"
+    lab = f"{key:g} {unit}" + (f" = {key * U:.3g} m/s" if scene.g > 0 else "")
+    ax.quiverkey(q, 0.99 - arrow / (x1 - x0), 1.025, key, lab, labelpos="W", coordinates="axes",
+                 color="k", fontproperties={"size": 8})
+    fig.colorbar(q, ax=ax, shrink=0.8, label=r"$|u|\,/\,\sqrt{gH}$" if scene.g > 0 else "|u| (m/s)")
+    if bpts is not None:
+        bpts.set_sizes([_marker_size(ax, fig, window, 1.0 / scene.H_dx)])
     ax.set_xlim(x0, x1), ax.set_ylim(y0, y1), ax.set_aspect("equal")
-    ax.set_title(f"velocity at t sqrt(g/H) = {float(snap['t']) / scene.t_ref:.3g}")
+    ax.set_title(f"velocity at {_t_text(scene, float(snap['t']))}", loc="left", fontsize=10)
     ax.set_xlabel("x / H"), ax.set_ylabel("y / H")
-    return _save(fig, out / "velocity.png" if path is None else Path(path))
+    return fig
 
+
+def velocity_figure(out: Path, scene, t_nd: float, window, path: Path | None = None) -> Path:
+    """Velocity vectors near a feature (the paper's Fig. 5 right: the knife edge at t* = 2.02),
+    with an arrow-scale key; written atomically, returns the path."""
+    fig = velocity_figure_obj(out, scene, t_nd, window)
+    return _save(fig, Path(out) / "velocity.png" if path is None else Path(path))
+
+
+# ---------------------------------------------------------------------------
 
 def run_figures(out: Path, scene) -> list[Path]:
     """Write snapshots.png, probes.png (with probes), velocity.png (with a velocity window)
-    and animation.gif (with more than two snapshots)."""
+    and animation.gif (+ .mp4 with ffmpeg; with frames/ or more than two snapshots)."""
     out = Path(out)
     written = []
     files = snapshot_files(out)
     o = scene.data["output"]
     if files:
-        pick = pick_snapshots(files, scene)
-        # colour scale from the first snapshot (impact peaks would wash out the flow)
-        with np.load(files[0]) as z:
-            p0 = float(np.percentile(z["p"], 99.5)) / _pref(scene)
-        vmax = 1.2 * p0 if p0 > 0 else None
-        fig, axes = plt.subplots(1, len(pick), figsize=(4.2 * len(pick), 4), squeeze=False)
-        bnd = None
-        if scene.bodies:
-            bnd = scene.particles().boundary.x
-        for ax, f in zip(axes[0], pick):
-            with np.load(f) as z:
-                sc = plot_snapshot(ax, dict(z), scene, vmax=vmax, boundary=bnd)
-        fig.colorbar(sc, ax=axes[0].tolist(), shrink=0.8,
-                     label="p / (rho0 g H)" if scene.g > 0 else "p (Pa)")
-        written.append(_save(fig, out / "snapshots.png"))
+        written.append(_save(snapshots_figure(out, scene), out / "snapshots.png"))
         if o["velocity_window"] and len(files) > 1:
             written.append(velocity_figure(out, scene, o["velocity_t_nd"], o["velocity_window"]))
-        if o["animation"] and len(files) > 2:
-            written.append(animate(out, scene))
-    if (out / "probes.csv").exists():
-        d = output.read_probes_csv(out / "probes.csv")
-        names = [k for k in d if k not in ("t", "t_nd") and not k.endswith("_nd")]
-        if names:
-            fig, ax = plt.subplots(figsize=(7, 4))
-            for n in names:
-                ax.plot(d["t_nd"], d[f"{n}_nd"], lw=0.8, label=n)
-            ax.set_xlabel("t sqrt(g/H)")
-            ax.set_ylabel("p / (rho0 g H)")
-            ax.legend(ncol=3, fontsize=8)
-            ax.grid(alpha=0.3)
-            written.append(_save(fig, out / "probes.png"))
+    if o["animation"] and (len(frame_files(out)) >= 2 or len(files) > 2):
+        written.append(animate(out, scene))
+        if (out / "animation.mp4").exists():
+            written.append(out / "animation.mp4")
+    fig = probes_figure(out, scene)
+    if fig is not None:
+        written.append(_save(fig, out / "probes.png"))
     return written
 
 
 def _save(fig, path: Path) -> Path:
-    output.atomic_write(path, lambda f: fig.savefig(f, format="png", dpi=110, bbox_inches="tight"))
+    output.atomic_write(path, lambda f: fig.savefig(f, format="png", dpi=fig.dpi))
     plt.close(fig)
     return path

@@ -160,3 +160,33 @@ def load_checkpoint(out: Path) -> dict:
     if missing:
         raise CheckpointError(f"{path}: not a checkpoint of this code (missing {', '.join(missing)})")
     return ck
+
+
+# ---------------------------------------------------------------------------
+# animation frames: small, evenly spaced in time (the snapshots are not)
+# ---------------------------------------------------------------------------
+
+FRAMES_DIR = "frames"
+
+
+def frame_name(k: int) -> str:
+    return f"frame_{k:05d}.npz"
+
+
+def frame_times(t_end: float, n: int) -> np.ndarray:
+    """The ``[output] frames`` instants: n times evenly spaced over [0, t_end] (none for n = 0)."""
+    n = int(n)
+    if n <= 0:
+        return np.zeros(0)
+    if n == 1:
+        return np.array([float(t_end)])
+    return np.linspace(0.0, float(t_end), n)
+
+
+def write_frame(out: Path, k: int, t: float, x, p, is_surface=None) -> Path:
+    """``frames/frame_NNNNN.npz``: t (s), x (m) and p (Pa) as float32, is_surface (bool) if
+    given: one animation frame, a few bytes a particle."""
+    arrays = {"t": np.float64(t), "x": np.asarray(x, np.float32), "p": np.asarray(p, np.float32)}
+    if is_surface is not None:
+        arrays["is_surface"] = np.asarray(is_surface, bool)
+    return write_npz(Path(out) / FRAMES_DIR / frame_name(k), **arrays)

@@ -109,6 +109,12 @@ SCHEMA: dict[str, dict[str, tuple]] = {
         "animation": (bool, None, None, True, "true or false (GIF of the snapshots)"),
         "velocity_window": (list, None, None, [], "[x0, x1, y0, y1] in units of H, or []"),
         "velocity_t_nd": (_NUM, 0.0, 1e6, 0.0, "t sqrt(g/H) of the velocity figure"),
+        # figures (sph2d.figures): probe panels, snapshot framing, animation frames
+        "probe_groups": (list, None, None, [], "list of lists of probe names (one figure panel each), "
+                         "or [] (groups of 3 in order)"),
+        "window": (list, None, None, [], "[x0, x1, y0, y1] in units of H framing the snapshots and "
+                   "animation, or [] (the water's extent)"),
+        "frames": (int, 0, 100000, 60, "animation frames evenly spaced over the run (0: none)"),
     },
 }
 FLUID_SHAPES = ("rectangle", "disc")
@@ -386,6 +392,7 @@ def validate(data: dict, path) -> dict:
     if vw and not (len(vw) == 4 and all(isinstance(a, _NUM) for a in vw) and vw[0] < vw[1] and vw[2] < vw[3]):
         raise SceneError(f"{path}: [output] velocity_window = {vw!r}: must be [] or [x0, x1, y0, y1] "
                          "with x0 < x1, y0 < y1 (units of H)")
+    _check_figure_keys(data, path)
     if not all(isinstance(a, _NUM) and a >= 0 for a in data["output"]["times_nd"]):
         raise SceneError(f"{path}: [output] times_nd: must be a list of numbers >= 0")
     fl = data.get("fluid")
@@ -432,6 +439,24 @@ def validate(data: dict, path) -> dict:
             raise SceneError(f"{path}: [[probes]] #{n + 1}: needs name and at = [x, y] (units of H)")
     _check_in_domain(data, path)
     return data
+
+
+def _check_figure_keys(data: dict, path) -> None:
+    """[output] window like velocity_window; probe_groups: lists of names of [[probes]]."""
+    w = data["output"]["window"]
+    if w and not (len(w) == 4 and all(isinstance(a, _NUM) and not isinstance(a, bool) for a in w)
+                  and w[0] < w[1] and w[2] < w[3]):
+        raise SceneError(f"{path}: [output] window = {w!r}: must be [] or [x0, x1, y0, y1] "
+                         "with x0 < x1, y0 < y1 (units of H)")
+    names = [p.get("name") for p in data.get("probes", [])]
+    for g in data["output"]["probe_groups"]:
+        if not (isinstance(g, list) and g and all(isinstance(n, str) for n in g)):
+            raise SceneError(f"{path}: [output] probe_groups: {g!r}: each group must be a non-empty "
+                             "list of probe names")
+        bad = [n for n in g if n not in names]
+        if bad:
+            raise SceneError(f"{path}: [output] probe_groups: {bad[0]!r} is not a probe of the scene; "
+                             f"allowed: {', '.join(map(str, names)) or 'none ([[probes]] is empty)'}")
 
 
 def _check_in_domain(data: dict, path) -> None:
