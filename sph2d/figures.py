@@ -116,29 +116,14 @@ def running_mean(t, y, window: float) -> np.ndarray:
     return np.where(span > 0, m, y)
 
 
-def _probe_mean_peak(out: Path, scene) -> float | None:
-    """Largest running-mean probe pressure of the run (units of p_ref), None without probes."""
-    path = Path(out) / "probes.csv"
-    if not path.exists():
-        return None
-    d = output.read_probes_csv(path)
-    names = _probe_names(d)
-    if not names or len(d["t"]) == 0:
-        return None
-    return max(float(np.max(running_mean(d["t_nd"], d[f"{n}_nd"], _mean_window(scene))))
-               for n in names)
-
-
 def pressure_scale(out: Path, scene, snaps: list[dict]) -> float:
-    """The fixed upper end of the pressure colour scale (units of p_ref): the larger of the
-    median over ``snaps`` of each one's 99th percentile of p and the largest running-mean
-    probe pressure; impact spikes do not set it, so the flow keeps its colours."""
+    """The fixed upper end of the pressure colour scale (units of p_ref): the median over
+    ``snaps`` of each one's 99th percentile of p. The scale of the flow, robust in space (a
+    few impact particles do not set it) and in time (nor does one violent instant), so the
+    colours keep their meaning through an animation; the colour bar's arrow marks p above."""
     pref = _pref(scene)
     q = [float(np.percentile(s["p"], 99)) / pref for s in snaps if len(s["p"])]
     v = float(np.median(q)) if q else 0.0
-    peak = _probe_mean_peak(out, scene) if scene.g > 0 else None   # same unit only with gravity
-    if peak is not None:
-        v = max(v, peak)
     return v if v > 0 else 1.0
 
 
@@ -308,12 +293,18 @@ def probes_figure(out: Path, scene):
         lo = min(0.0, min(float(np.min(m)) for m in means.values()))
         hi = max(float(np.max(m)) for m in means.values())
         # margin: a tenth of the range, or the noise band about the means (twice the 95th
-        # percentile of |raw - mean|: short spikes do not widen it) when that is wider
+        # percentile of |raw - mean|: short spikes do not widen it) when that is wider; never
+        # beyond the raw signals' own extremes
+        raw = np.concatenate([d[f"{n}_nd"] for n in group])
         noise = max(float(np.percentile(np.abs(d[f"{n}_nd"] - means[n]), 95)) for n in group)
         pad = max(0.1 * (hi - lo), 2.0 * noise)
         if not pad > 0:
             pad = 0.1 * max(abs(hi), 1.0)
-        ylo, yhi = lo - pad, hi + pad
+        edge = 0.02 * (hi - lo + pad)
+        ylo = max(lo - pad, float(raw.min()) - edge)
+        yhi = min(hi + pad, float(raw.max()) + edge)
+        if float(raw.max() - raw.min()) <= 1e-9 * max(1.0, abs(hi)):   # a flat record (a dry probe)
+            ylo, yhi = lo - pad, hi + pad
         n_spk = 0
         for k, n in enumerate(group):
             c = colors[k % len(colors)]
