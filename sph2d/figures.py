@@ -102,8 +102,9 @@ def frame_window(scene, xs) -> tuple[float, float, float, float]:
 
 def running_mean(t, y, window: float) -> np.ndarray:
     """Centred running mean of y(t) over ``window`` (same units as t), weighted by time:
-    the integral of the piecewise-linear y over [t - w/2, t + w/2] (cut to the record)
-    divided by the length covered, so uneven sampling (every step) is handled."""
+    the integral of y over [t - w/2, t + w/2] (cut to the record; trapezoid rule, its
+    cumulative sum interpolated linearly at the window ends) divided by the length covered,
+    so uneven sampling (every step) is handled."""
     t, y = np.asarray(t, float), np.asarray(y, float)
     if len(t) < 2 or window <= 0:
         return y.copy()

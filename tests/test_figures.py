@@ -224,10 +224,13 @@ def test_running_mean():
     rng = np.random.default_rng(1)
     t = np.cumsum(rng.uniform(0.2, 1.8, 3000)) * 1e-3      # uneven steps, mean 1e-3
     assert np.allclose(figures.running_mean(t, np.full_like(t, 3.0), 0.1), 3.0)
-    # a linear signal is its own centred mean away from the ends (a trapezoid rule is exact)
+    # a linear signal is its own centred mean away from the ends: the trapezoid sums are
+    # exact, the linear interpolation of their (quadratic) cumulative sum at each window end
+    # errs by at most y' dt^2 / 8, so the mean by 2 y' dt^2 / 8 / window
     m = figures.running_mean(t, 2 * t + 1, 0.1)
     inner = (t > t[0] + 0.05) & (t < t[-1] - 0.05)
-    assert np.allclose(m[inner], 2 * t[inner] + 1, atol=1e-9)
+    bound = 2 * 2.0 * np.diff(t).max() ** 2 / 8 / 0.1
+    assert np.abs(m[inner] - (2 * t[inner] + 1)).max() <= bound
     # an oscillation whose period is the window averages out (to the interpolation error)
     m = figures.running_mean(t, np.sin(2 * np.pi * t / 0.1), 0.1)
     assert np.abs(m[inner]).max() < 1e-3
