@@ -178,7 +178,7 @@ def rhs_pairs(P: Pairs, n: int, x, u, rho, p, V, phys: Physics, grad_rho=None,
     return drho, acc, dx
 
 
-def rhs(x, u, rho, m, phys: Physics, boundary=None):
+def rhs(x, u, rho, m, phys: Physics, boundary=None, moments: bool = False):
     """Eq. 4-5 for fluid particles (x, u, rho, m) and optional mirrored boundary.
 
     ``boundary``: a :class:`sph_ref.state.Boundary` whose u, rho, p, grad_rho
@@ -186,6 +186,11 @@ def rhs(x, u, rho, m, phys: Physics, boundary=None):
     :func:`sph_ref.operators.density_gradient_pairs` (phys.grad_kind) over fluid and
     boundary particles. Returns (drho, du, dx, info) where info counts the
     gradient fallbacks.
+
+    ``moments=True``: info["moments"] = (M (N,2,2), gsum (N,2)), eq. 6's un-inverted
+    M_i and eq. 7's sum_j grad_i W_ij V_j over the sources [fluid; boundary], from this
+    call's pair list (the input of free-surface detection, section 3); None when xi = 0,
+    as in sph_fast.scheme.rhs, whose density-gradient pass provides them.
     """
     x, u, rho, m = (np.asarray(a, float) for a in (x, u, rho, m))
     n = len(m)
@@ -210,6 +215,11 @@ def rhs(x, u, rho, m, phys: Physics, boundary=None):
         if boundary is not None and not phys.delta_boundary:
             mask = (P.j < n).astype(float)
     drho, du, dx = rhs_pairs(P, n, xs, us, rs, ps, Vs, phys, grad, mask)
+    if moments:
+        info["moments"] = None
+        if phys.xi != 0.0:
+            gsum = operators.gather(P, grad_W(P.rij, phys.h) * Vs[P.j][:, None], n)
+            info["moments"] = (operators.renorm_matrix(P, Vs, phys.h, n), gsum)
     return drho, du, dx, info
 
 

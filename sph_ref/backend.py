@@ -1,0 +1,64 @@
+"""What a backend gives the driver: one :class:`Backend` object per implementation.
+
+The driver (``sph2d.run``) calls only these functions, and never asks which backend it
+has. ``sph_ref.backend.BACKEND`` is the readable NumPy reference; ``sph_fast.backend.BACKEND``
+holds the numba twins (same signatures, same numbers to round-off) and sph_ref's functions
+for what sph_fast does not accelerate.
+
+Per RK4 stage the driver calls ``mirror`` (section 4: fluid fields onto the boundary
+particles, only with bodies) and ``rhs`` (eq. 4-5); at output times ``detect`` (eq. 6-7);
+with probes ``probe``; the splash stage ``matrix_M`` (eq. 6).
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Callable
+
+from . import boundary, free_surface, operators, scheme
+
+
+@dataclass(frozen=True)
+class Backend:
+    """The functions of one backend (each documented where it is defined).
+
+    name: "ref" or "fast" (what run.json records);
+    rhs(x, u, rho, m, phys, boundary=None, moments=False) -> (drho, du, dx, info):
+        eq. 4-5; with moments=True (and xi != 0) info["moments"] = (M (N,2,2), gsum (N,2)),
+        eq. 6's un-inverted M_i and eq. 7's sum_j grad_i W_ij V_j over [fluid; boundary];
+    mirror(bnd, x, u, rho, m, phys) -> Boundary: section 4, the mirrored boundary fields;
+    probe(points, x, rho, m, phys) -> p at wall points;
+    detect(x, V, h, boundary=None, moments=None) -> Detection: eq. 6-7 and the scan region;
+        ``moments``: what rhs(..., moments=True) returned, or None;
+    matrix_M(x, V, h, boundary=None) -> M (N,2,2): eq. 6 (the splash stage);
+    set_threads(n), threads() -> int: the thread count of its parallel loops.
+    """
+
+    name: str
+    rhs: Callable
+    mirror: Callable
+    probe: Callable
+    detect: Callable
+    matrix_M: Callable
+    set_threads: Callable[[int], None]
+    threads: Callable[[], int]
+
+
+def detect(x, V, h: float, boundary=None, moments=None):
+    """Eq. 6-7 free-surface detection (:func:`sph_ref.free_surface.detect`).
+
+    The reference computes M_i and the eq. 7 sum from its own pair list, readable in one
+    place; ``moments`` is accepted for the common interface and not used (the fast
+    backend's step 2 from the moments gives the same result to round-off)."""
+    return free_surface.detect(x, V, h, boundary)
+
+
+BACKEND = Backend(
+    name="ref",
+    rhs=scheme.rhs,
+    mirror=boundary.mirror,
+    probe=boundary.probe,
+    detect=detect,
+    matrix_M=operators.matrix_M,
+    set_threads=lambda n: None,     # NumPy: one thread
+    threads=lambda: 1,
+)
