@@ -160,3 +160,12 @@ def load_checkpoint(out: Path) -> dict:
     if missing:
         raise CheckpointError(f"{path}: not a checkpoint of this code (missing {', '.join(missing)})")
     return ck
+
+
+def write_frame_vtu(out: Path, k: int, t: float, pvd: list, x, point_data: dict) -> Path:
+    """``snap_NNNNN.vtu`` of output k at time t; appends it to ``pvd`` (a list of
+    (t, file name), changed in place) and rewrites ``particles.pvd`` from that list."""
+    name = f"snap_{k:05d}.vtu"
+    write_vtu(Path(out) / name, x, point_data)
+    pvd.append((t, name))
+    return write_pvd(Path(out) / "particles.pvd", pvd)

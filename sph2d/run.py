@@ -1,34 +1,30 @@
-"""The driver: assemble the stages a scene needs and run them on a backend.
+"""The driver: a scene's stages, run on a backend (:class:`sph_ref.backend.Backend`).
 
-Per RK4 stage (DESIGN.md section 3):
-
-1. ``boundary``      mirror fluid fields onto the boundary particles (only with bodies)
-2. ``rhs``           eq. 4-5 (neighbour search, density gradient when xi > 0, all terms)
-
-Per step: ``integrate`` (the RK4 updates), ``splash`` (only when ``[physics]
-splash_reset``: :func:`sph_ref.scheme.splash_reset` after each step), ``wall_contact``
-(only with bodies and ``[physics] wall_contact``:
-:func:`sph_ref.boundary.reflect_through_walls` after each step), ``checks`` (NaN, density range,
-domain, bodies), ``probes`` (only with probes). At output times: ``free_surface``
-(only when the scene asks for it) and ``output`` (snapshots, checkpoint).
-``run.json`` lists the seconds spent in each stage that ran, and only those.
+One step (:meth:`Run.advance`) is the paper's scheme: the RK4 step of
+:func:`sph_ref.integrate.rk4_step`, whose every sub-stage mirrors the fluid onto the
+boundary particles (section 4, only with bodies) and evaluates eq. 4-5. Then, only when
+the scene turns them on, the stages that are not in the paper (:mod:`sph2d.stages`:
+``splash`` after each step, ``wall_contact`` with bodies), and the checks (NaN, density
+range, domain, bodies), which stop the run with a reason. Probes after each step (or
+every ``[output] probe_every``), and at the output times free-surface detection (eq. 6-7,
+when the scene asks for it), snapshots and a checkpoint. ``run.json`` lists the seconds
+spent in each stage that ran, and only those, and under ``model`` every non-paper stage
+or option that ran, with its counts ({} for the paper's scheme).
 
 Free surface from the rhs (section 3: "very low cost if the renormalization matrix is
-already computed"): when the backend's ``scheme.rhs`` takes ``moments`` and xi != 0,
-the output at time t is written after the next step's k1 (the rhs at the output state)
-was computed with ``moments=True``, and ``free_surface.detect`` gets that M_i and eq. 7
-sum (only step 2 runs); the other stages and steps do not ask for them. The stage time
-``free_surface`` is then step 2 plus that rhs call's time above the mean plain rhs call
-(taken off ``rhs``). At the end of a run (no next step) the detection is the plain one.
+already computed"): with xi != 0 the output at time t is written after the next step's k1
+(the rhs at the output state) was computed with ``moments=True``, and the backend's detect
+gets that M_i and eq. 7 sum. The stage time ``free_surface`` is then detection plus that
+rhs call's time above the mean plain rhs call (taken off ``rhs``). At the end of a run (no
+next step) the detection is the plain one.
 
-A backend is a package name, "ref" (sph_ref) or "fast" (sph_fast); its modules
-provide the same functions: ``scheme.rhs``, ``boundary.mirror``,
-``boundary.probe``, ``free_surface.detect`` and ``operators.matrix_M`` (splash stage).
+Interrupts (:mod:`sph2d.interrupt`): SIGINT/SIGTERM only set a request while the run is on;
+it is looked at after set-up, after the first rhs (numba's compile or cache load), after
+every step and output, and around the figures. The run then writes probes.csv and run.json
+("interrupted") and raises :class:`Interrupted`; ``resume`` goes on from the last checkpoint.
 """
 from __future__ import annotations
 
-import importlib
-import inspect
 import json
 import math
 import platform
@@ -38,14 +34,15 @@ from pathlib import Path
 
 import numpy as np
 
-from sph_ref import boundary as boundary_mod
-from . import output
+from sph_ref.backend import Backend
 from sph_ref.integrate import rk4_step, time_step
-from sph_ref.free_surface import LAM_SURFACE, min_eigenvalue
-from sph_ref.scheme import eos, splash_reset
+from sph_ref.scheme import eos
 from sph_ref.state import Fluid
 
-BACKENDS = {"ref": "sph_ref", "fast": "sph_fast"}
+from . import interrupt, output
+from .stages import Checks, SplashReset, WallContact, WallDepth
+
+STORAGE = ("float64", "float32")
 
 
 class Unstable(RuntimeError):
@@ -60,9 +57,9 @@ class Unstable(RuntimeError):
 
 
 class Interrupted(KeyboardInterrupt):
-    """The run was interrupted (Ctrl-C; SIGTERM through the CLI) after ``step`` steps:
-    run.json says "interrupted", probes.csv holds the signals so far, and the last
-    checkpoint (written at the last output time) is where --resume goes on from."""
+    """The run was interrupted (Ctrl-C or SIGTERM) after ``step`` steps: run.json says
+    "interrupted", probes.csv holds the signals so far, and the last checkpoint (written
+    at the last output time) is where --resume goes on from."""
 
     def __init__(self, step: int, t: float, t_nd, checkpoint=None):
         self.step, self.t, self.t_nd, self.checkpoint = step, t, t_nd, checkpoint
@@ -84,7 +81,7 @@ class State:
 
 @dataclass
 class Result:
-    """What :func:`simulate` returns (DESIGN.md section 6)."""
+    """What :func:`simulate` returns."""
 
     state: State
     t: float
@@ -95,25 +92,32 @@ class Result:
     wall_s: float = 0.0
 
 
-def backend(name: str):
-    """The module namespace of a backend: an object with scheme, boundary, free_surface."""
-    if name not in BACKENDS:
-        raise ValueError(f"backend must be one of {', '.join(BACKENDS)}, got {name!r}")
-    pkg = BACKENDS[name]
+def get_backend(backend) -> Backend:
+    """A :class:`Backend` from its name ("ref", "fast") or the object itself."""
+    if isinstance(backend, Backend):
+        return backend
+    if backend == "fast":
+        from sph_fast.backend import BACKEND
+        return BACKEND
+    if backend == "ref":
+        from sph_ref.backend import BACKEND
+        return BACKEND
+    raise ValueError(f"backend must be 'ref', 'fast' or a sph_ref.backend.Backend, got {backend!r}")
 
-    class _B:
-        def __getattr__(self, mod):
-            return importlib.import_module(f"{pkg}.{mod}")
 
-    return _B()
+def _round32(f: Fluid) -> Fluid:
+    """The state (x, u, rho) rounded to float32 (float32 storage; masses are constant)."""
+    c = lambda a: np.asarray(a, np.float32).astype(np.float64)
+    return Fluid(c(f.x), c(f.u), c(f.rho), f.m)
 
 
 class _Timer:
     def __init__(self):
         self.s: dict[str, float] = {}
 
-    def add(self, name, dt):
-        self.s[name] = self.s.get(name, 0.0) + dt
+    def add(self, name, t0):
+        """Add the seconds since ``t0`` (a perf_counter reading) to stage ``name``."""
+        self.s[name] = self.s.get(name, 0.0) + (time.perf_counter() - t0)
 
 
 def _versions() -> dict:
@@ -124,359 +128,387 @@ def _versions() -> dict:
             "scipy": scipy.__version__, "numba": numba.__version__}
 
 
-def output_times(scene, t_end: float) -> np.ndarray:
-    """Snapshot times: every ``[output] every`` s, the ``times_nd`` instants and t_end."""
-    o = scene.data["output"]
-    ts = [t_end]
-    if o["every"] > 0:
-        n = int(math.floor(t_end / o["every"] + 1e-9))
-        ts += [k * o["every"] for k in range(1, n + 1)]
-    ts += [tn * scene.t_ref for tn in o["times_nd"] if tn * scene.t_ref <= t_end]
-    ts = np.unique(np.round(np.asarray(ts, float), 12))
-    return ts[ts > 0]
+class Run:
+    """One run of a scene: set-up in the constructor, :meth:`execute` runs it to the end."""
 
+    def __init__(self, scene, backend="fast", t_end=None, max_steps=None, out=None, resume=None,
+                 progress=False, threads=None, storage="float64", options=None):
+        self.wall0 = time.perf_counter()
+        if storage not in STORAGE:
+            raise ValueError(f"storage must be one of {', '.join(STORAGE)}, got {storage!r}")
+        self.scene, self.cfg, self.B = scene, scene.settings(), get_backend(backend)
+        if threads is not None:
+            self.B.set_threads(threads)
+        self.storage, self.options, self.progress = storage, options, progress
+        self.phys = scene.physics()
+        parts = scene.particles()
+        self.fluid, self.bnd = parts.fluid, parts.boundary
+        self.has_bodies = self.bnd.n > 0
+        self.t_end = self.cfg.time.t_end if t_end is None else float(t_end)
+        self.max_steps = int(self.cfg.time.max_steps if max_steps is None else max_steps)
+        self.timer = _Timer()
+        self.plain_rhs_s, self.plain_rhs_n = 0.0, 0   # for the free_surface stage time
+        self.out = Path(resume) if resume is not None else (None if out is None else Path(out))
+        self.resumed = resume is not None
+        self._set_up_state()
+        self._set_up_stages()
+        self.times = self.cfg.output_times(self.t_end)
+        self.next_k = int(np.searchsorted(self.times, self.t + 1e-12 * max(1.0, self.t_end)))
+        self.pending = False   # an output of the current state waits for the next k1's moments
+        self.bar = None
 
-def simulate(scene, backend="fast", t_end=None, max_steps=None, out=None, resume=None,
-             progress=False, threads=None) -> Result:
-    """Run a scene from rest (or from the checkpoint in ``resume``) to t_end.
+    # -- set-up ------------------------------------------------------------
+    def _set_up_state(self):
+        """Time, counters and histories: zero, or those of the checkpoint resumed."""
+        self.t, self.step, self.snap_k = 0.0, 0, 0
+        self.probe_t, self.probe_p, self.pvd = [], [], []
+        self.dt_min, self.dt_max = math.inf, 0.0
+        self.counts0 = [0, 0, 0]    # grad_fallback, splash resets, wall reflections
+        self.wall_prev, self.segments = 0.0, 1   # a resumed run adds its segments' wall times
+        if self.resumed:
+            self._load_checkpoint()
+        elif self.out is not None:
+            self.out.mkdir(parents=True, exist_ok=True)
+            output.write_text(self.out / "scene.toml", self.scene.to_toml())
+        self.grad_fallback = self.counts0[0]
 
-    ``out``: output folder (None: keep everything in memory, write nothing).
-    ``resume``: an output folder holding checkpoint.npz; the run continues there.
-    Raises :class:`Unstable` when the run blows up (run.json records it).
-    """
-    wall0 = time.perf_counter()
-    name = backend
-    B = globals()["backend"](name)
-    if threads is not None and name == "fast":
-        import numba
-        numba.set_num_threads(int(threads))
-    phys = scene.physics()
-    parts = scene.particles()
-    fluid, bnd = parts.fluid, parts.boundary
-    has_bodies = bnd.n > 0
-    t_end = scene.t_end if t_end is None else float(t_end)
-    max_steps = int(scene.data["time"]["max_steps"] if max_steps is None else max_steps)
-    cfl = float(scene.data["time"]["cfl"])
-    o = scene.data["output"]
-    t_ref, H = scene.t_ref, scene.H
-    p_ref = phys.rho0 * scene.g * H if scene.g > 0 else phys.rho0 * phys.c0 ** 2
-    rho_lo = scene.data["time"]["rho_min"] * phys.rho0
-    rho_hi = scene.data["time"]["rho_max"] * phys.rho0
-    dom = scene.domain()
-    profiles = scene.profiles() if has_bodies else []
-    if profiles:
-        # which particles are measured exactly: within 1.25 dx of a wall surface or dx of a
-        # boundary particle (boundary.WallBand, a table built once)
-        band = boundary_mod.WallBand(profiles, bnd.x, scene.dx)
-    probe_names, probe_pts = scene.probe_points()
-    timer = _Timer()
-    # detection from the k1 rhs of the step after an output (see the module docstring)
-    reuse = (bool(o["free_surface"]) and phys.xi != 0.0
-             and "moments" in inspect.signature(B.scheme.rhs).parameters)
-    plain_rhs = [0.0, 0]   # seconds and number of rhs calls without moments
-
-    if resume is not None:
-        out = Path(resume)
-    out = None if out is None else Path(out)
-    t, step, snap_k = 0.0, 0, 0
-    probe_t: list[float] = []
-    probe_p: list[np.ndarray] = []
-    pvd: list[tuple[float, str]] = []
-    dt_min, dt_max = math.inf, 0.0
-    counts0 = [0, 0, 0]  # grad_fallback, splash resets, wall reflections
-    wall_prev, segments = 0.0, 1   # a resumed run adds its segments' wall times
-    if resume is not None:
-        ck = output.load_checkpoint(out)
-        fluid = Fluid(ck["x"], ck["u"], ck["rho"], ck["m"])
-        t, step, snap_k = float(ck["t"]), int(ck["step"]), int(ck["snap_k"])
-        probe_t = list(ck["probe_t"])
-        probe_p = list(ck["probe_p"].reshape(len(probe_t), len(probe_names)))
-        pvd = [(float(a), str(b)) for a, b in zip(ck["pvd_t"], ck["pvd_name"])]
-        dt_min, dt_max = float(ck["dt_min"]), float(ck["dt_max"])
-        counts0 = [int(c) for c in ck["counts"]] if "counts" in ck else [0, 0, 0]
+    def _load_checkpoint(self):
+        ck = output.load_checkpoint(self.out)
+        self.fluid = Fluid(ck["x"], ck["u"], ck["rho"], ck["m"])
+        self.t, self.step, self.snap_k = float(ck["t"]), int(ck["step"]), int(ck["snap_k"])
+        self.probe_t = list(ck["probe_t"])
+        self.probe_p = list(ck["probe_p"].reshape(len(self.probe_t), len(self.cfg.probe_names)))
+        self.pvd = [(float(a), str(b)) for a, b in zip(ck["pvd_t"], ck["pvd_name"])]
+        self.dt_min, self.dt_max = float(ck["dt_min"]), float(ck["dt_max"])
+        self.counts0 = [int(c) for c in ck["counts"]] if "counts" in ck else [0, 0, 0]
         # wall time of the segments before this one (NaN: a checkpoint that did not say)
-        wall_prev = float(ck["wall_total"]) if "wall_total" in ck else math.nan
-        segments = int(ck["segments"]) + 1 if int(ck.get("segments", 0)) > 0 else 0  # 0: unknown
-    elif out is not None:
-        out.mkdir(parents=True, exist_ok=True)
-        output.write_text(out / "scene.toml", scene.to_toml())
+        self.wall_prev = float(ck["wall_total"]) if "wall_total" in ck else math.nan
+        self.segments = int(ck["segments"]) + 1 if int(ck.get("segments", 0)) > 0 else 0  # 0: unknown
+        if self.options is None and (self.out / "run.json").exists():
+            self.options = json.loads((self.out / "run.json").read_text()).get("options")
 
-    grad_fallback = [counts0[0]]   # running totals, carried by the checkpoint
-    splash = bool(scene.data["physics"]["splash_reset"])
-    n_reset = [counts0[1]]
+    def _set_up_stages(self):
+        """The optional stages the scene asked for, and the checks."""
+        st = self.cfg.stages
+        walls = None
+        if self.has_bodies:
+            walls = WallDepth(self.scene.profiles(), self.bnd.x, self.cfg.dx)
+        self.splash = SplashReset(self.B, self.phys, self.counts0[1]) if st.splash_reset else None
+        self.contact = (WallContact(walls, self.counts0[2])
+                        if st.wall_contact and walls is not None else None)
+        self.checks = Checks(self.cfg, self.phys.rho0, walls)
+        # detection from the k1 rhs of the step after an output (module docstring)
+        self.reuse = self.cfg.output.free_surface and self.phys.xi != 0.0
 
-    reflect = has_bodies and bool(scene.data["physics"]["wall_contact"])
-    n_reflect = [counts0[2]]
-
-    def wall_depth(f: Fluid, reflect_now: bool = False):
-        """Signed distance behind the walls (-inf far from them); reflects when asked."""
-        # only particles near a wall (boundary.WallBand: within 1.25 dx of a wall surface or
-        # dx of a boundary particle, the band 4 dx deep behind every wall; a particle moves
-        # less than dx per step, so none gets deeper unseen) are measured exactly; one deeper
-        # than dx is reported, not reflected
-        cand = band.candidates(f.x)
-        depth = np.full(f.n, -np.inf)
-        if reflect_now:
-            x, u, k, dc = boundary_mod.reflect_through_walls(f.x, f.u, profiles, cand, scene.dx)
-            n_reflect[0] += len(k)
-            depth[cand] = dc
-            return Fluid(x, u, f.rho, f.m) if len(k) else f, depth
-        if len(cand):
-            depth[cand] = np.max([p.signed_distance(f.x[cand]) for p in profiles], axis=0)
-        return depth
-
-    def reflect_walls(f: Fluid):
-        """The ``wall_contact`` stage: sph_ref.boundary.reflect_through_walls after each step."""
-        t0 = time.perf_counter()
-        out_ = wall_depth(f, reflect_now=True)
-        timer.add("wall_contact", time.perf_counter() - t0)
-        return out_
-
-    def reset_splash(f: Fluid) -> Fluid:
-        """The ``splash`` stage: splash particles at p < 0 go back to rho0 (see scheme.splash_reset)."""
-        t0 = time.perf_counter()
-        # only particles in tension can be reset: eq. 6 at those, over all fluid sources
-        # (fluid neighbours only, see splash_reset)
-        tense = f.rho < phys.rho0
-        lam = np.ones(f.n)
-        if tense.any():
-            V = f.V
-            M = B.operators.matrix_M(f.x[tense], V[tense], phys.h, (f.x[~tense], V[~tense]))
-            lam[tense] = min_eigenvalue(np.asarray(M))
-        rho, k = splash_reset(f.rho, lam, phys.rho0, LAM_SURFACE)
-        n_reset[0] += k
-        timer.add("splash", time.perf_counter() - t0)
-        return Fluid(f.x, f.u, rho, f.m) if k else f
-
-    def deriv(f: Fluid, tt: float, moments: list | None = None):
-        """The rhs; ``moments``: a list that receives info["moments"] (rhs asked for them)."""
+    # -- the scheme ----------------------------------------------------------
+    def _rhs(self, f: Fluid, moments: bool):
+        """Mirroring (section 4) and eq. 4-5 at f; returns ((drho, du, dx), info)."""
         b = None
-        if has_bodies:
+        if self.has_bodies:
             t0 = time.perf_counter()
-            b = B.boundary.mirror(bnd, f.x, f.u, f.rho, f.m, phys)
-            timer.add("boundary", time.perf_counter() - t0)
+            b = self.B.mirror(self.bnd, f.x, f.u, f.rho, f.m, self.phys)
+            self.timer.add("boundary", t0)
         t0 = time.perf_counter()
-        if moments is None:
-            drho, du, dx, info = B.scheme.rhs(f.x, f.u, f.rho, f.m, phys, b)
+        if not moments:
+            drho, du, dx, info = self.B.rhs(f.x, f.u, f.rho, f.m, self.phys, b)
             dt_ = time.perf_counter() - t0
-            plain_rhs[0] += dt_
-            plain_rhs[1] += 1
-            timer.add("rhs", dt_)
+            self.plain_rhs_s += dt_
+            self.plain_rhs_n += 1
+            self.timer.s["rhs"] = self.timer.s.get("rhs", 0.0) + dt_
         else:
-            drho, du, dx, info = B.scheme.rhs(f.x, f.u, f.rho, f.m, phys, b, moments=True)
+            drho, du, dx, info = self.B.rhs(f.x, f.u, f.rho, f.m, self.phys, b, moments=True)
             dt_ = time.perf_counter() - t0
-            extra = max(dt_ - plain_rhs[0] / plain_rhs[1], 0.0) if plain_rhs[1] else 0.0
-            timer.add("rhs", dt_ - extra)
-            timer.add("free_surface", extra)
-            moments.append(info.get("moments"))
-        grad_fallback[0] += int(info.get("grad_fallback", 0))
-        return drho, du, dx
+            mean = self.plain_rhs_s / self.plain_rhs_n if self.plain_rhs_n else dt_
+            extra = max(dt_ - mean, 0.0)
+            self.timer.s["rhs"] = self.timer.s.get("rhs", 0.0) + dt_ - extra
+            self.timer.s["free_surface"] = self.timer.s.get("free_surface", 0.0) + extra
+        self.grad_fallback += int(info.get("grad_fallback", 0))
+        return (drho, du, dx), info
 
-    def record_probes(f: Fluid, tt: float):
-        if not probe_names:
+    def deriv(self, f: Fluid, tt: float):
+        """The right-hand side of eq. 5 for sph_ref.integrate.rk4_step."""
+        return self._rhs(f, False)[0]
+
+    def _rk4(self, f: Fluid, dt: float, k1) -> Fluid:
+        """sph_ref.integrate.rk4_step; with float32 storage the state is rounded to float32
+        at every stage's input and after the step (the arithmetic stays float64)."""
+        if self.storage == "float32":
+            d32 = lambda g, tt: self.deriv(_round32(g), tt)
+            return _round32(rk4_step(_round32(f), self.t, dt, d32, k1))
+        return rk4_step(f, self.t, dt, self.deriv, k1)
+
+    def _k1(self):
+        """The first rhs of a step; a pending output is written with its moments. A safe
+        point follows (the first one after numba's compile or cache load)."""
+        if not self.pending:
+            k1 = self._rhs(self.fluid, False)[0]
+        else:
+            gf = self.grad_fallback
+            k1, info = self._rhs(self.fluid, True)
+            self.pending = False
+            self.write_output(self.fluid, self.t, moments=info.get("moments"), gf=gf)
+        self.poll()
+        return k1
+
+    def advance(self):
+        """One step: RK4 (with mirroring at every sub-stage), the optional stages, the checks,
+        then probes and the outputs due."""
+        k1 = self._k1()
+        t0 = time.perf_counter()
+        dt = time_step(self.phys.h, self.phys.c0, self.fluid.u, k1[1], self.cfg.time.cfl)
+        target = self.times[self.next_k] if self.next_k < len(self.times) else self.t_end
+        if self.t + dt > target:
+            dt = target - self.t
+        self.timer.add("integrate", t0)
+        new = self._rk4(self.fluid, dt, k1)
+        if self.splash is not None:
+            t0 = time.perf_counter()
+            new = self.splash(new)
+            self.timer.add("splash", t0)
+        depth = None
+        if self.contact is not None:
+            t0 = time.perf_counter()
+            new, depth = self.contact(new)
+            self.timer.add("wall_contact", t0)
+        t0 = time.perf_counter()
+        reason = self.checks(new, depth)
+        self.timer.add("checks", t0)
+        if reason:
+            self._unstable(reason, dt)
+        self.fluid, self.t, self.step = new, self.t + dt, self.step + 1
+        self.dt_min, self.dt_max = min(self.dt_min, dt), max(self.dt_max, dt)
+        pe = self.cfg.output.probe_every
+        if pe <= 0 or self.t - self.last_probe >= pe * (1 - 1e-9):
+            self.record_probes(self.fluid, self.t)
+            self.last_probe = self.t
+        if self.next_k < len(self.times) and self.t >= self.times[self.next_k] * (1 - 1e-12):
+            self.next_k += 1
+            self._output_due()
+
+    # -- output ----------------------------------------------------------------
+    def _output_due(self):
+        """An output of the current state: now, or after the next k1 (with its moments)."""
+        if self.reuse:
+            self.pending = True
+        else:
+            self.write_output(self.fluid, self.t)
+
+    def record_probes(self, f: Fluid, tt: float):
+        if not self.cfg.probe_names:
             return
         t0 = time.perf_counter()
-        probe_t.append(tt)
-        probe_p.append(np.asarray(B.boundary.probe(probe_pts, f.x, f.rho, f.m, phys), float))
-        timer.add("probes", time.perf_counter() - t0)
+        self.probe_t.append(tt)
+        self.probe_p.append(np.asarray(self.B.probe(self.cfg.probe_points, f.x, f.rho, f.m,
+                                                    self.phys), float))
+        self.timer.add("probes", t0)
 
-    def write_output(f: Fluid, tt: float, moments=None, gf=None):
+    def _detect(self, f: Fluid, moments) -> dict:
+        """Free-surface flags and normals for the snapshot (eq. 6-7), or {}."""
+        if not self.cfg.output.free_surface:
+            return {}
+        t0 = time.perf_counter()
+        b = (self.bnd.x, self.bnd.V) if self.has_bodies else None
+        fs = self.B.detect(f.x, f.V, self.phys.h, b, moments=moments)
+        self.timer.add("free_surface", t0)
+        return {"is_surface": np.asarray(fs.is_surface), "normal": np.asarray(fs.normal)}
+
+    def write_output(self, f: Fluid, tt: float, moments=None, gf=None):
         """Snapshot and checkpoint at an output time. ``moments``: (M, eq. 7 sum) of the rhs
         at f, or None (plain detection); ``gf``: the grad_fallback total to checkpoint (the
         one before that rhs, which a resumed run computes again)."""
-        nonlocal snap_k
+        extra = self._detect(f, moments)
         t0 = time.perf_counter()
-        if o["free_surface"]:
-            b = (bnd.x, bnd.V) if has_bodies else None
-            if moments is None:
-                fs = B.free_surface.detect(f.x, f.V, phys.h, b)
-            else:
-                fs = B.free_surface.detect(f.x, f.V, phys.h, b, moments=moments)
-            timer.add("free_surface", time.perf_counter() - t0)
-            t0 = time.perf_counter()
-            extra = {"is_surface": np.asarray(fs.is_surface), "normal": np.asarray(fs.normal)}
-        else:
-            extra = {}
-        if out is not None and o["snapshots"]:
-            p = eos(f.rho, phys.c0, phys.rho0)
-            output.write_snapshot(out, snap_k, t=tt, t_nd=tt / t_ref, x=f.x, u=f.u, rho=f.rho, p=p,
-                              m=f.m, **extra)
-            if o["vtu"]:
-                vname = f"snap_{snap_k:05d}.vtu"
-                output.write_vtu(out / vname, f.x, {"u": f.u, "rho": f.rho, "p": p, **extra})
-                pvd.append((tt, vname))
-                output.write_pvd(out / "particles.pvd", pvd)
-        snap_k += 1
+        o, out = self.cfg.output, self.out
+        if out is not None and o.snapshots:
+            p = eos(f.rho, self.phys.c0, self.phys.rho0)
+            output.write_snapshot(out, self.snap_k, t=tt, t_nd=tt / self.cfg.t_ref, x=f.x, u=f.u,
+                                  rho=f.rho, p=p, m=f.m, **extra)
+            if o.vtu:
+                output.write_frame_vtu(out, self.snap_k, tt, self.pvd, f.x,
+                                       {"u": f.u, "rho": f.rho, "p": p, **extra})
+        self.snap_k += 1
         if out is not None:
-            _write_probes(out)
-            output.save_checkpoint(out, x=f.x, u=f.u, rho=f.rho, m=f.m, t=tt, step=step, snap_k=snap_k,
-                               probe_t=np.asarray(probe_t, float),
-                               probe_p=np.asarray(probe_p, float).reshape(-1),
-                               pvd_t=np.asarray([a for a, _ in pvd], float),
-                               pvd_name=np.asarray([b for _, b in pvd], dtype="U64"),
-                               dt_min=dt_min, dt_max=dt_max,
-                               counts=np.array([grad_fallback[0] if gf is None else gf,
-                                                n_reset[0], n_reflect[0]]),
-                               wall_total=wall_prev + time.perf_counter() - wall0,
-                               segments=segments)
-        timer.add("output", time.perf_counter() - t0)
+            self.write_probes()
+            self._checkpoint(f, tt, self.grad_fallback if gf is None else gf)
+        self.timer.add("output", t0)
+        self.poll()
 
-    def _write_probes(d: Path):
-        if probe_names:
-            output.write_probes_csv(d / "probes.csv", probe_names, probe_t, t_ref,
-                                np.asarray(probe_p, float).reshape(-1, len(probe_names)), p_ref)
+    def _checkpoint(self, f: Fluid, tt: float, gf: int):
+        output.save_checkpoint(
+            self.out, x=f.x, u=f.u, rho=f.rho, m=f.m, t=tt, step=self.step, snap_k=self.snap_k,
+            probe_t=np.asarray(self.probe_t, float), probe_p=np.asarray(self.probe_p, float).reshape(-1),
+            pvd_t=np.asarray([a for a, _ in self.pvd], float),
+            pvd_name=np.asarray([b for _, b in self.pvd], dtype="U64"),
+            dt_min=self.dt_min, dt_max=self.dt_max, counts=np.array([gf, *self._counts()]),
+            wall_total=self.wall_prev + time.perf_counter() - self.wall0, segments=self.segments)
 
-    def run_json(status: str, reason: str = ""):
-        if out is None:
+    def _counts(self) -> tuple[int, int]:
+        """Splash resets and wall reflections so far (carried by checkpoints)."""
+        return (self.splash.resets if self.splash else self.counts0[1],
+                self.contact.reflections if self.contact else self.counts0[2])
+
+    def _probe_array(self) -> np.ndarray:
+        return np.asarray(self.probe_p, float).reshape(-1, len(self.cfg.probe_names))
+
+    def write_probes(self):
+        if self.cfg.probe_names and self.out is not None:
+            output.write_probes_csv(self.out / "probes.csv", list(self.cfg.probe_names), self.probe_t,
+                                    self.cfg.t_ref, self._probe_array(), self.cfg.p_ref)
+
+    def model(self) -> dict:
+        """Every stage or option not in the paper that this run used, with its counts."""
+        m = {}
+        if self.splash is not None:
+            m["splash_reset"] = {"resets": self.splash.resets}
+        if self.contact is not None:
+            m["wall_contact"] = {"reflections": self.contact.reflections}
+        if self.has_bodies and self.phys.mirror_ambient:
+            m["mirror_ambient"] = {}
+        if self.has_bodies and not self.phys.wall_suction:
+            m["wall_suction"] = {"value": False}
+        return m
+
+    def run_json(self, status: str, reason: str = ""):
+        if self.out is None:
             return
+        cfg, phys, now = self.cfg, self.phys, time.perf_counter() - self.wall0
+        resets, reflections = self._counts()
         info = {
-            "scene": scene.name, "backend": name, "status": status, "reason": reason,
-            "steps": step, "t": t, "t_nd": t / t_ref, "t_end": t_end,
-            "wall_s": time.perf_counter() - wall0,
+            "scene": cfg.name, "backend": self.B.name, "status": status, "reason": reason,
+            "steps": self.step, "t": self.t, "t_nd": self.t / cfg.t_ref, "t_end": self.t_end,
+            "wall_s": now,
             # over every segment of a resumed run (null: an older checkpoint did not carry it)
-            "wall_s_total": None if math.isnan(wall_prev) else wall_prev + time.perf_counter() - wall0,
-            "segments": segments if segments else None,
-            "particles": {"fluid": int(fluid.n), "boundary": int(bnd.n)},
-            "stages": {k: round(v, 6) for k, v in timer.s.items()},
-            "H": H, "H_dx": scene.H_dx, "dx": scene.dx, "h": phys.h, "c0": phys.c0, "cfl": cfl,
-            "dt_min": dt_min if step else None, "dt_max": dt_max if step else None,
-            "grad_fallback": grad_fallback[0], "snapshots": snap_k,
-            "splash_resets": n_reset[0] if splash else None,
-            "wall_reflections": n_reflect[0] if reflect else None,
-            "threads": _threads(name), "versions": _versions(),
+            "wall_s_total": None if math.isnan(self.wall_prev) else self.wall_prev + now,
+            "segments": self.segments if self.segments else None,
+            "particles": {"fluid": int(self.fluid.n), "boundary": int(self.bnd.n)},
+            "stages": {k: round(v, 6) for k, v in self.timer.s.items()},
+            "H": cfg.H, "H_dx": cfg.H_dx, "dx": cfg.dx, "h": phys.h, "c0": phys.c0,
+            "cfl": cfg.time.cfl, "dt_min": self.dt_min if self.step else None,
+            "dt_max": self.dt_max if self.step else None,
+            "grad_fallback": self.grad_fallback, "snapshots": self.snap_k,
+            "splash_resets": resets if self.splash else None,
+            "wall_reflections": reflections if self.contact else None,
+            "model": self.model(), "storage": self.storage, "options": self.options,
+            "threads": self.B.threads(), "versions": _versions(),
         }
-        output.write_json(out / "run.json", info)
+        output.write_json(self.out / "run.json", info)
 
-    def check(f: Fluid, wall_contact=None) -> str:
-        t0 = time.perf_counter()
-        try:
-            if not (np.isfinite(f.x).all() and np.isfinite(f.u).all() and np.isfinite(f.rho).all()):
-                return "NaN or infinity in the particle state"
-            lo, hi = f.rho.min(), f.rho.max()
-            if lo < rho_lo or hi > rho_hi:
-                return (f"density {lo / phys.rho0:.4g}..{hi / phys.rho0:.4g} rho0 left the allowed range "
-                        f"[{rho_lo / phys.rho0:g}, {rho_hi / phys.rho0:g}] rho0 ([time] rho_min/rho_max)")
-            # out of the domain: more than dx/2 outside the box (the same tolerance as walls,
-            # since a tank's walls usually coincide with the box)
-            tol = 0.5 * scene.dx
-            outside = ((f.x[:, 0] < dom[0, 0] - tol) | (f.x[:, 0] > dom[0, 1] + tol) |
-                       (f.x[:, 1] < dom[1, 0] - tol) | (f.x[:, 1] > dom[1, 1] + tol))
-            if outside.any():
-                k = int(np.argmax(outside))
-                return f"particle {k} left the domain at ({f.x[k, 0]:.4g}, {f.x[k, 1]:.4g}) m"
-            if profiles:
-                # a particle has entered a body when its centre is more than dx/2 on the solid
-                # side of a wall: past the plane where the first boundary layer begins (with
-                # the wall-contact stage on, only a particle that jumped more than that in one
-                # step; see reflect_walls)
-                depth = wall_depth(f) if wall_contact is None else wall_contact
-                if (depth > 0.5 * scene.dx).any():
-                    k = int(np.argmax(depth))
-                    return (f"particle {k} entered a body at ({f.x[k, 0]:.4g}, {f.x[k, 1]:.4g}) m, "
-                            f"{depth[k] / scene.dx:.2g} dx behind the wall")
-            return ""
-        finally:
-            timer.add("checks", time.perf_counter() - t0)
-
-    times = output_times(scene, t_end)
-    next_k = int(np.searchsorted(times, t + 1e-12 * max(1.0, t_end)))
-    pending = False  # an output of the current state waits for the next k1's moments
-    if resume is None:
-        record_probes(fluid, 0.0)
-        if reuse:
-            pending = True
-        else:
-            write_output(fluid, 0.0)
-    last_probe = t
-    bar = None
-    if progress:
-        from tqdm import tqdm
-        bar = tqdm(total=round(t_end / t_ref, 4), initial=round(t / t_ref, 4), unit="t*",
-                   mininterval=1.0,  # at most one refresh a second (logs stay small)
-                   bar_format="{l_bar}{bar}| {n:.3f}/{total:.3f} t* [{elapsed}<{remaining}{postfix}]")
-    try:
-        while t < t_end * (1 - 1e-12) and step < max_steps:
-            if pending:
-                gf, mom = grad_fallback[0], []
-                k1 = deriv(fluid, t, moments=mom)
-                write_output(fluid, t, moments=mom[0], gf=gf)
-                pending = False
-            else:
-                k1 = deriv(fluid, t)
-            t0 = time.perf_counter()
-            dt = time_step(phys.h, phys.c0, fluid.u, k1[1], cfl)
-            target = times[next_k] if next_k < len(times) else t_end
-            if t + dt > target:
-                dt = target - t
-            timer.add("integrate", time.perf_counter() - t0)
-            new = rk4_step(fluid, t, dt, deriv, k1)
-            if splash:
-                new = reset_splash(new)
-            depth = None
-            if reflect:
-                new, depth = reflect_walls(new)
-            reason = check(new, depth)
-            if reason:
-                if bar:
-                    bar.close()
-                if out is not None:  # keep what was computed: probes up to the last good step
-                    _write_probes(out)
-                    if o["figures"]:
-                        from . import figures
-                        figures.run_figures(out, scene)
-                run_json("unstable", reason)
-                ck = (out / output.CHECKPOINT) if out is not None and (out / output.CHECKPOINT).exists() else None
-                raise Unstable(step + 1, t + dt, (t + dt) / t_ref if scene.g > 0 else None, reason, ck)
-            fluid, t, step = new, t + dt, step + 1
-            dt_min, dt_max = min(dt_min, dt), max(dt_max, dt)
-            if o["probe_every"] <= 0 or t - last_probe >= o["probe_every"] * (1 - 1e-9):
-                record_probes(fluid, t)
-                last_probe = t
-            if next_k < len(times) and t >= times[next_k] * (1 - 1e-12):
-                if reuse:
-                    pending = True
-                else:
-                    write_output(fluid, t)
-                next_k += 1
-            if bar:
-                bar.n = round(t / t_ref, 4)
-                bar.set_postfix_str(f"step {step}, {step / (time.perf_counter() - wall0):.1f} steps/s",
-                                    refresh=False)
-                bar.update(0)
-    except KeyboardInterrupt:   # Ctrl-C (or SIGTERM through the CLI): keep what was computed
-        if bar:
-            bar.close()
-        ck = (out / output.CHECKPOINT) if out is not None and (out / output.CHECKPOINT).exists() else None
-        if out is not None:
-            _write_probes(out)
-            run_json("interrupted", f"interrupted after step {step}")
-        raise Interrupted(step, t, t / t_ref if scene.g > 0 else None, ck) from None
-    if bar:
-        bar.close()
-    if pending:  # no next step: the plain detection
-        write_output(fluid, t)
-    if out is not None and next_k < len(times):
-        write_output(fluid, t)  # stopped by max_steps: keep the final state too
-    if out is not None and o["figures"]:
-        t0 = time.perf_counter()
+    def _figures(self):
         from . import figures
-        figures.run_figures(out, scene)
-        timer.add("figures", time.perf_counter() - t0)
-    run_json("ok")
-    probes = {}
-    if probe_names:
-        P = np.asarray(probe_p, float).reshape(-1, len(probe_names))
-        probes = {n: (np.asarray(probe_t, float), P[:, k]) for k, n in enumerate(probe_names)}
-    state = State(fluid.x, fluid.u, fluid.rho, eos(fluid.rho, phys.c0, phys.rho0), fluid.m)
-    return Result(state, t, step, probes, out, dict(timer.s), time.perf_counter() - wall0)
+        figures.run_figures(self.out, self.scene)
+
+    # -- stopping ----------------------------------------------------------------
+    def _last_checkpoint(self):
+        ck = None if self.out is None else self.out / output.CHECKPOINT
+        return ck if ck is not None and ck.exists() else None
+
+    def _t_nd(self, t):
+        return t / self.cfg.t_ref if self.cfg.g > 0 else None
+
+    def _close_bar(self):
+        if self.bar is not None:
+            self.bar.close()
+            self.bar = None
+
+    def poll(self):
+        """A safe point: stop here if SIGINT/SIGTERM asked for it."""
+        if interrupt.requested() is not None:
+            self._interrupted()
+
+    def _interrupted(self):
+        self._close_bar()
+        self.write_probes()
+        self.run_json("interrupted", f"interrupted after step {self.step}")
+        raise Interrupted(self.step, self.t, self._t_nd(self.t), self._last_checkpoint()) from None
+
+    def _unstable(self, reason: str, dt: float):
+        """Keep what was computed (probes up to the last good step, figures), then stop."""
+        self._close_bar()
+        if self.out is not None:
+            self.write_probes()
+            if self.cfg.output.figures:
+                self._figures()
+        self.run_json("unstable", reason)
+        t = self.t + dt
+        raise Unstable(self.step + 1, t, self._t_nd(t), reason, self._last_checkpoint())
+
+    # -- the run -------------------------------------------------------------------
+    def execute(self) -> Result:
+        """Run to t_end (or max_steps): the initial output, the steps, the final output."""
+        try:
+            self.poll()     # after set-up: particles built
+            if not self.resumed:
+                self.record_probes(self.fluid, 0.0)
+                self._output_due()
+            self.last_probe = self.t
+            self._open_bar()
+            while self.t < self.t_end * (1 - 1e-12) and self.step < self.max_steps:
+                self.advance()
+                self.poll()
+                self._show_progress()
+            self._close_bar()
+            self.finish()
+        except Interrupted:
+            raise
+        except KeyboardInterrupt:   # a second signal: stop now, keep what was computed
+            self._interrupted()
+        return self.result()
+
+    def finish(self):
+        """The final output (plain detection), figures, run.json "ok"."""
+        if self.pending:  # no next step: the plain detection
+            self.pending = False
+            self.write_output(self.fluid, self.t)
+        if self.out is not None and self.next_k < len(self.times):
+            self.write_output(self.fluid, self.t)  # stopped by max_steps: keep the final state too
+        if self.out is not None and self.cfg.output.figures:
+            self.poll()
+            t0 = time.perf_counter()
+            self._figures()
+            self.timer.add("figures", t0)
+            self.poll()
+        self.run_json("ok")
+
+    def result(self) -> Result:
+        probes = {}
+        if self.cfg.probe_names:
+            P, t = self._probe_array(), np.asarray(self.probe_t, float)
+            probes = {n: (t, P[:, k]) for k, n in enumerate(self.cfg.probe_names)}
+        f = self.fluid
+        state = State(f.x, f.u, f.rho, eos(f.rho, self.phys.c0, self.phys.rho0), f.m)
+        return Result(state, self.t, self.step, probes, self.out, dict(self.timer.s),
+                      time.perf_counter() - self.wall0)
+
+    def _open_bar(self):
+        if not self.progress:
+            return
+        from tqdm import tqdm
+        tr = self.cfg.t_ref
+        self.bar = tqdm(total=round(self.t_end / tr, 4), initial=round(self.t / tr, 4), unit="t*",
+                        mininterval=1.0,  # at most one refresh a second (logs stay small)
+                        bar_format="{l_bar}{bar}| {n:.3f}/{total:.3f} t* [{elapsed}<{remaining}{postfix}]")
+
+    def _show_progress(self):
+        if self.bar is None:
+            return
+        self.bar.n = round(self.t / self.cfg.t_ref, 4)
+        rate = self.step / (time.perf_counter() - self.wall0)
+        self.bar.set_postfix_str(f"step {self.step}, {rate:.1f} steps/s", refresh=False)
+        self.bar.update(0)
 
 
-def _threads(name: str) -> int:
-    if name != "fast":
-        return 1
-    import numba
-    return int(numba.get_num_threads())
+def simulate(scene, backend="fast", t_end=None, max_steps=None, out=None, resume=None,
+             progress=False, threads=None, storage="float64", options=None) -> Result:
+    """Run a scene from rest (or from the checkpoint in ``resume``) to t_end.
 
-
-def read_run_json(out) -> dict:
-    return json.loads((Path(out) / "run.json").read_text())
+    ``backend``: "fast", "ref" or a :class:`sph_ref.backend.Backend`. ``out``: output
+    folder (None: keep everything in memory, write nothing). ``resume``: an output folder
+    holding checkpoint.npz; the run continues there. ``storage``: "float64", or "float32"
+    (x, u, rho rounded to float32 at every RK4 stage; the backends compute in float64).
+    ``options``: a dict recorded in run.json under "options" (kept from the folder's
+    run.json when a resumed run gives none). Raises :class:`Unstable` when the run blows up
+    and :class:`Interrupted` on SIGINT/SIGTERM (run.json records both).
+    """
+    with interrupt.deferred():
+        r = Run(scene, backend, t_end, max_steps, out, resume, progress, threads, storage, options)
+        return r.execute()

@@ -1,4 +1,4 @@
-"""Scenes: what a run contains, read from a TOML file (DESIGN.md sections 5-6).
+"""Scenes: what a run contains, read from a TOML file.
 
 A scene states its physics, and the driver assembles only the stages it needs:
 no boundary stage without ``[[bodies]]``, no density-gradient pass when
@@ -237,6 +237,96 @@ class Scene:
         """The resolved scene (with defaults and overrides) as TOML text."""
         return dumps_toml(self.data)
 
+    def settings(self) -> "Settings":
+        """The [time], [output] and stage switches of this scene as typed settings: what the
+        driver reads (once), instead of indexing ``data``."""
+        tm, o, ph = self.data["time"], self.data["output"], self.data["physics"]
+        names, pts = self.probe_points()
+        return Settings(
+            name=self.name, H=self.H, H_dx=self.H_dx, dx=self.dx, g=self.g, t_ref=self.t_ref,
+            rho0=float(ph["rho0"]), c0=float(ph["c0"]), domain=self.domain(),
+            probe_names=tuple(names), probe_points=pts,
+            time=TimeSettings(cfl=float(tm["cfl"]), t_end=float(tm["t_end"]),
+                              rho_min=float(tm["rho_min"]), rho_max=float(tm["rho_max"]),
+                              max_steps=int(tm["max_steps"])),
+            output=OutputSettings(
+                every=float(o["every"]), free_surface=bool(o["free_surface"]),
+                snapshots=bool(o["snapshots"]), figures=bool(o["figures"]), vtu=bool(o["vtu"]),
+                times_nd=tuple(float(v) for v in o["times_nd"]),
+                probe_every=float(o["probe_every"])),
+            stages=StageSettings(splash_reset=bool(ph["splash_reset"]),
+                                 wall_contact=bool(ph["wall_contact"]) and bool(self.bodies)),
+        )
+
+
+@dataclass(frozen=True)
+class TimeSettings:
+    """[time]: CFL factor, end time (s), allowed density range (of rho0), step limit."""
+
+    cfl: float
+    t_end: float
+    rho_min: float
+    rho_max: float
+    max_steps: int
+
+
+@dataclass(frozen=True)
+class OutputSettings:
+    """[output] keys the driver uses: snapshot interval (s, 0: only at the end), what to
+    write, extra snapshot instants (t sqrt(g/H)), probe interval (s, 0: every step)."""
+
+    every: float
+    free_surface: bool
+    snapshots: bool
+    figures: bool
+    vtu: bool
+    times_nd: tuple
+    probe_every: float
+
+
+@dataclass(frozen=True)
+class StageSettings:
+    """The driver stages that are not in the paper ([physics] splash_reset, wall_contact;
+    wall contact only with bodies). See sph2d.stages."""
+
+    splash_reset: bool
+    wall_contact: bool
+
+
+@dataclass(frozen=True)
+class Settings:
+    """A scene read once for the driver: sizes (m), time unit, probes and the sections."""
+
+    name: str
+    H: float
+    H_dx: float
+    dx: float
+    g: float
+    t_ref: float
+    rho0: float
+    c0: float
+    domain: np.ndarray          # [[xmin, xmax], [ymin, ymax]] in m
+    probe_names: tuple
+    probe_points: np.ndarray    # (n, 2) in m
+    time: TimeSettings
+    output: OutputSettings
+    stages: StageSettings
+
+    @property
+    def p_ref(self) -> float:
+        """Pressure scale of probes.csv's P_nd: rho0 g H, or rho0 c0^2 without gravity."""
+        return self.rho0 * self.g * self.H if self.g > 0 else self.rho0 * self.c0 ** 2
+
+    def output_times(self, t_end: float) -> np.ndarray:
+        """Snapshot times: every ``[output] every`` s, the ``times_nd`` instants and t_end."""
+        ts = [t_end]
+        if self.output.every > 0:
+            n = int(math.floor(t_end / self.output.every + 1e-9))
+            ts += [k * self.output.every for k in range(1, n + 1)]
+        ts += [tn * self.t_ref for tn in self.output.times_nd if tn * self.t_ref <= t_end]
+        ts = np.unique(np.round(np.asarray(ts, float), 12))
+        return ts[ts > 0]
+
 
 def lattice(nx: int, ny: int, dx: float = 1.0, jitter: float = 0.0, seed: int = 0, origin=(0.0, 0.0)):
     """nx*ny cell-centred square-lattice points of spacing dx (as the scene fills make them),
@@ -275,7 +365,7 @@ def _fill(scene: Scene) -> Fluid:
             x = np.column_stack([X.ravel(), Y.ravel()])
             x = x[np.einsum("nk,nk->n", x, x) < R * R] + c
         vel = blk.get("velocity", [0.0, 0.0])
-        if vel == "elliptic":  # u = (-A0 x, A0 y) about the block centre (DESIGN section 5)
+        if vel == "elliptic":  # u = (-A0 x, A0 y) about the block centre
             A0 = float(blk["A0"])
             c = np.asarray(blk.get("center", [0.0, 0.0]), float) * H
             u = np.column_stack([-A0 * (x[:, 0] - c[0]), A0 * (x[:, 1] - c[1])])
@@ -356,6 +446,15 @@ def _check_range(path, sec, key, val, typ, lo, hi, what):
 def validate(data: dict, path) -> dict:
     """Check every key against SCHEMA, fill defaults; raise SceneError (one line) on the first problem."""
     data = copy.deepcopy(data)
+    _validate_tables(data, path)
+    _validate_fluid(data.get("fluid"), path)
+    _validate_bodies_and_probes(data, path)
+    _check_in_domain(data, path)
+    return data
+
+
+def _validate_tables(data: dict, path) -> None:
+    """The sections of SCHEMA: known keys only, defaults filled, values in range."""
     for sec in data:
         if sec not in SCHEMA and sec not in ("fluid", "bodies", "probes"):
             raise SceneError(f"{path}: unknown section [{sec}]; allowed: "
@@ -388,7 +487,10 @@ def validate(data: dict, path) -> dict:
                          "with x0 < x1, y0 < y1 (units of H)")
     if not all(isinstance(a, _NUM) and a >= 0 for a in data["output"]["times_nd"]):
         raise SceneError(f"{path}: [output] times_nd: must be a list of numbers >= 0")
-    fl = data.get("fluid")
+
+
+def _validate_fluid(fl, path) -> None:
+    """The [[fluid]] blocks: at least one, each a known shape with its sizes and fields."""
     if not isinstance(fl, list) or not fl:
         raise SceneError(f"{path}: [[fluid]]: at least one fluid block is required")
     for n, blk in enumerate(fl):
@@ -413,6 +515,10 @@ def validate(data: dict, path) -> dict:
                 raise SceneError(f"{where} A0: missing, required by the elliptic field (1/s)")
         elif not (isinstance(vel, list) and len(vel) == 2):
             raise SceneError(f"{where} velocity = {vel!r}: must be [ux, uy] (m/s) or 'elliptic'")
+
+
+def _validate_bodies_and_probes(data: dict, path) -> None:
+    """[[bodies]] in sph_ref.geometry's format; [[probes]] with a name and a point."""
     bodies = data.get("bodies", [])
     if not isinstance(bodies, list):
         raise SceneError(f"{path}: [[bodies]] must be an array of tables")
@@ -430,8 +536,6 @@ def validate(data: dict, path) -> dict:
         at = pr.get("at")
         if "name" not in pr or not (isinstance(at, list) and len(at) == 2):
             raise SceneError(f"{path}: [[probes]] #{n + 1}: needs name and at = [x, y] (units of H)")
-    _check_in_domain(data, path)
-    return data
 
 
 def _check_in_domain(data: dict, path) -> None:

@@ -1,6 +1,8 @@
 """The driver: resume gives the same state, instability stops with exit 3 and keeps
-the last good checkpoint, outputs are complete (DESIGN.md sections 4 and 6)."""
+the last good checkpoint, outputs are complete."""
 import json
+import os
+import signal
 
 import numpy as np
 import pytest
@@ -56,7 +58,7 @@ def test_instability_exit_3_keeps_checkpoint(tmp_path, capsys):
 
 def test_stages_only_what_the_scene_needs(tmp_path, monkeypatch):
     """Model only what a scene requires: no walls, no probes, no free-surface output, and
-    with xi = 0 no density-gradient pass (DESIGN.md section 3) for this drop."""
+    with xi = 0 no density-gradient pass for this drop."""
     from sph_ref import operators
 
     def no_pass(*a, **k):
@@ -100,7 +102,7 @@ def test_cli_resume_keeps_the_runs_scene_and_wall_time(tmp_path, capsys):
 
 
 def test_probes_csv_and_particle_counts(tmp_path):
-    """DESIGN.md section 4: probes.csv is ``t,t_nd,P1,P1_nd`` with t_nd = t sqrt(g/H) and
+    """probes.csv is ``t,t_nd,P1,P1_nd`` with t_nd = t sqrt(g/H) and
     P_nd = p/(rho0 g H); run.json's particles are the scene's fluid and boundary counts."""
     sc = scene.load("dam-break", H_dx=5, overrides={"output.vtu": False, "output.figures": False})
     out = tmp_path / "o"
@@ -113,7 +115,7 @@ def test_probes_csv_and_particle_counts(tmp_path):
     assert np.allclose(pr["t_nd"], pr["t"] * np.sqrt(g / H), rtol=1e-9)
     assert np.allclose(pr["P1_nd"], pr["P1"] / (rho0 * g * H), rtol=1e-9)
     # P1 is on the right wall, 3.4 H from the column: dry in these first steps, so exactly 0
-    # (a dry probe reads the ambient pressure, never NaN: DESIGN.md section 3, "Probes")
+    # (a dry probe reads the ambient pressure, never NaN)
     assert np.array_equal(pr["P1"], np.zeros(len(pr["t"])))
     info = json.loads((out / "run.json").read_text())
     parts = sc.particles()
@@ -121,9 +123,10 @@ def test_probes_csv_and_particle_counts(tmp_path):
 
 
 def test_interrupt_keeps_outputs_and_resumes(tmp_path, monkeypatch, capsys):
-    """Ctrl-C in step 9 (after outputs at 0, 0.0004 and 0.0008 s): run.json says
-    "interrupted", the checkpoint is the 0.0008 s output, the CLI prints one line with the
-    resume command and exits 130, and --resume then ends where an uninterrupted run ends."""
+    """SIGINT during step 9 (after outputs at 0, 0.0004 and 0.0008 s): the step finishes
+    (the signal only sets a request), run.json says "interrupted" after step 9, the
+    checkpoint is the 0.0008 s output, the CLI prints one line with the resume command and
+    exits 130, and --resume then ends bitwise where an uninterrupted run ends."""
     sc = _drop()
     full = run.simulate(sc, backend="fast", t_end=0.0016, out=tmp_path / "full")
     out = tmp_path / "o"
@@ -133,21 +136,92 @@ def test_interrupt_keeps_outputs_and_resumes(tmp_path, monkeypatch, capsys):
     def interrupting(*a, **k):
         calls.append(1)
         if len(calls) == 9:
-            raise KeyboardInterrupt
+            os.kill(os.getpid(), signal.SIGINT)
         return step(*a, **k)
     monkeypatch.setattr(run, "rk4_step", interrupting)
     code = cli.main(["run", "elliptic-drop", "--H-dx", "8", "--out", str(out), "--t-end", "0.0016",
                      "--set", "output.every=0.0004", "--set", "output.vtu=false",
                      "--set", "output.figures=false", "--quiet"])
     err = capsys.readouterr().err.strip().splitlines()
-    assert code == 130 and "interrupted after step 8" in err[-1] and "--resume" in err[-1]
+    assert code == 130 and "interrupted after step 9" in err[-1] and "--resume" in err[-1]
+    assert len(calls) == 9                    # no step after the request
     info = json.loads((out / "run.json").read_text())
-    assert info["status"] == "interrupted" and info["steps"] == 8
+    assert info["status"] == "interrupted" and info["steps"] == 9
     ck = output.load_checkpoint(out)
     assert 0 < int(ck["step"]) <= 8 and float(ck["t"]) == pytest.approx(0.0008)
     monkeypatch.setattr(run, "rk4_step", step)
     res = run.simulate(sc, backend="fast", t_end=0.0016, resume=out)
     assert res.steps == full.steps and np.array_equal(res.state.x, full.state.x)
+    assert json.loads((out / "run.json").read_text())["status"] == "ok"
+
+
+def test_interrupt_during_set_up_leaves_scene_and_run_json(tmp_path, monkeypatch):
+    """A stop asked for before the first step: the folder holds scene.toml and run.json
+    ("interrupted", 0 steps), and Interrupted says there is no checkpoint."""
+    from sph2d import interrupt
+    monkeypatch.setattr(interrupt, "requested", lambda: signal.SIGTERM)
+    out = tmp_path / "o"
+    with pytest.raises(run.Interrupted) as e:
+        run.simulate(_drop(), backend="ref", out=out, options={"max_steps": 5})
+    assert e.value.step == 0 and e.value.checkpoint is None
+    assert sorted(p.name for p in out.iterdir()) == ["run.json", "scene.toml"]
+    info = json.loads((out / "run.json").read_text())
+    assert info["status"] == "interrupted" and info["steps"] == 0
+    assert info["options"] == {"max_steps": 5}
+
+
+def test_interrupt_during_figures_then_resume_redraws_them(tmp_path, monkeypatch):
+    """Stepping done, SIGTERM while the figures are drawn: run.json "interrupted" at t_end;
+    a resume of the folder makes no step, draws the figures again and ends "ok"."""
+    from sph2d import figures
+    drawn = []
+
+    def fake_figures(out, scene):
+        drawn.append(out)
+        if len(drawn) == 1:
+            os.kill(os.getpid(), signal.SIGTERM)
+        return []
+    monkeypatch.setattr(figures, "run_figures", fake_figures)
+    sc = _drop(**{"output.figures": True})
+    out = tmp_path / "o"
+    with pytest.raises(run.Interrupted):
+        run.simulate(sc, backend="ref", t_end=0.0008, out=out, options={"t_end": 0.0008})
+    info = json.loads((out / "run.json").read_text())
+    assert info["status"] == "interrupted" and info["t"] == pytest.approx(0.0008)
+    n_snap = len(list(out.glob("snap_*.npz")))
+    taken = []
+    step = run.rk4_step
+    monkeypatch.setattr(run, "rk4_step", lambda *a, **k: taken.append(1) or step(*a, **k))
+    res = run.simulate(sc, backend="ref", t_end=0.0008, resume=out)
+    assert not taken and res.steps == info["steps"] and len(drawn) == 2
+    info2 = json.loads((out / "run.json").read_text())
+    assert info2["status"] == "ok" and info2["options"] == {"t_end": 0.0008}
+    assert len(list(out.glob("snap_*.npz"))) == n_snap
+
+
+def test_float32_storage_is_a_run_option(tmp_path):
+    """storage="float32" stores x, u, rho in float32 (every value is a float32 number),
+    run.json records it, and any other value is refused."""
+    sc = _drop()
+    res = run.simulate(sc, backend="fast", max_steps=3, storage="float32", out=tmp_path / "o")
+    for a in (res.state.x, res.state.u, res.state.rho):
+        assert np.array_equal(a, a.astype(np.float32).astype(np.float64))
+    assert json.loads((tmp_path / "o" / "run.json").read_text())["storage"] == "float32"
+    ref = run.simulate(sc, backend="fast", max_steps=3)
+    assert not np.array_equal(res.state.x, ref.state.x)
+    with pytest.raises(ValueError, match="storage"):
+        run.simulate(sc, backend="fast", max_steps=1, storage="float16")
+
+
+def test_backend_object_or_name():
+    """simulate takes a backend name or the Backend object: the same run."""
+    from sph_ref.backend import BACKEND
+    sc = _drop()
+    a = run.simulate(sc, backend="ref", max_steps=2)
+    b = run.simulate(sc, backend=BACKEND, max_steps=2)
+    assert np.array_equal(a.state.x, b.state.x) and np.array_equal(a.state.rho, b.state.rho)
+    with pytest.raises(ValueError, match="backend"):
+        run.simulate(sc, backend="gpu", max_steps=1)
 
 
 def test_sigterm_ends_a_cli_run_like_ctrl_c(tmp_path):

@@ -1,0 +1,121 @@
+"""Driver stages that are not in the paper: splash reset, wall contact, the checks.
+
+Each exists for a failure the paper's scheme shows in practice and is counted in
+run.json's ``model`` entry when it runs (the checks are not a model change: they only
+stop a run). The splash reset and wall contact are off unless a scene turns them on
+(``[physics] splash_reset``, ``wall_contact``); the book's chapter 08 shows the runs
+that need them.
+"""
+from __future__ import annotations
+
+import numpy as np
+
+from sph_ref import boundary
+from sph_ref.free_surface import LAM_SURFACE, min_eigenvalue
+from sph_ref.scheme import splash_reset
+from sph_ref.state import Fluid
+
+
+class SplashReset:
+    """Splash particles in tension go back to rho0 after each step (not in the paper).
+
+    Why: a droplet torn off in tension keeps its negative pressure (no neighbours, no
+    delta-diffusion), and at a wall the mirrored p_b ~ p_i < 0 pulls it in
+    (:func:`sph_ref.scheme.splash_reset`). Only particles at rho < rho0 can be reset, so
+    eq. 6 is evaluated at those alone, over the fluid sources (the backend's matrix_M).
+    """
+
+    def __init__(self, backend, phys, resets: int = 0):
+        self.backend, self.phys, self.resets = backend, phys, resets
+
+    def __call__(self, f: Fluid) -> Fluid:
+        tense = f.rho < self.phys.rho0
+        lam = np.ones(f.n)
+        if tense.any():
+            V = f.V
+            M = self.backend.matrix_M(f.x[tense], V[tense], self.phys.h, (f.x[~tense], V[~tense]))
+            lam[tense] = min_eigenvalue(np.asarray(M))
+        rho, k = splash_reset(f.rho, lam, self.phys.rho0, LAM_SURFACE)
+        self.resets += k
+        return Fluid(f.x, f.u, rho, f.m) if k else f
+
+
+class WallDepth:
+    """Signed distance of fluid particles behind the walls (-inf far from every wall).
+
+    Only the particles of the wall band (:class:`sph_ref.boundary.WallBand`: within
+    1.25 dx of a wall surface or dx of a boundary particle, a table built once) are
+    measured; a particle moves less than dx per step, so none gets deeper unseen.
+    """
+
+    def __init__(self, profiles, xb, dx: float):
+        self.profiles, self.dx = profiles, dx
+        self.band = boundary.WallBand(profiles, xb, dx)
+
+    def __call__(self, f: Fluid) -> np.ndarray:
+        cand = self.band.candidates(f.x)
+        depth = np.full(f.n, -np.inf)
+        if len(cand):
+            depth[cand] = np.max([p.signed_distance(f.x[cand]) for p in self.profiles], axis=0)
+        return depth
+
+
+class WallContact:
+    """A particle that crossed a wall is reflected back after each step (not in the paper).
+
+    Why: boundary particles repel only through the fluid's own compression, so a fast
+    splash particle can cross the wall surface; on the first boundary layer it feels no
+    force any more (:func:`sph_ref.boundary.reflect_through_walls`). One deeper than dx
+    is not reflected: the checks report it.
+    """
+
+    def __init__(self, walls: WallDepth, reflections: int = 0):
+        self.walls, self.reflections = walls, reflections
+
+    def __call__(self, f: Fluid) -> tuple[Fluid, np.ndarray]:
+        """(the fluid after reflection, the depth behind the walls after it)."""
+        w = self.walls
+        cand = w.band.candidates(f.x)
+        depth = np.full(f.n, -np.inf)
+        x, u, k, dc = boundary.reflect_through_walls(f.x, f.u, w.profiles, cand, w.dx)
+        self.reflections += len(k)
+        depth[cand] = dc
+        return (Fluid(x, u, f.rho, f.m) if len(k) else f), depth
+
+
+class Checks:
+    """After each step: stop the run with a reason instead of going on with a broken state
+    (not in the paper, which reports runs that worked): NaN or infinity, the density out of
+    its allowed range ([time] rho_min/rho_max), a particle out of the domain, or one inside
+    a body."""
+
+    def __init__(self, cfg, rho0: float, walls: WallDepth | None):
+        self.rho_lo, self.rho_hi = cfg.time.rho_min * rho0, cfg.time.rho_max * rho0
+        self.rho0, self.dom, self.dx, self.walls = rho0, cfg.domain, cfg.dx, walls
+
+    def __call__(self, f: Fluid, depth=None) -> str:
+        """The reason the state is unusable, or "". ``depth``: the wall depth when the
+        wall-contact stage has just measured it (else measured here)."""
+        if not (np.isfinite(f.x).all() and np.isfinite(f.u).all() and np.isfinite(f.rho).all()):
+            return "NaN or infinity in the particle state"
+        lo, hi, r0 = f.rho.min(), f.rho.max(), self.rho0
+        if lo < self.rho_lo or hi > self.rho_hi:
+            return (f"density {lo / r0:.4g}..{hi / r0:.4g} rho0 left the allowed range "
+                    f"[{self.rho_lo / r0:g}, {self.rho_hi / r0:g}] rho0 ([time] rho_min/rho_max)")
+        # out of the domain: more than dx/2 outside the box (the same tolerance as walls,
+        # since a tank's walls usually coincide with the box)
+        tol, dom, x = 0.5 * self.dx, self.dom, f.x
+        outside = ((x[:, 0] < dom[0, 0] - tol) | (x[:, 0] > dom[0, 1] + tol) |
+                   (x[:, 1] < dom[1, 0] - tol) | (x[:, 1] > dom[1, 1] + tol))
+        if outside.any():
+            k = int(np.argmax(outside))
+            return f"particle {k} left the domain at ({x[k, 0]:.4g}, {x[k, 1]:.4g}) m"
+        if self.walls is not None:
+            # inside a body: the centre more than dx/2 on the solid side of a wall, past the
+            # plane where the first boundary layer begins
+            depth = self.walls(f) if depth is None else depth
+            if (depth > 0.5 * self.dx).any():
+                k = int(np.argmax(depth))
+                return (f"particle {k} entered a body at ({x[k, 0]:.4g}, {x[k, 1]:.4g}) m, "
+                        f"{depth[k] / self.dx:.2g} dx behind the wall")
+        return ""
