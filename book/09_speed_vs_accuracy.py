@@ -38,7 +38,7 @@
 # time) is never recomputed, so a sweep can be extended or resumed.
 #
 # **float32, honestly.** The fast backend computes in float64. The `float32` variant
-# (`study.float32_storage`) rounds $x, u, \rho$ to float32 after every step and at every
+# (`run.simulate(..., storage="float32")`) rounds $x, u, \rho$ to float32 after every step and at every
 # RK stage: it measures what float32 *storage* of the state costs in accuracy, not float32
 # arithmetic inside the sums (chapter 10 shows where it breaks: positions far from the
 # origin).

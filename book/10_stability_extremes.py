@@ -25,7 +25,6 @@
 # `status = "unstable"`, keeps the last good checkpoint, and `sph run` exits with status 3.
 
 # %%
-import contextlib
 import dataclasses
 import math
 import shutil
@@ -36,7 +35,7 @@ import matplotlib.pyplot as plt
 
 from _common import BOOK, FAST, pick, savefig, table
 from sph_fast import scheme as fast_scheme
-from sph2d import analysis, output, run, scene, study
+from sph2d import analysis, output, run, scene
 from sph_ref import scheme as ref_scheme
 from sph_ref.kernel import SUPPORT
 
@@ -342,7 +341,7 @@ except run.Unstable as e:
 # %% [markdown]
 # ## float32 far from the origin
 #
-# `study.float32_storage()` stores $(x, u, \rho)$ in float32 (the arithmetic stays
+# `run.simulate(..., storage="float32")` stores $(x, u, \rho)$ in float32 (the arithmetic stays
 # float64). Near the origin this costs nothing visible. Move the drop to $(X, X)$: the
 # float32 spacing of positions is $\mathrm{ulp}(X) = 2^{\lfloor\log_2 X\rfloor - 23}$, and once
 # it is a few per cent of $\Delta x$ every step rounds the particles onto a coarse grid,
@@ -359,8 +358,8 @@ for X in offs:
         sc = drop(off=X)
         x0 = sc.particles().fluid.x
         try:
-            with (study.float32_storage() if f32 else contextlib.nullcontext()):
-                res = run.simulate(sc, backend="fast", t_end=0.002, threads=1)
+            res = run.simulate(sc, backend="fast", t_end=0.002, threads=1,
+                               storage="float32" if f32 else "float64")
             err[f32] = drop_err(sc, res, x0)
         except run.Unstable as e:
             err[f32] = math.nan

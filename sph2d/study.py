@@ -1,4 +1,4 @@
-"""``sph study``: the speed/accuracy trade, measured (issue 7, item 1; DESIGN.md section 1).
+"""``sph study``: the speed/accuracy trade, measured.
 
     sph study SCENE [--out DIR] [--sweep NAME] [--workers N] [--scheduler ADDRESS]
                     [--quick] [--backend fast|ref] [--threads N]
@@ -9,7 +9,8 @@ A *sweep* varies one parameter about the scene's base point and runs each value:
 ``c0``          the sound speed, as a multiple of the scene's value (recorded in units of
                 the scene's reference speed: sqrt(gH), or A0 R for the elliptic drop)
 ``cfl``         the time-step factor of sph_ref.integrate.time_step
-``float``       float64 against float32 *storage* (see :func:`float32_storage`)
+``float``       float64 against float32 *storage* (``sph2d.run.simulate(..., storage="float32")``:
+                x, u, rho rounded to float32 at every RK4 stage, the arithmetic float64)
 ``grad``        the density gradient inside psi: MLS (paper) or renormalised eq. 3 + eq. 6
 ``terms``       all terms, then delta (xi), alpha, chi, epsilon switched off one at a time,
                 then all four off
@@ -23,7 +24,7 @@ error against a reference (:data:`ERROR_KIND`):
   the last 2 units of t sqrt(g/H), plus max |u| / sqrt(gH) over the same window (the sum
   is ``error``; the two parts are the columns ``err_p`` and ``err_u``);
 * ``elliptic-drop``: the largest relative error of the semi-axes (second moments, as in
-  tests/test_elliptic_drop.py) against the ODE of DESIGN.md section 5 at t_end;
+  tests/test_elliptic_drop.py) against the ODE of sph2d/scenes/elliptic-drop.toml at t_end;
 * ``dam-break`` (and ``dam-break-obstacle``): rms of P1/(rho0 g H) against the *finest run*
   (the largest H/dx of the resolution sweep, every other parameter at its base value),
   both averaged over bins of 0.1 in t sqrt(g/H) (impact peaks are not resolved alike at
@@ -41,17 +42,13 @@ one task per run, the rows come back to the calling process, which alone writes
 study.csv. An address that answers nothing within DASK_CONNECT_TIMEOUT_S, a malformed one,
 or a missing dask is one error line (exit 2). When every run is already in study.csv no
 pool is started and no scheduler is contacted. Threaded Dask workers are safe (float32
-storage is per thread), but a run's wall time then includes waiting for the other threads
-of its worker: for timings, use one thread per worker process (``dask worker
+storage is an option of each run), but a run's wall time then includes waiting for the
+other threads of its worker: for timings, use one thread per worker process (``dask worker
 --nthreads 1``), as the process pool does.
-
-The fast backend needs ``sph_fast.boundary`` for scenes with bodies; while it is missing,
-such scenes run on the reference backend (the ``backend`` column says which ran).
 """
 from __future__ import annotations
 
 import argparse
-import contextlib
 import csv
 import functools
 import hashlib
@@ -61,7 +58,6 @@ import os
 import shutil
 import sys
 import tempfile
-import threading
 import time
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
@@ -109,65 +105,6 @@ CSV_COLUMNS = ["scene", "param", "value", "H_dx", "c0", "cfl", "float", "grad_ki
 
 
 # ---------------------------------------------------------------------------
-# float32 storage
-# ---------------------------------------------------------------------------
-
-def _round32(f):
-    from sph_ref.state import Fluid
-    c = lambda a: np.asarray(a, np.float32).astype(np.float64)
-    return Fluid(c(f.x), c(f.u), c(f.rho), f.m)
-
-
-_F32 = threading.local()          # per thread: inside float32_storage() or not
-_F32_LOCK = threading.Lock()
-_F32_USERS = [0, None]            # threads inside the context, the driver's own rk4_step
-
-
-def _rk4_dispatch(f, t, dt, deriv, k1=None):
-    """The driver's RK4 step, with float32 storage in the threads that asked for it."""
-    from sph_ref import integrate
-    if getattr(_F32, "on", 0):
-        d32 = lambda g, tt: deriv(_round32(g), tt)
-        return _round32(integrate.rk4_step(_round32(f), t, dt, d32, k1))
-    return _F32_USERS[1](f, t, dt, deriv, k1)
-
-
-@contextlib.contextmanager
-def float32_storage():
-    """Run sph2d.run.simulate with the state (x, u, rho) stored in float32.
-
-    What it measures, honestly: the backends compute in float64; inside this context the
-    RK4 step of the driver rounds the state to float32 after every step and the input
-    state of every RK stage, so the solver sees float32 positions, velocities and
-    densities (storage precision: the ulp of x, u, rho), not float32 arithmetic inside
-    the sums of eq. 5. Round-off of float32 *arithmetic* would add to this; storage alone
-    already shows the main failure, positions far from the origin (chapter 10).
-
-    Implementation: the driver calls ``sph2d.run.rk4_step``; while any thread is inside
-    this context it is replaced by a dispatcher that rounds only in the threads inside
-    it (a thread-local flag). Runs in other threads of the same process, as on a threaded
-    Dask worker, keep float64 storage.
-    """
-    from . import run
-
-    with _F32_LOCK:
-        if _F32_USERS[0] == 0:
-            _F32_USERS[1] = run.rk4_step
-            run.rk4_step = _rk4_dispatch
-        _F32_USERS[0] += 1
-    _F32.on = getattr(_F32, "on", 0) + 1
-    try:
-        yield
-    finally:
-        _F32.on -= 1
-        with _F32_LOCK:
-            _F32_USERS[0] -= 1
-            if _F32_USERS[0] == 0:
-                run.rk4_step = _F32_USERS[1]
-                _F32_USERS[1] = None
-
-
-# ---------------------------------------------------------------------------
 # runs
 # ---------------------------------------------------------------------------
 
@@ -207,14 +144,6 @@ def code_version() -> str:
             h.update(f"{pkg}/{f.name}\0".encode())
             h.update(f.read_bytes())
     return h.hexdigest()[:12]
-
-
-def fast_boundary_available() -> bool:
-    try:
-        import sph_fast.boundary  # noqa: F401
-    except ImportError:
-        return False
-    return True
 
 
 def scene_t_ref(name: str, sc) -> float:
@@ -286,10 +215,9 @@ def run_spec(spec: Spec | dict) -> dict:
     row["n_fluid"] = len(x0)
     tmp = Path(tempfile.mkdtemp(prefix="sph-study-"))
     try:
-        ctx = float32_storage() if spec.float32 else contextlib.nullcontext()
         try:
-            with ctx:
-                res = run.simulate(sc, backend=spec.backend, t_end=spec.t_end, out=tmp)
+            res = run.simulate(sc, backend=spec.backend, t_end=spec.t_end, out=tmp,
+                               storage="float32" if spec.float32 else "float64")
         except run.Unstable as e:
             info = json.loads((tmp / "run.json").read_text()) if (tmp / "run.json").exists() else {}
             wall = sum(v for k, v in info.get("stages", {}).items() if k not in ("output", "figures"))
@@ -402,8 +330,6 @@ def make_specs(name: str, sweeps, quick=False, backend="fast", threads=1) -> tup
     from . import scene
     base = (QUICK if quick else BASE)[name]
     sc = scene.load(name)
-    if sc.bodies and backend == "fast" and not fast_boundary_available():
-        backend = "ref"
     t_ref = scene_t_ref(name, sc)
     t_end = base["t_end_nd"] * t_ref
     H0 = float(base["H_dx"])
@@ -553,18 +479,7 @@ def run_study(name: str, out, sweeps=("all",), workers=2, scheduler=None, quick=
     try:
         ref_sig = None
         if finest is not None:
-            sig_file = sig_dir / f"{finest.key()}.npz"
-            if finest.key() in todo:   # first, alone: every other error needs it
-                row = _result(submit(run_spec, asdict(finest)), scheduler)
-                row["key"] = finest.key()   # this process's identity of the run (see below)
-                ref_sig = _signal_row(row, sig_dir, None, None, is_ref=True)
-                log(f"  reference H_dx={finest.value}: {row['status']}, {_fmt(row.get('wall_s'))} s")
-                _append(csv_path, row)
-                have[finest.key()] = {k: _fmt(row.get(k, "")) for k in CSV_COLUMNS}
-                todo.pop(finest.key())
-            elif sig_file.exists():
-                with np.load(sig_file) as z:
-                    ref_sig = (z["t"], z["p"])
+            ref_sig = _finest_signal(finest, todo, have, out, submit, scheduler, log)
         futs = {submit(run_spec, asdict(s)): k for k, s in todo.items()}
         for f in (as_done(list(futs)) if futs else ()):
             row = _result(f, scheduler)
@@ -588,6 +503,26 @@ def run_study(name: str, out, sweeps=("all",), workers=2, scheduler=None, quick=
         rows.append(r)
     plot(rows, out / "study.png", title=f"{name}: error against cost")
     return rows
+
+
+def _finest_signal(finest: Spec, todo: dict, have: dict, out: Path, submit, scheduler, log):
+    """The P1 signal of the finest run, which every other run's error needs: computed first,
+    alone, when not cached (then its row is appended and it leaves ``todo``); None when
+    neither it nor its saved signal exists."""
+    sig_dir, key = out / "signals", finest.key()
+    if key in todo:
+        row = _result(submit(run_spec, asdict(finest)), scheduler)
+        row["key"] = key   # this process's identity of the run (see run_study)
+        ref_sig = _signal_row(row, sig_dir, None, None, is_ref=True)
+        log(f"  reference H_dx={finest.value}: {row['status']}, {_fmt(row.get('wall_s'))} s")
+        _append(out / "study.csv", row)
+        have[key] = {k: _fmt(row.get(k, "")) for k in CSV_COLUMNS}
+        todo.pop(key)
+        return ref_sig
+    if (sig_dir / f"{key}.npz").exists():
+        with np.load(sig_dir / f"{key}.npz") as z:
+            return z["t"], z["p"]
+    return None
 
 
 def _signal_row(row, sig_dir: Path, ref_sig, t_end_nd, is_ref=False):
@@ -661,10 +596,20 @@ def plot(rows, path=None, title="", ax=None):
     return ax
 
 
+#: the exit status of ``sph`` for a bad argument (sph2d.cli, which imports this module)
+EXIT_BAD_INPUT = 2
+
+
+class _Parser(argparse.ArgumentParser):
+    """argparse that reports a bad argument in one line and exits with status 2."""
+
+    def error(self, message):
+        self.exit(EXIT_BAD_INPUT, f"sph: error: {message}\n")
+
+
 def main(argv=None) -> int:
     """``sph study SCENE [...]``: exit 0, or 2 on a bad argument (one line)."""
     from . import scene
-    from .cli import EXIT_BAD_INPUT, _Parser
 
     p = _Parser(prog="sph study", description="speed/accuracy sweeps of a scene (CSV + Pareto plot)")
     p.add_argument("scene", help=f"one of {', '.join(BASE)}")

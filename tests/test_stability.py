@@ -1,4 +1,4 @@
-"""Stability at the extremes (issue 7, item 2; DESIGN.md section 1): the scheme either
+"""Stability at the extremes: the scheme either
 stays finite and physical or the driver stops with a clear message -- never silent NaN.
 
 All runs use one numba thread (the machine is shared; a thread count does not change the
@@ -6,7 +6,6 @@ numbers: the fast backend's gathers are bitwise thread-independent).
 """
 from __future__ import annotations
 
-import contextlib
 import math
 
 import numpy as np
@@ -15,7 +14,7 @@ from hypothesis import example, given
 from hypothesis import strategies as st
 
 from sph_fast import scheme as fast_scheme
-from sph2d import analysis, cli, output, run, scene, study
+from sph2d import analysis, cli, output, run, scene
 from sph_ref import scheme as ref_scheme
 from sph_ref.kernel import SUPPORT
 
@@ -82,7 +81,7 @@ def test_two_particles_conserve_momentum_and_agree(r, ang, u, rho):
     out = {k: _rhs(k, x, u, rho, m, PHYS0) for k in RHS}
     for drho, du, dx, _ in out.values():
         assert np.isfinite(drho).all() and np.isfinite(du).all() and np.isfinite(dx).all()
-        # pairwise antisymmetric forces (DESIGN.md section 3): sum m du = 0 to round-off
+        # pairwise antisymmetric forces (eq. 5): sum m du = 0 to round-off
         scale = np.abs(m[:, None] * du).sum() + 1e-300
         assert np.abs((m[:, None] * du).sum(0)).max() <= 1e-12 * scale
         if r > SUPPORT * PHYS.h * (1 + 1e-9):     # out of the support: no interaction
@@ -97,7 +96,7 @@ def test_two_particles_conserve_momentum_and_agree(r, ang, u, rho):
 @given(r=st.floats(1e-3 * PHYS.h, 0.99 * SUPPORT * PHYS.h))
 def test_two_particles_at_rest_repel(r):
     # p = 0 (rho = rho0), u = 0: only the anti-clumping term acts, and it must push the
-    # particles apart (its sign, DESIGN.md section 3), for every separation in the support
+    # particles apart (its sign, sph_ref.scheme), for every separation in the support
     x = np.array([[0.0, 0.0], [r, 0.0]])
     rho = np.full(2, 1000.0)
     for k in RHS:
@@ -311,7 +310,7 @@ def test_float32_storage_and_large_coordinate_offsets():
     # the drop at the origin and moved to (1e5, 1e5) m = 1e5 R.
     # float64: translation invariant to its rounding at 1e5 m (measured 1.6e-11; ulp(1e5 m) =
     # 1.5e-11 m, rounded again at each of the 76 RK4 stages: bound 1e-9, ~60 ulp).
-    # float32 storage (sph2d.study.float32_storage) at the origin: ulp(1 m) = 1.2e-7 m,
+    # float32 storage (simulate(..., storage="float32")) at the origin: ulp(1 m) = 1.2e-7 m,
     # the result moves by ~1e-8 (measured 1.5e-8; bound: one float32 ulp of the drop's
     # radius, 1.2e-7, the resolution of what is stored). At 1e5 m the float32 ulp is 2^-7 m =
     # 7.8e-3 m = 0.06 dx: every step rounds the positions by up to 3 % of dx, the pressure
@@ -322,15 +321,13 @@ def test_float32_storage_and_large_coordinate_offsets():
         for f32 in (False, True):
             sc = _drop(off=off)
             x0 = sc.particles().fluid.x
-            with (study.float32_storage() if f32 else contextlib.nullcontext()):
-                res = run.simulate(sc, backend="fast", t_end=0.002, threads=1)
+            res = run.simulate(sc, backend="fast", t_end=0.002, threads=1,
+                               storage="float32" if f32 else "float64")
             assert np.isfinite(res.state.x).all()
             out[off, f32] = np.array(_drop_error(sc, res, x0))
     assert np.abs(out[1e5, False] - out[0.0, False]).max() < 1e-9
     assert 0 < np.abs(out[0.0, True] - out[0.0, False]).max() < np.finfo(np.float32).eps
     assert np.abs(out[1e5, True] - out[0.0, False]).max() > 3e-3   # measured 0.011
-    # the context manager restores the driver
-    assert run.rk4_step is __import__("sph_ref.integrate", fromlist=["rk4_step"]).rk4_step
 
 
 def test_still_water_short_run_drift():
