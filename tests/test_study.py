@@ -1,4 +1,4 @@
-"""``sph study`` (issue 7, item 1): a --quick sweep on the elliptic drop (the tiny scene:
+"""``sph study``: a --quick sweep on the elliptic drop (the tiny scene:
 no walls, fast backend) writes study.csv and study.png, the second call recomputes nothing,
 runs shared by two sweeps are computed once, and the Pareto front is the non-dominated set.
 

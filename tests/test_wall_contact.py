@@ -1,4 +1,4 @@
-"""The two driver stages that are not in the paper (issue 6): ``splash`` (splash particles
+"""The two driver stages that are not in the paper: ``splash`` (splash particles
 in tension go back to rho0) and ``wall_contact`` (a particle that crossed a wall is
 reflected back). Both are on by default in the scenes and off in the paper's scheme; the
 dam-break-obstacle runs of book chapter 08 show why they are needed.
