@@ -111,3 +111,18 @@ def test_fluid_inside_a_body_is_refused(tmp_path):
     assert "\n" not in msg and "inside a body" in msg and "30 particles" in msg, msg
     sc = scene.load(_write(tmp_path, BASE.replace("[time]", body + "[time]")), H_dx=10)
     assert sc.particles().fluid.n == 100
+
+
+def test_settings_are_the_scene_read_once(tmp_path):
+    """Scene.settings(): the typed [time]/[output]/stage values the driver uses, equal to
+    the scene's data; wall contact only where there are bodies."""
+    sc = scene.load(_write(tmp_path, BASE), H_dx=10, overrides={"output.every": 0.03,
+                                                                "physics.wall_contact": True})
+    st = sc.settings()
+    assert st.time.t_end == 0.1 and st.time.cfl == sc.data["time"]["cfl"]
+    assert st.output.every == 0.03 and st.dx == sc.dx and st.t_ref == sc.t_ref
+    assert not st.stages.wall_contact          # no [[bodies]]: nothing to reflect from
+    assert st.output_times(0.1).tolist() == pytest.approx([0.03, 0.06, 0.09, 0.1])
+    assert st.p_ref == pytest.approx(1000.0 * 9.81 * 1.0)
+    with_body = scene.load(_write(tmp_path, BASE + BODY), overrides={"physics.wall_contact": True})
+    assert with_body.settings().stages.wall_contact
