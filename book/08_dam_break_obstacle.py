@@ -266,8 +266,9 @@ print(table(rows, ["H/dx", "sound speed", "fluid", "boundary", "steps", "t sqrt(
 # $0.956$-$1.046\rho_0$, i.e. isolated droplets at pressures down to $-35\rho_0 gH$ that
 # nothing can relax (no neighbours, no δ-diffusion). At the wall the mirrored pressure is
 # their own ($p_b \approx p_i < 0$, a Shepard fit) and the wall sucks them in. Two
-# mechanisms, two driver stages (`sph2d/run.py`, both on by default, both off gives the
-# paper's scheme; `tests/test_wall_contact.py` shows each on one particle):
+# mechanisms, two driver stages (`sph2d/stages.py`, both off by default, the paper's
+# scheme; `dam-break-obstacle.toml` turns them on; `tests/test_wall_contact.py` shows each
+# on one particle):
 #
 # * **`splash`** (`physics.splash_reset`): after each step, a particle in tension whose
 #   eq. 6 matrix over *fluid* neighbours has $\lambda \le 0.2$ (DESIGN.md §3's class "splashes,

@@ -20,7 +20,10 @@ Sections and keys (see the commented built-in scenes in ``sph2d/scenes/``):
 ``[physics]``  c0 (m/s), h_dx, alpha, xi, chi, epsilon, L (units of H),
                rho0 (kg/m^3), g (m/s^2, pointing to -y), grad_kind
                ("mls" | "renorm"), delta_boundary, wall_suction, mirror_ambient,
-               splash_reset, wall_contact (bools; meanings in SCHEMA below)
+               splash_reset, wall_contact (bools; meanings in SCHEMA below).
+               Every default is the paper's scheme; the last four keys name the
+               options and driver stages that are not in it (sph2d.stages), and a
+               scene that turns one on says in a comment what fails without it.
 ``[time]``     cfl, t_end (s), rho_min / rho_max (of rho0: the allowed range
                before a run is declared unstable), max_steps
 ``[output]``   every (s), free_surface (bool), snapshots (bool),
@@ -80,13 +83,19 @@ SCHEMA: dict[str, dict[str, tuple]] = {
         "g": (_NUM, 0.0, 1e4, 9.81, "gravity in m/s^2 (towards -y)"),
         "grad_kind": (str, None, None, "mls", "'mls' or 'renorm'"),
         "delta_boundary": (bool, None, None, True, "true or false"),
-        "wall_suction": (bool, None, None, True, "true (the paper) or false (walls never pull)"),
+        # the paper mirrors the fluid pressure onto the wall and uses p_i + p_b as it is
+        # (section 4, eq. 5): walls may pull
+        "wall_suction": (bool, None, None, True,
+                         "true (the paper: p_i + p_b as it is) or false (not in the paper: walls never pull)"),
         "mirror_ambient": (bool, None, None, False,
-                           "true (wall nodes beyond the free surface read p = 0) or false (Shepard)"),
-        "splash_reset": (bool, None, None, True,
-                         "true (splash particles at p < 0 reset to rho0 each step) or false (the paper)"),
-        "wall_contact": (bool, None, None, True,
-                         "true (particles that cross a wall are reflected back) or false (the paper)"),
+                           "false (the paper: every node interpolated) or true (not in the paper: "
+                           "wall nodes beyond the free surface read p = 0)"),
+        "splash_reset": (bool, None, None, False,
+                         "false (the paper) or true (not in the paper: splash particles at p < 0 "
+                         "reset to rho0 each step)"),
+        "wall_contact": (bool, None, None, False,
+                         "false (the paper) or true (not in the paper: particles that cross a wall "
+                         "are reflected back)"),
     },
     "time": {
         "cfl": (_NUM, 1e-4, 4.0, 1.0, "CFL factor"),

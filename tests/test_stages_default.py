@@ -1,0 +1,84 @@
+"""The paper's scheme is the default: a scene that does not name the non-paper stages and
+options runs none of them (their code is never entered) and run.json's model is {}."""
+import json
+
+import pytest
+
+from sph2d import run, scene, stages
+from sph_ref import boundary, scheme
+
+SCENE = """
+[scene]
+name = "tank"
+H = 1.0
+H_dx = 8
+[domain]
+x = [0.0, 2.0]
+y = [0.0, 1.5]
+[[fluid]]
+shape = "rectangle"
+x = [0.0, 1.0]
+y = [0.0, 1.0]
+pressure = "hydrostatic"
+surface = 1.0
+[physics]
+c0 = 20.0
+[time]
+t_end = 0.05
+[output]
+free_surface = true
+figures = false
+vtu = false
+[[bodies]]
+name = "tank"
+start = [0.0, 1.5]
+path = [{line = [0.0, 0.0]}, {line = [2.0, 0.0]}, {line = [2.0, 1.5]}]
+[[probes]]
+name = "P1"
+at = [2.0, 0.2]
+"""
+
+
+def _never(what):
+    def fail(*a, **k):
+        raise AssertionError(f"{what} ran although the scene did not ask for it")
+    return fail
+
+
+def test_schema_defaults_are_the_papers():
+    ph = scene.SCHEMA["physics"]
+    assert ph["splash_reset"][3] is False and ph["wall_contact"][3] is False
+    assert ph["mirror_ambient"][3] is False and ph["wall_suction"][3] is True
+
+
+@pytest.mark.parametrize("backend", ["ref", "fast"])
+def test_a_scene_without_the_keys_runs_the_papers_scheme(tmp_path, monkeypatch, backend):
+    p = tmp_path / "tank.toml"
+    p.write_text(SCENE)
+    sc = scene.load(p)
+    phys = sc.physics()
+    assert not phys.mirror_ambient and phys.wall_suction
+    for cls in (stages.SplashReset, stages.WallContact):
+        monkeypatch.setattr(cls, "__init__", _never(cls.__name__))
+        monkeypatch.setattr(cls, "__call__", _never(cls.__name__))
+    monkeypatch.setattr(stages, "splash_reset", _never("splash_reset"))
+    monkeypatch.setattr(scheme, "splash_reset", _never("splash_reset"))
+    monkeypatch.setattr(boundary, "reflect_through_walls", _never("reflect_through_walls"))
+    out = tmp_path / "o"
+    res = run.simulate(sc, backend=backend, max_steps=3, out=out, threads=1)
+    assert res.steps == 3
+    info = json.loads((out / "run.json").read_text())
+    assert info["model"] == {} and info["status"] == "ok"
+    assert info["splash_resets"] is None and info["wall_reflections"] is None
+    assert "splash" not in info["stages"] and "wall_contact" not in info["stages"]
+
+
+def test_a_scene_that_asks_gets_them_counted(tmp_path):
+    p = tmp_path / "tank.toml"
+    p.write_text(SCENE.replace("c0 = 20.0", "c0 = 20.0\nsplash_reset = true\nwall_contact = true\n"
+                                             "mirror_ambient = true\nwall_suction = false"))
+    out = tmp_path / "o"
+    run.simulate(scene.load(p), backend="fast", max_steps=3, out=out, threads=1)
+    model = json.loads((out / "run.json").read_text())["model"]
+    assert model == {"splash_reset": {"resets": 0}, "wall_contact": {"reflections": 0},
+                     "mirror_ambient": {}, "wall_suction": {"value": False}}
