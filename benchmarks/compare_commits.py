@@ -8,6 +8,11 @@ Each tree runs in its own process with PYTHONPATH set to it, so that each import
 code. A tree with an ``sph2d`` package runs ``sph2d.scene.load`` / ``sph2d.run.simulate``;
 an older one (the program inside sph_ref) ``sph_ref.scene.load`` / ``sph_ref.run.simulate``.
 Exit status 0 when every run is bitwise the same, 1 otherwise.
+
+Both trees should have numba's cache built (run the script twice, or any short fast run in
+each tree first): fast-backend runs in a process that compiled the numba functions itself
+were seen to differ from runs that loaded the cached code of the same source in the last
+bits (rho to 4e-13 after 40 steps); with both caches built the runs are bitwise the same.
 """
 from __future__ import annotations
 
