@@ -452,6 +452,10 @@ class Run:
             raise
         except KeyboardInterrupt:   # a second signal: stop now, keep what was computed
             self._interrupted()
+        except SystemError as e:    # the same, raised while a numba function ran
+            if isinstance(e.__cause__, KeyboardInterrupt):
+                self._interrupted()
+            raise
         return self.result()
 
     def finish(self):

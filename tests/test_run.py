@@ -155,6 +155,29 @@ def test_interrupt_keeps_outputs_and_resumes(tmp_path, monkeypatch, capsys):
     assert json.loads((out / "run.json").read_text())["status"] == "ok"
 
 
+def test_second_signal_stops_at_once(tmp_path, monkeypatch):
+    """Two SIGINTs inside one step: the second raises at once (mid-step); the run still
+    ends as Interrupted, run.json "interrupted" with the steps completed before it."""
+    from sph2d import interrupt
+    calls = []
+    step = run.rk4_step
+
+    def twice(*a, **k):
+        calls.append(1)
+        if len(calls) == 3:
+            os.kill(os.getpid(), signal.SIGINT)
+            while interrupt.requested() is None:   # the first is handled (a request) ...
+                pass
+            os.kill(os.getpid(), signal.SIGINT)    # ... before the second arrives
+        return step(*a, **k)
+    monkeypatch.setattr(run, "rk4_step", twice)
+    out = tmp_path / "o"
+    with pytest.raises(run.Interrupted) as e:
+        run.simulate(_drop(), backend="ref", t_end=0.0016, out=out)
+    assert e.value.step == 2
+    assert json.loads((out / "run.json").read_text())["status"] == "interrupted"
+
+
 def test_interrupt_during_set_up_leaves_scene_and_run_json(tmp_path, monkeypatch):
     """A stop asked for before the first step: the folder holds scene.toml and run.json
     ("interrupted", 0 steps), and Interrupted says there is no checkpoint."""
