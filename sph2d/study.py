@@ -54,7 +54,6 @@ import functools
 import hashlib
 import json
 import math
-import os
 import shutil
 import sys
 import tempfile
