@@ -356,5 +356,5 @@ for s in stages[7:]:   # driver stages that are not in the paper, where a scene 
 # Stages that are not in the paper (`splash`: splash particles in tension reset to
 # $\rho_0$; `wall_contact`: particles that crossed a wall reflected back; chapter 08)
 # appear in the table only for the scenes that turn them on, with their share printed
-# under it: they are the price of robustness in the paper's case, and a scene that does
-# not need them can switch them off in its `[physics]` table.
+# under it: they are the price of robustness in the paper's case, and off (the paper's
+# scheme, the default) in every scene that does not turn them on in its `[physics]` table.
