@@ -38,7 +38,7 @@
 # time) is never recomputed, so a sweep can be extended or resumed.
 #
 # **float32, honestly.** The fast backend computes in float64. The `float32` variant
-# (`study.float32_storage`) rounds $x, u, \rho$ to float32 after every step and at every
+# (`run.simulate(..., storage="float32")`) rounds $x, u, \rho$ to float32 after every step and at every
 # RK stage: it measures what float32 *storage* of the state costs in accuracy, not float32
 # arithmetic inside the sums (chapter 10 shows where it breaks: positions far from the
 # origin).
@@ -356,5 +356,5 @@ for s in stages[7:]:   # driver stages that are not in the paper, where a scene 
 # Stages that are not in the paper (`splash`: splash particles in tension reset to
 # $\rho_0$; `wall_contact`: particles that crossed a wall reflected back; chapter 08)
 # appear in the table only for the scenes that turn them on, with their share printed
-# under it: they are the price of robustness in the paper's case, and a scene that does
-# not need them can switch them off in its `[physics]` table.
+# under it: they are the price of robustness in the paper's case, and off (the paper's
+# scheme, the default) in every scene that does not turn them on in its `[physics]` table.

@@ -190,3 +190,12 @@ def write_frame(out: Path, k: int, t: float, x, p, is_surface=None) -> Path:
     if is_surface is not None:
         arrays["is_surface"] = np.asarray(is_surface, bool)
     return write_npz(Path(out) / FRAMES_DIR / frame_name(k), **arrays)
+
+
+def write_frame_vtu(out: Path, k: int, t: float, pvd: list, x, point_data: dict) -> Path:
+    """``snap_NNNNN.vtu`` of output k at time t; appends it to ``pvd`` (a list of
+    (t, file name), changed in place) and rewrites ``particles.pvd`` from that list."""
+    name = f"snap_{k:05d}.vtu"
+    write_vtu(Path(out) / name, x, point_data)
+    pvd.append((t, name))
+    return write_pvd(Path(out) / "particles.pvd", pvd)

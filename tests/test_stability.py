@@ -6,7 +6,6 @@ numbers: the fast backend's gathers are bitwise thread-independent).
 """
 from __future__ import annotations
 
-import contextlib
 import math
 
 import numpy as np
@@ -15,7 +14,7 @@ from hypothesis import example, given
 from hypothesis import strategies as st
 
 from sph_fast import scheme as fast_scheme
-from sph2d import analysis, cli, output, run, scene, study
+from sph2d import analysis, cli, output, run, scene
 from sph_ref import scheme as ref_scheme
 from sph_ref.kernel import SUPPORT
 
@@ -311,7 +310,7 @@ def test_float32_storage_and_large_coordinate_offsets():
     # the drop at the origin and moved to (1e5, 1e5) m = 1e5 R.
     # float64: translation invariant to its rounding at 1e5 m (measured 1.6e-11; ulp(1e5 m) =
     # 1.5e-11 m, rounded again at each of the 76 RK4 stages: bound 1e-9, ~60 ulp).
-    # float32 storage (sph2d.study.float32_storage) at the origin: ulp(1 m) = 1.2e-7 m,
+    # float32 storage (simulate(..., storage="float32")) at the origin: ulp(1 m) = 1.2e-7 m,
     # the result moves by ~1e-8 (measured 1.5e-8; bound: one float32 ulp of the drop's
     # radius, 1.2e-7, the resolution of what is stored). At 1e5 m the float32 ulp is 2^-7 m =
     # 7.8e-3 m = 0.06 dx: every step rounds the positions by up to 3 % of dx, the pressure
@@ -322,15 +321,13 @@ def test_float32_storage_and_large_coordinate_offsets():
         for f32 in (False, True):
             sc = _drop(off=off)
             x0 = sc.particles().fluid.x
-            with (study.float32_storage() if f32 else contextlib.nullcontext()):
-                res = run.simulate(sc, backend="fast", t_end=0.002, threads=1)
+            res = run.simulate(sc, backend="fast", t_end=0.002, threads=1,
+                               storage="float32" if f32 else "float64")
             assert np.isfinite(res.state.x).all()
             out[off, f32] = np.array(_drop_error(sc, res, x0))
     assert np.abs(out[1e5, False] - out[0.0, False]).max() < 1e-9
     assert 0 < np.abs(out[0.0, True] - out[0.0, False]).max() < np.finfo(np.float32).eps
     assert np.abs(out[1e5, True] - out[0.0, False]).max() > 3e-3   # measured 0.011
-    # the context manager restores the driver
-    assert run.rk4_step is __import__("sph_ref.integrate", fromlist=["rk4_step"]).rk4_step
 
 
 def test_still_water_short_run_drift():
