@@ -156,6 +156,11 @@ class Run:
         self.next_k = int(np.searchsorted(self.times, self.t + 1e-12 * max(1.0, self.t_end)))
         self.pending = False   # an output of the current state waits for the next k1's moments
         self.bar = None
+        # animation frames, evenly spaced in time (frame k at the first step with t >= its
+        # instant, named by its slot, so a resumed run needs no counter from the checkpoint)
+        n_frames = self.cfg.output.frames if self.out is not None else 0
+        self.frame_t = output.frame_times(self.t_end, n_frames)
+        self.next_f = int(np.searchsorted(self.frame_t, self.t, side="right")) if self.resumed else 0
 
     # -- set-up ------------------------------------------------------------
     def _set_up_state(self):
@@ -281,6 +286,7 @@ class Run:
         if pe <= 0 or self.t - self.last_probe >= pe * (1 - 1e-9):
             self.record_probes(self.fluid, self.t)
             self.last_probe = self.t
+        self.write_frame(self.fluid, self.t)
         if self.next_k < len(self.times) and self.t >= self.times[self.next_k] * (1 - 1e-12):
             self.next_k += 1
             self._output_due()
@@ -301,6 +307,20 @@ class Run:
         self.probe_p.append(np.asarray(self.B.probe(self.cfg.probe_points, f.x, f.rho, f.m,
                                                     self.phys), float))
         self.timer.add("probes", t0)
+
+    def write_frame(self, f: Fluid, tt: float):
+        """An animation frame (x, p, free surface) when the next frame instant is reached."""
+        if self.next_f >= len(self.frame_t) or tt < self.frame_t[self.next_f] * (1 - 1e-12):
+            return
+        t0 = time.perf_counter()
+        fs = None
+        if self.cfg.output.free_surface:
+            b = (self.bnd.x, self.bnd.V) if self.has_bodies else None
+            fs = np.asarray(self.B.detect(f.x, f.V, self.phys.h, b).is_surface)
+        output.write_frame(self.out, self.next_f, tt, f.x, eos(f.rho, self.phys.c0, self.phys.rho0),
+                           is_surface=fs)
+        self.next_f = int(np.searchsorted(self.frame_t, tt * (1 + 1e-12), side="right"))
+        self.timer.add("frames", t0)
 
     def _detect(self, f: Fluid, moments) -> dict:
         """Free-surface flags and normals for the snapshot (eq. 6-7), or {}."""
@@ -439,6 +459,7 @@ class Run:
             self.poll()     # after set-up: particles built
             if not self.resumed:
                 self.record_probes(self.fluid, 0.0)
+                self.write_frame(self.fluid, 0.0)
                 self._output_due()
             self.last_probe = self.t
             self._open_bar()

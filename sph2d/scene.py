@@ -268,7 +268,7 @@ class Scene:
                 every=float(o["every"]), free_surface=bool(o["free_surface"]),
                 snapshots=bool(o["snapshots"]), figures=bool(o["figures"]), vtu=bool(o["vtu"]),
                 times_nd=tuple(float(v) for v in o["times_nd"]),
-                probe_every=float(o["probe_every"])),
+                probe_every=float(o["probe_every"]), frames=int(o["frames"])),
             stages=StageSettings(splash_reset=bool(ph["splash_reset"]),
                                  wall_contact=bool(ph["wall_contact"]) and bool(self.bodies)),
         )
@@ -297,6 +297,7 @@ class OutputSettings:
     vtu: bool
     times_nd: tuple
     probe_every: float
+    frames: int = 0
 
 
 @dataclass(frozen=True)
