@@ -1,12 +1,15 @@
-"""Cost of free-surface detection against one right-hand-side evaluation (issue 4 item 3).
+"""Cost of free-surface detection against one right-hand-side evaluation.
+
+The case and the timing live in sph2d.bench (dam_block, free_surface_cost), which
+``sph bench`` runs; this script prints them as a table.
 
 The paper (section 1) claims the detection costs "an order of magnitude" less than
-the particle-interaction pass; the issue asks for <= 0.2x one sph_fast rhs at 80k
+the particle-interaction pass; the project's target is <= 0.2x one sph_fast rhs at 80k
 particles. Same particles for both: a dam-break-like block of fluid at rest
 (width 2 x height 1, square lattice, h = 1.33 dx) in a tank whose floor and left and
-right walls carry four layers of boundary particles (DESIGN section 3).
+right walls carry four layers of boundary particles (paper section 4).
 
-``run(n_particles=80_000, repeat=5, threads=None) -> dict`` is what ``sph bench`` calls;
+``run(n_particles=80_000, repeat=5, threads=None) -> dict`` (sph2d.bench.free_surface_cost);
 the keys ``detect_s`` (best of ``repeat`` sph_fast.free_surface.detect calls), ``rhs_s``
 (best of ``repeat`` sph_fast.scheme.rhs calls, all terms of eq. 5 on, the paper's
 coefficients, boundary particles in every sum) and ``ratio`` = detect_s / rhs_s (wall
@@ -32,7 +35,7 @@ Measured (2-core AMD EPYC (Zen 1) development machine, shared with other jobs: l
     20 000    2                                     0.14-0.15     0.10-0.16
     80 000    2                                     0.21-0.23     0.21-0.24
 
-That is about the issue's 0.2, not below it on one thread (it was 0.38-0.41 before
+That is about the 0.2 target, not below it on one thread (it was 0.38-0.41 before
 the cost work). From the rhs's moments (same machine, 1 thread, CPU time, best of 7,
 two runs):
 
@@ -42,7 +45,7 @@ two runs):
 
 (2 threads: 0.06-0.10 at 80k, noisy on the loaded machine.) The extra moment sums cost
 6-7.5 % of an rhs, step 2 (600 candidates at 80k) 1.3 %: the paper's ~0.1 is met, and
-the issue's 0.2 with room. The plain detection below is what runs when the rhs has no
+the 0.2 target with room. The plain detection below is what runs when the rhs has no
 density-gradient pass (xi = 0) and at the end of a run. Where the time goes at 80k, 1 thread (sph_fast.free_surface, measured
 by parts; book chapter 05 prints the split): cell build and sorted copy ~2 ms, the
 column windows ~2 ms (overlapped with the sums), the step-1 sums ~24 ms (87 candidates
@@ -56,102 +59,10 @@ several, so the rhs loses more to descheduled threads.
 from __future__ import annotations
 
 import sys
-import time
 
-import numpy as np
+from sph2d.bench import dam_block  # noqa: F401  (the case, for the book)
+from sph2d.bench import free_surface_cost as run
 
-
-def dam_block(n_particles: int = 80_000, H: float = 1.0, h_dx: float = 1.33):
-    """Fluid block 2H x H at rest on a lattice of about n_particles, tank boundary.
-
-    Returns (x, V, dx, h, xb, Vb).
-    """
-    ny = max(int(round(np.sqrt(n_particles / 2.0))), 1)
-    nx = max(int(round(n_particles / ny)), 1)
-    dx = H / ny
-    i, j = np.meshgrid(np.arange(nx), np.arange(ny), indexing="ij")
-    x = np.column_stack([(i.ravel() + 0.5) * dx, (j.ravel() + 0.5) * dx])
-    # tank 1.2x wider than the block (free fluid face on the right), walls to 1.5 H
-    tank_w = int(np.ceil(1.2 * nx))
-    i, j = np.meshgrid(np.arange(-4, tank_w + 4), np.arange(-4, int(1.5 * ny)), indexing="ij")
-    b = np.column_stack([(i.ravel() + 0.5) * dx, (j.ravel() + 0.5) * dx])
-    b = b[(b[:, 1] < 0) | (b[:, 0] < 0) | (b[:, 0] > tank_w * dx)]
-    return x, np.full(len(x), dx * dx), dx, h_dx * dx, b, np.full(len(b), dx * dx)
-
-
-def _best(fns, repeat):
-    """Best wall and CPU (process) time of each function, calls interleaved so that a
-    load change on a shared machine hits all of them alike."""
-    for f in fns:
-        f()  # warm-up: numba compilation and first-touch
-    wall = [np.inf] * len(fns)
-    cpu = [np.inf] * len(fns)
-    for _ in range(repeat):
-        for k, f in enumerate(fns):
-            t0, c0 = time.perf_counter(), time.process_time()
-            f()
-            wall[k] = min(wall[k], time.perf_counter() - t0)
-            cpu[k] = min(cpu[k], time.process_time() - c0)
-    return wall, cpu
-
-
-def run(n_particles: int = 80_000, repeat: int = 5, threads: int | None = None) -> dict:
-    """Detection vs one sph_fast rhs on the same particles (issue 4 item 3), with
-    ``threads`` numba threads (None: the current setting; restored afterwards)."""
-    import numba
-
-    if threads is not None:
-        old = numba.get_num_threads()
-        numba.set_num_threads(int(threads))
-        try:
-            return run(n_particles, repeat)
-        finally:
-            numba.set_num_threads(old)
-
-    from sph_fast import free_surface as ffs
-    from sph_fast import scheme as fscheme
-    from sph_ref.state import Boundary
-
-    x, V, dx, h, xb, Vb = dam_block(n_particles)
-    n, m = len(x), len(xb)
-    rho0, g, H = 1000.0, 9.81, 1.0
-    c0 = 10.0 * np.sqrt(g * H)
-    phys = fscheme.Physics(h=h, c0=c0, rho0=rho0, L=H, g=(0.0, -g))
-    rho = np.full(n, rho0)
-    mass = rho0 * V
-    u = np.zeros((n, 2))
-    bnd = Boundary(x=xb, V=Vb, normal=np.zeros((m, 2)), node=xb.copy(), d=np.zeros(m),
-                   slip=np.ones(m, dtype=bool), u_wall=np.zeros((m, 2)),
-                   u=np.zeros((m, 2)), rho=np.full(m, rho0), p=np.zeros(m),
-                   grad_rho=np.zeros((m, 2)))
-
-    res = ffs.detect(x, V, h, boundary=(xb, Vb))
-    moments = fscheme.rhs(x, u, rho, mass, phys, boundary=bnd, moments=True)[3]["moments"]
-    (detect_s, rhs_s, rhs_m_s, step2_s), (detect_cpu, rhs_cpu, rhs_m_cpu, step2_cpu) = _best(
-        [lambda: ffs.detect(x, V, h, boundary=(xb, Vb)),
-         lambda: fscheme.rhs(x, u, rho, mass, phys, boundary=bnd),
-         lambda: fscheme.rhs(x, u, rho, mass, phys, boundary=bnd, moments=True),
-         lambda: ffs.detect(x, V, h, boundary=(xb, Vb), moments=moments)], repeat)
-    out = {
-        "n_fluid": n,
-        "n_boundary": m,
-        "detect_s": detect_s,
-        "rhs_s": rhs_s,
-        "ratio": detect_s / rhs_s,
-        "detect_cpu_s": detect_cpu,
-        "rhs_cpu_s": rhs_cpu,
-        "ratio_cpu": detect_cpu / rhs_cpu,
-        "rhs_moments_s": rhs_m_s,
-        "step2_s": step2_s,
-        "reuse_ratio": (rhs_m_s - rhs_s + step2_s) / rhs_s,
-        "rhs_moments_cpu_s": rhs_m_cpu,
-        "step2_cpu_s": step2_cpu,
-        "reuse_ratio_cpu": (rhs_m_cpu - rhs_cpu + step2_cpu) / rhs_cpu,
-        "candidates": int(res.candidate.sum()),
-        "surface": int(res.is_surface.sum()),
-        "threads": int(numba.get_num_threads()),
-    }
-    return out
 
 
 def main(argv=None) -> int:
@@ -161,7 +72,7 @@ def main(argv=None) -> int:
     argv = sys.argv[1:] if argv is None else argv
     sizes = [int(a) for a in argv] or [20_000, 80_000]
     thread_counts = [t for t in (1, 2) if t <= numba.config.NUMBA_NUM_THREADS]
-    print("free-surface detection vs one rhs, sph_fast (issue 4: ratio <= 0.2; paper: ~0.1)")
+    print("free-surface detection vs one rhs, sph_fast (target: ratio <= 0.2; paper: ~0.1)")
     print("plain: detect() alone; reuse: step 2 from the rhs's moments, (b - a + c) / a with")
     print("a = rhs, b = rhs(moments=True), c = detect(moments=...) (CPU times, ms)")
     print("N fluid  N bound  threads  detect ms  rhs ms  ratio (wall)  ratio (CPU)  "

@@ -1,4 +1,4 @@
-"""``sph bench``: the right-hand side of eq. 4-5 and a full RK4 step, ref against fast.
+"""sph bench: the right-hand side of eq. 4-5 and a full RK4 step, ref against fast.
 
 Case: a square block of N fluid particles on a lattice (spacing dx = 0.01 m,
 h = 1.33 dx, positions jittered by 5% of dx, density Gaussian about rho0 with
@@ -7,14 +7,16 @@ sigma 0.1 %, velocities Gaussian with sigma 0.1 m/s per component), no walls, gr
 four rhs evaluations plus the NumPy state updates of sph_ref.integrate.rk4_step.
 
 Reported per size and backend/thread count: seconds per rhs and per step (best
-of ``--repeats``), microseconds per particle per step, and ns per directed pair
+of --repeats), microseconds per particle per step, and ns per directed pair
 interaction per rhs, time / (N x mean neighbour count) with the neighbours
 counted by the cell list (pairs with r <= 3h, self excluded). The compile time
 of the fast backend is measured separately in a subprocess with an empty numba
 cache (cold) and again with that cache filled (what every later run pays).
 The machine's load average is recorded: the project's machine is shared.
+Free-surface detection (eq. 6-7 and the scan region, paper section 3) is timed
+against one rhs on the same particles (free_surface_cost below).
 
-Writes ``bench.md`` and ``bench.json`` into ``--out`` (default results/bench).
+Writes bench.md and bench.json into --out (default results/bench).
 """
 from __future__ import annotations
 
@@ -191,44 +193,52 @@ def _get(rows, N=None, backend=None, threads=None):
 
 
 def targets(rows) -> dict:
-    """Issue 3 item 5, evaluated on the measured rows (None where a size was not run)."""
+    """The performance targets (fast >= 50x ref per step at 20k, per-particle cost flat within
+    25 % from 20k to 320k, 2 threads >= 1.7x one, <= 10 ns per directed pair), evaluated on
+    the measured rows (left out where a size was not run)."""
     sizes = sorted({r["N"] for r in rows})
     out = {}
     tmax = max((r["threads"] for r in rows if r["backend"] == "fast"), default=1)
-    # fast >= 50x ref per step at ~20k
+
+    def v(n, backend, threads, key):
+        r = _get(rows, n, backend, threads)
+        return None if r is None else r[key]
+
+    def put(name, value, target, below, **extra):
+        if value is not None:
+            met = value <= target if below else value >= target
+            out[name] = {"value": value, "target": target, "met": met, **extra}
+
+    def ratio(a, b):
+        return None if a is None or b is None else a / b
+
+    # fast >= 50x ref per step at ~20k; the same in CPU time with one thread each (robust
+    # on a shared machine)
     n20 = [n for n in sizes if _get(rows, n, "ref") and 15000 <= n <= 25000]
     if n20:
         n = n20[0]
-        sp = _get(rows, n, "ref")["step_s"] / _get(rows, n, "fast", tmax)["step_s"]
-        out["speedup_step_20k"] = {"value": sp, "target": 50.0, "met": sp >= 50.0, "threads": tmax}
-        # the same in CPU time with one thread each (robust on a shared machine)
-        sc = _get(rows, n, "ref")["step_cpu_s"] / _get(rows, n, "fast", 1)["step_cpu_s"]
-        out["speedup_step_20k_cpu_1thread"] = {"value": sc, "target": 50.0, "met": sc >= 50.0,
-                                               "threads": 1}
+        put("speedup_step_20k", ratio(v(n, "ref", None, "step_s"), v(n, "fast", tmax, "step_s")),
+            50.0, False, threads=tmax)
+        put("speedup_step_20k_cpu_1thread",
+            ratio(v(n, "ref", None, "step_cpu_s"), v(n, "fast", 1, "step_cpu_s")), 50.0, False, threads=1)
     # per-particle cost flat within 25% from 20k to 320k
     big = [n for n in sizes if n >= 15000]
     if len(big) >= 2:
-        c = [_get(rows, n, "fast", tmax)["us_per_particle_step"] for n in big]
-        spread = max(c) / min(c) - 1.0
-        out["per_particle_flatness"] = {"value": spread, "target": 0.25, "met": spread <= 0.25,
-                                        "sizes": big, "threads": tmax}
-        c = [_get(rows, n, "fast", 1)["step_cpu_s"] / n for n in big]
-        spread = max(c) / min(c) - 1.0
-        out["per_particle_flatness_cpu_1thread"] = {"value": spread, "target": 0.25,
-                                                    "met": spread <= 0.25, "sizes": big, "threads": 1}
-    # 2 threads >= 1.7x 1 thread (on the largest size)
-    if tmax >= 2 and sizes:
-        n = sizes[-1]
-        s = _get(rows, n, "fast", 1)["step_s"] / _get(rows, n, "fast", 2)["step_s"]
-        out["threads_2_vs_1"] = {"value": s, "target": 1.7, "met": s >= 1.7, "N": n}
-    # <= 10 ns per directed pair per rhs, every term on (best thread count, largest size)
+        for name, t, key, scale in (("per_particle_flatness", tmax, "us_per_particle_step", False),
+                                    ("per_particle_flatness_cpu_1thread", 1, "step_cpu_s", True)):
+            c = [v(n, "fast", t, key) for n in big]
+            if None not in c:
+                c = [x / n for x, n in zip(c, big)] if scale else c
+                put(name, max(c) / min(c) - 1.0, 0.25, True, sizes=big, threads=t)
     if sizes:
         n = sizes[-1]
-        v = _get(rows, n, "fast", tmax)["ns_per_pair"]
-        out["ns_per_pair"] = {"value": v, "target": 10.0, "met": v <= 10.0, "N": n, "threads": tmax}
-        v = _get(rows, n, "fast", 1)["cpu_ns_per_pair"]
-        out["ns_per_pair_cpu_1thread"] = {"value": v, "target": 10.0, "met": v <= 10.0, "N": n,
-                                          "threads": 1}
+        # 2 threads >= 1.7x 1 thread (on the largest size)
+        if tmax >= 2:
+            put("threads_2_vs_1", ratio(v(n, "fast", 1, "step_s"), v(n, "fast", 2, "step_s")),
+                1.7, False, N=n)
+        # <= 10 ns per directed pair per rhs, every term on (best thread count, largest size)
+        put("ns_per_pair", v(n, "fast", tmax, "ns_per_pair"), 10.0, True, N=n, threads=tmax)
+        put("ns_per_pair_cpu_1thread", v(n, "fast", 1, "cpu_ns_per_pair"), 10.0, True, N=n, threads=1)
     return out
 
 
@@ -259,7 +269,7 @@ def markdown(res: dict) -> str:
         L.append(f"| {r['N']} | {r['neighbours']:.1f} | {r['backend']} | {r['threads']} | "
                  f"{r['rhs_s'] * 1e3:.1f} | {r['step_s'] * 1e3:.1f} | {r['us_per_particle_step']:.2f} | "
                  f"{r['ns_per_pair']:.1f} | {r['cpu_ns_per_pair']:.1f} | {sp} |")
-    L += ["", "## Targets (issue 3 item 5)", "", "| target | measured | goal | met |", "|---|---:|---:|---|"]
+    L += ["", "## Targets", "", "| target | measured | goal | met |", "|---|---:|---:|---|"]
     names = {"speedup_step_20k": "fast / ref per step at 20k (wall, most threads)",
              "speedup_step_20k_cpu_1thread": "fast / ref per step at 20k (CPU, 1 thread each)",
              "per_particle_flatness": "per-particle cost spread 20k-320k (wall)",
@@ -273,35 +283,147 @@ def markdown(res: dict) -> str:
     return "\n".join(L) + "\n"
 
 
-def free_surface_cost(n: int):
-    """benchmarks/bench_free_surface.run(n) (detection vs one rhs) when the benchmarks
-    folder is present (a source checkout), else None."""
-    import importlib.util
+def dam_block(n_particles: int = 80_000, H: float = 1.0, h_dx: float = 1.33):
+    """The free-surface bench case: a fluid block 2H x H at rest on a square lattice of
+    about n_particles, in a tank whose floor and left and right walls carry four layers of
+    boundary particles (the paper's section 4 layers, on the lattice). The tank is 1.2x
+    wider than the block (a free fluid face on the right) with walls up to 1.5 H.
 
-    path = Path(__file__).resolve().parents[1] / "benchmarks" / "bench_free_surface.py"
-    if not path.exists():
-        return None
-    spec = importlib.util.spec_from_file_location("bench_free_surface", path)
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
-    return mod.run(n)
+    Returns (x, V, dx, h, xb, Vb).
+    """
+    ny = max(int(round(np.sqrt(n_particles / 2.0))), 1)
+    nx = max(int(round(n_particles / ny)), 1)
+    dx = H / ny
+    i, j = np.meshgrid(np.arange(nx), np.arange(ny), indexing="ij")
+    x = np.column_stack([(i.ravel() + 0.5) * dx, (j.ravel() + 0.5) * dx])
+    tank_w = int(np.ceil(1.2 * nx))
+    i, j = np.meshgrid(np.arange(-4, tank_w + 4), np.arange(-4, int(1.5 * ny)), indexing="ij")
+    b = np.column_stack([(i.ravel() + 0.5) * dx, (j.ravel() + 0.5) * dx])
+    b = b[(b[:, 1] < 0) | (b[:, 0] < 0) | (b[:, 0] > tank_w * dx)]
+    return x, np.full(len(x), dx * dx), dx, h_dx * dx, b, np.full(len(b), dx * dx)
+
+
+def _best_interleaved(fns, repeat):
+    """Best wall and CPU (process) time of each function, calls interleaved so that a
+    load change on a shared machine hits all of them alike (after one warm-up call each:
+    numba compilation and first-touch excluded)."""
+    for f in fns:
+        f()
+    wall = [np.inf] * len(fns)
+    cpu = [np.inf] * len(fns)
+    for _ in range(repeat):
+        for k, f in enumerate(fns):
+            t0, c0 = time.perf_counter(), time.process_time()
+            f()
+            wall[k] = min(wall[k], time.perf_counter() - t0)
+            cpu[k] = min(cpu[k], time.process_time() - c0)
+    return wall, cpu
+
+
+def free_surface_cost(n_particles: int = 80_000, repeat: int = 5, threads: int | None = None) -> dict:
+    """Free-surface detection against one sph_fast rhs on the same particles (dam_block).
+
+    The paper (section 1) says detection costs an order of magnitude less than the
+    particle-interaction pass. Keys: ``detect_s`` (best of ``repeat``
+    sph_fast.free_surface.detect calls), ``rhs_s`` (best of ``repeat`` sph_fast.scheme.rhs
+    calls, every term of eq. 5 on, boundary particles in every sum), ``ratio`` =
+    detect_s / rhs_s (wall clock); the same in CPU time (``*_cpu_s``, ``ratio_cpu``). As the
+    driver runs it at output times (step 2 only, with eq. 6's M and eq. 7's sum from the
+    rhs called with moments=True): ``rhs_moments_s`` (b), ``step2_s`` (c) and
+    ``reuse_ratio`` = (b - a + c) / a with a = rhs_s (and ``*_cpu_s``, ``reuse_ratio_cpu``).
+    Plus the counts and ``threads`` (numba threads for this call; None: the current
+    setting, restored afterwards).
+    """
+    import numba
+
+    if threads is not None:
+        old = numba.get_num_threads()
+        numba.set_num_threads(int(threads))
+        try:
+            return free_surface_cost(n_particles, repeat)
+        finally:
+            numba.set_num_threads(old)
+
+    from sph_fast import free_surface as ffs
+    from sph_fast import scheme as fscheme
+    from sph_ref.state import Boundary
+
+    x, V, dx, h, xb, Vb = dam_block(n_particles)
+    n, m = len(x), len(xb)
+    rho0, g, H = 1000.0, 9.81, 1.0
+    c0 = 10.0 * np.sqrt(g * H)
+    phys = fscheme.Physics(h=h, c0=c0, rho0=rho0, L=H, g=(0.0, -g))
+    rho = np.full(n, rho0)
+    mass = rho0 * V
+    u = np.zeros((n, 2))
+    bnd = Boundary(x=xb, V=Vb, normal=np.zeros((m, 2)), node=xb.copy(), d=np.zeros(m),
+                   slip=np.ones(m, dtype=bool), u_wall=np.zeros((m, 2)),
+                   u=np.zeros((m, 2)), rho=np.full(m, rho0), p=np.zeros(m),
+                   grad_rho=np.zeros((m, 2)))
+
+    res = ffs.detect(x, V, h, boundary=(xb, Vb))
+    moments = fscheme.rhs(x, u, rho, mass, phys, boundary=bnd, moments=True)[3]["moments"]
+    (detect_s, rhs_s, rhs_m_s, step2_s), (detect_cpu, rhs_cpu, rhs_m_cpu, step2_cpu) = _best_interleaved(
+        [lambda: ffs.detect(x, V, h, boundary=(xb, Vb)),
+         lambda: fscheme.rhs(x, u, rho, mass, phys, boundary=bnd),
+         lambda: fscheme.rhs(x, u, rho, mass, phys, boundary=bnd, moments=True),
+         lambda: ffs.detect(x, V, h, boundary=(xb, Vb), moments=moments)], repeat)
+    return {
+        "n_fluid": n,
+        "n_boundary": m,
+        "detect_s": detect_s,
+        "rhs_s": rhs_s,
+        "ratio": detect_s / rhs_s,
+        "detect_cpu_s": detect_cpu,
+        "rhs_cpu_s": rhs_cpu,
+        "ratio_cpu": detect_cpu / rhs_cpu,
+        "rhs_moments_s": rhs_m_s,
+        "step2_s": step2_s,
+        "reuse_ratio": (rhs_m_s - rhs_s + step2_s) / rhs_s,
+        "rhs_moments_cpu_s": rhs_m_cpu,
+        "step2_cpu_s": step2_cpu,
+        "reuse_ratio_cpu": (rhs_m_cpu - rhs_cpu + step2_cpu) / rhs_cpu,
+        "candidates": int(res.candidate.sum()),
+        "surface": int(res.is_surface.sum()),
+        "threads": int(numba.get_num_threads()),
+    }
+
+
+_HELP = """Time the right-hand side of eq. 4-5 and a full RK4 step on a block of N fluid particles
+(every term on, no walls), sph_ref against sph_fast, for each size and thread count; then
+free-surface detection against one rhs on a tank of N particles. Reports seconds per rhs
+and per step, microseconds per particle per step and nanoseconds per neighbour pair, plus
+the fast backend's compile time (cold and cached). Writes bench.md and bench.json.
+
+The default sizes take about {minutes}: this project's machine, measured
+with --threads 2 while other jobs shared it (load about 8); the default --threads 1,2
+adds a second fast pass per size. The cold compile alone is about a minute of that.
+For a quick look: sph bench --sizes 5000,20000 --no-compile --free-surface 0.
+"""
+DEFAULT_MINUTES = "3.5 minutes on 2 cores"   # sph bench --threads 2, measured once (load ~8)
 
 
 def main(argv=None) -> int:
     """``sph bench [--sizes 5000,20000,...] [--threads 1,2] [--out DIR]``."""
     from .cli import _Parser   # one-line errors, exit 2
 
-    ap = _Parser(prog="sph bench", description=__doc__.split("\n\n")[0])
-    ap.add_argument("--sizes", default=",".join(map(str, DEFAULT_SIZES)),
-                    help="comma-separated fluid particle counts (default %(default)s)")
-    ap.add_argument("--threads", default="1,2", help="comma-separated thread counts (default %(default)s)")
-    ap.add_argument("--out", default="results/bench", help="output folder (default %(default)s)")
-    ap.add_argument("--repeats", type=int, default=3, help="best of this many calls (default %(default)s)")
-    ap.add_argument("--ref-max", type=int, default=20000, help="largest N run on ref (default %(default)s)")
-    ap.add_argument("--no-compile", action="store_true", help="skip the cold-compile measurement")
+    ap = _Parser(prog="sph bench", description=_HELP.format(minutes=DEFAULT_MINUTES))
+    ap.add_argument("--sizes", default=",".join(map(str, DEFAULT_SIZES)), metavar="N,N,...",
+                    help="comma-separated fluid particle counts of the block (default %(default)s)")
+    ap.add_argument("--threads", default="1,2", metavar="T,T,...",
+                    help="comma-separated numba thread counts for the fast backend (default %(default)s)")
+    ap.add_argument("--out", default="results/bench", metavar="DIR",
+                    help="output folder for bench.md and bench.json (default %(default)s)")
+    ap.add_argument("--repeats", type=int, default=3, metavar="K",
+                    help="each time is the best of K calls (default %(default)s)")
+    ap.add_argument("--ref-max", type=int, default=20000, metavar="N",
+                    help="largest size also run on the slow ref backend, particles (default %(default)s)")
+    ap.add_argument("--no-compile", action="store_true",
+                    help="skip the compile-time measurement (a fresh numba cache in a subprocess, "
+                         "minutes of CPU) (default: measure it)")
     ap.add_argument("--free-surface", type=int, default=80000, metavar="N",
-                    help="time free-surface detection against one rhs at N particles (0: skip; "
-                         "default %(default)s)")
+                    help="time free-surface detection against one rhs at N particles "
+                         "(0: skip; default %(default)s)")
     a = ap.parse_args(argv)
     try:
         sizes = [int(s) for s in a.sizes.split(",") if s.strip()]
@@ -316,16 +438,15 @@ def main(argv=None) -> int:
     md = markdown(res)
     if a.free_surface > 0:
         fs = free_surface_cost(a.free_surface)
-        if fs is not None:
-            res["free_surface"] = fs
-            md += (f"\nFree-surface detection (eq. 6-7 + scan region, sph_fast, {fs['n_fluid']} "
-                   f"particles, {fs['threads']} thread(s)): {fs['detect_s'] * 1e3:.1f} ms against "
-                   f"{fs['rhs_s'] * 1e3:.1f} ms for one rhs, ratio {fs['ratio']:.3f} "
-                   f"(CPU time {fs['ratio_cpu']:.3f}; the paper claims about 0.1).\n")
-            if "reuse_ratio" in fs:
-                md += (f"As the driver runs it (step 2 only, M and the eq. 7 sum from the k1 rhs "
-                       f"with moments=True): {fs['reuse_ratio']:.3f} of one rhs "
-                       f"(CPU time {fs['reuse_ratio_cpu']:.3f}).\n")
+        res["free_surface"] = fs
+        md += (f"\nFree-surface detection (eq. 6-7 + scan region, sph_fast, {fs['n_fluid']} "
+               f"particles, {fs['threads']} thread(s)): {fs['detect_s'] * 1e3:.1f} ms against "
+               f"{fs['rhs_s'] * 1e3:.1f} ms for one rhs, ratio {fs['ratio']:.3f} "
+               f"(CPU time {fs['ratio_cpu']:.3f}; the paper claims about 0.1).\n")
+        if "reuse_ratio" in fs:
+            md += (f"As the driver runs it (step 2 only, M and the eq. 7 sum from the k1 rhs "
+                   f"with moments=True): {fs['reuse_ratio']:.3f} of one rhs "
+                   f"(CPU time {fs['reuse_ratio_cpu']:.3f}).\n")
     from . import output
     out = Path(a.out)
     output.write_text(out / "bench.json", json.dumps(res, indent=1))
