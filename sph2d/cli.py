@@ -1,37 +1,113 @@
-"""The ``sph`` command (DESIGN.md section 6).
+"""The ``sph`` command.
 
     sph run SCENE [--H-dx N] [--backend ref|fast] [--t-end T] [--out DIR]
-                  [--set KEY=VALUE ...] [--resume DIR] [--threads N] [--max-steps N]
+                  [--set KEY=VALUE ...] [--threads N] [--max-steps N] [--force]
+    sph run [SCENE] --resume DIR [options that replace the first run's]
     sph list
     sph bench [...]          (sph2d.bench)
     sph study SCENE [...]    (sph2d.study)
 
 Exit status: 0 success; 2 bad scene or argument (one line: what and where);
 3 the run became unstable (step, time, reason, last good checkpoint kept);
-130 interrupted (Ctrl-C or SIGTERM: run.json says so, probes and checkpoint kept).
+130 interrupted (Ctrl-C or SIGTERM: one line saying what was kept and how to go on).
+
+Stopping ``sph run``: from argument parsing to the last output, SIGINT and SIGTERM only
+ask for a stop (sph2d.interrupt); the command and the driver look at the request between
+their phases and after every step, keep what was computed (run.json "interrupted",
+probes.csv, the last checkpoint) and exit 130. A second signal stops at once.
+
+A run folder keeps what is needed to go on: the resolved scene (scene.toml, with the
+--set values and H/dx in it) and the command's options (t_end, max_steps, backend,
+threads, the --set list, H/dx: run.json "options"). ``sph run --resume DIR`` uses them
+unless the resuming command gives its own, and then says so.
 """
 from __future__ import annotations
 
+# only what parsing needs is imported here: main() defers SIGINT/SIGTERM as early as it can
 import argparse
+import contextlib
 import json
+import math
+import os
+import re
 import signal
 import sys
-import threading
 from pathlib import Path
+
+from . import interrupt
 
 EXIT_OK, EXIT_BAD_INPUT, EXIT_UNSTABLE = 0, 2, 3
 EXIT_INTERRUPTED = 130          # the shell's code for a run ended by SIGINT
 
+OPTIONS_FILE = "options.json"   # where the options go when the driver cannot take them
 
-def _terminate(signum, frame):
-    raise KeyboardInterrupt
+# Set-up limits, checked on the scene before any particle is built (--force skips them).
+MAX_PARTICLES = 2_000_000       # fluid + boundary
+MEMORY_SHARE = 0.8              # of the memory available now
+# Peak resident memory per particle (fluid + boundary) of a run, neighbour search and the
+# rhs's temporary arrays included: sph_ref holds every pair's arrays at once (measured
+# 10 kB), sph_fast works through the cell list (0.7 kB). Measured on hydrostatic (a full
+# RK4 step with walls and probes; the slope of peak RSS between two resolutions), rounded up.
+BYTES_PER_PARTICLE = {"ref": 12_000, "fast": 1_000}
+# Wall microseconds per particle (fluid + boundary) per RK4 step on one thread, the same
+# runs on this project's 2-core machine while other jobs shared it: ref 360-620, fast 14-15.
+US_PER_PARTICLE_STEP = {"ref": 400.0, "fast": 14.0}
 
 
 class _Parser(argparse.ArgumentParser):
     """argparse that reports a bad argument in one line and exits with status 2."""
 
+    def __init__(self, *args, **kwargs):
+        kwargs.setdefault("formatter_class", _HelpFormatter)
+        d = kwargs.get("description")
+        if d and "\n" not in d:          # one paragraph: wrapped; more: kept as written
+            import textwrap
+            kwargs["description"] = textwrap.fill(d, 79)
+        super().__init__(*args, **kwargs)
+
     def error(self, message):
         self.exit(EXIT_BAD_INPUT, f"sph: error: {message}\n")
+
+
+class _HelpFormatter(argparse.RawDescriptionHelpFormatter):
+    """Keeps the description's line breaks; adds "(default: X)" to an option's help when
+    the help does not already state its default."""
+
+    def _get_help_string(self, action):
+        h = action.help or ""
+        if isinstance(action, argparse._StoreTrueAction) and "default" not in h:
+            return f"{h} (default: off)"
+        if ("%(default)" in h or "default" in h or action.default in (None, False, [])
+                or action.default is argparse.SUPPRESS or not action.option_strings):
+            return h
+        return f"{h} (default: %(default)s)"
+
+
+class BadInput(Exception):
+    """One line for the user: what and where (exit 2)."""
+
+
+class _Stopped(KeyboardInterrupt):
+    """A stop request seen by the command between its own phases."""
+
+
+def _stop_point() -> None:
+    """Raise :class:`_Stopped` when SIGINT/SIGTERM asked for a stop."""
+    if interrupt.requested() is not None:
+        raise _Stopped
+
+
+def _is_interrupt(e: BaseException | None) -> bool:
+    """True for a KeyboardInterrupt, or an exception with one in its __cause__/__context__
+    chain (numba's dispatcher turns a KeyboardInterrupt raised during a compiled call
+    into SystemError)."""
+    seen = set()
+    while e is not None and id(e) not in seen:
+        if isinstance(e, KeyboardInterrupt):
+            return True
+        seen.add(id(e))
+        e = e.__cause__ or e.__context__
+    return False
 
 
 def _fail(msg: str) -> int:
@@ -39,84 +115,450 @@ def _fail(msg: str) -> int:
     return EXIT_BAD_INPUT
 
 
+def _say(msg: str) -> None:
+    print(f"sph: {msg}", file=sys.stderr)
+
+
 def _overrides(pairs: list[str]) -> dict:
     out = {}
     for item in pairs or []:
         key, eq, value = item.partition("=")
         if not eq or "." not in key:
-            raise ValueError(f"--set {item!r}: expected SECTION.KEY=VALUE, e.g. physics.c0=40")
+            raise BadInput(f"--set {item!r}: expected SECTION.KEY=VALUE, e.g. physics.c0=40")
         out[key.strip()] = value.strip()
     return out
 
 
-def cmd_run(a) -> int:
-    from . import output, run, scene
+_SCENE_MSG = re.compile(r"^(?P<path>.*?): \[(?P<sec>\w+)\] (?P<key>\w+)(?: = .*?)?: (?P<rest>.*)$")
 
-    if a.H_dx is not None and a.H_dx <= 0:
-        return _fail(f"--H-dx {a.H_dx}: must be > 0")
-    if a.t_end is not None and a.t_end < 0:
-        return _fail(f"--t-end {a.t_end}: must be >= 0 (s)")
+
+def _load_scene(scene_mod, source, H_dx, sets: list[str], label: str):
+    """scene.load with the command-line values; a bad --set or --H-dx value is reported
+    as that option (``--set physics.c0=abc: must be a number ...``), not as the scene
+    file's key."""
+    ov = _overrides(sets)
+    try:
+        return scene_mod.load(source, H_dx=H_dx, overrides=ov)
+    except scene_mod.SceneError as e:
+        msg = str(e)
+    m = _SCENE_MSG.match(msg)
+    raw = {}
+    for item in sets or []:
+        k, _, v = item.partition("=")
+        raw[k.strip()] = item.strip()
+    if m:
+        key = f"{m['sec']}.{m['key']}"
+        if key in raw:
+            raise BadInput(f"--set {raw[key]}: {m['rest']} ({label})")
+        if key == "scene.H_dx" and H_dx is not None:
+            raise BadInput(f"--H-dx {H_dx:g}: {m['rest']} ({label})")
+    if "--set " in msg:   # scene.load's own check of the SECTION part
+        raise BadInput(msg.split(": ", 1)[1] + f" ({label})")
+    if raw or H_dx is not None:
+        try:              # the file alone is fine: then the combination with the options is not
+            scene_mod.load(source)
+        except scene_mod.SceneError:
+            raise BadInput(msg) from None
+        given = " ".join([f"--H-dx {H_dx:g}"] * (H_dx is not None) + [f"--set {v}" for v in raw.values()])
+        raise BadInput(f"{msg} (with {given})")
+    raise BadInput(msg)
+
+
+# -- what a run will need ----------------------------------------------------------------
+
+def _mem_available() -> float | None:
+    """Bytes of memory available now (/proc/meminfo MemAvailable, else physical pages)."""
+    try:
+        for line in Path("/proc/meminfo").read_text().splitlines():
+            if line.startswith("MemAvailable:"):
+                return float(line.split()[1]) * 1024
+    except OSError:
+        pass
+    try:
+        return float(os.sysconf("SC_AVPHYS_PAGES") * os.sysconf("SC_PAGE_SIZE"))
+    except (ValueError, OSError, AttributeError):
+        return None
+
+
+def estimate(sc, backend: str = "fast", threads: int | None = None, t0: float = 0.0,
+             t_end: float | None = None, max_steps: int | None = None) -> dict:
+    """What a run of scene ``sc`` will need, from the scene alone (no particles built).
+
+    Particles: fluid blocks' lattice counts (a disc: pi R^2 / dx^2), boundary: the bodies'
+    lengths over dx times the boundary layers (sph_ref.boundary.NLAYERS). Memory: the
+    measured bytes per particle of a run. Steps: (t_end - t0) / dt with the CFL time step
+    dt = cfl h / (c0 + |u|max) (DESIGN's time-step rule without its acceleration bound),
+    |u|max ~ sqrt(2 g H) (a free fall over the height H) when g > 0, and at least the
+    largest initial speed. Wall time: steps x particles x the per-particle-step cost,
+    shared out over the threads.
+    """
+    from sph_ref.boundary import NLAYERS
+
+    H, dx = sc.H, sc.dx
+    n_fluid, u0 = 0, 0.0
+    for blk in sc.data["fluid"]:
+        if blk["shape"] == "rectangle":
+            n_fluid += (int(round((blk["x"][1] - blk["x"][0]) * H / dx))
+                        * int(round((blk["y"][1] - blk["y"][0]) * H / dx)))
+            half = math.hypot(blk["x"][1] - blk["x"][0], blk["y"][1] - blk["y"][0]) * H / 2
+        else:
+            R = float(blk["radius"]) * H
+            n_fluid += int(round(math.pi * R * R / (dx * dx)))
+            half = R
+        vel = blk.get("velocity", [0.0, 0.0])
+        u0 = max(u0, float(blk["A0"]) * half if vel == "elliptic" else math.hypot(*vel))
+    n_bnd = int(round(sum(p.length for p in sc.profiles()) / dx * NLAYERS)) if sc.bodies else 0
+    n = n_fluid + n_bnd
+    phys = sc.data["physics"]
+    umax = max(math.sqrt(2 * sc.g * H) if sc.g > 0 else 0.0, u0)
+    dt = float(sc.data["time"]["cfl"]) * sc.h / (float(phys["c0"]) + umax)
+    t_end = sc.t_end if t_end is None else t_end
+    max_steps = int(sc.data["time"]["max_steps"] if max_steps is None else max_steps)
+    steps = min(max(0, math.ceil((t_end - t0) / dt - 1e-9)), max_steps)
+    if threads is None:
+        try:
+            import numba
+            threads = numba.config.NUMBA_NUM_THREADS
+        except ImportError:
+            threads = 1
+    used = 1 if backend == "ref" else max(1, min(int(threads), os.cpu_count() or 1))
+    # a second thread gives about 1.7x (sph bench), not 2x
+    s_step = n * US_PER_PARTICLE_STEP[backend] * 1e-6 / (1 + 0.7 * (used - 1))
+    return {"fluid": n_fluid, "boundary": n_bnd, "particles": n, "dt": dt, "umax": umax,
+            "steps": steps, "bytes": n * BYTES_PER_PARTICLE[backend], "threads": used,
+            "s_per_step": s_step, "wall_s": steps * s_step}
+
+
+def _fmt_s(s: float) -> str:
+    if s < 90:
+        return f"{s:.2g} s"
+    if s < 5400:
+        return f"{s / 60:.0f} min"
+    if s < 2 * 86400:
+        return f"{s / 3600:.1f} h"
+    return f"{s / 86400:.1f} days"
+
+
+def _fmt_bytes(b: float) -> str:
+    for unit, f in (("GiB", 2 ** 30), ("MiB", 2 ** 20)):
+        if b >= f:
+            return f"{b / f:.3g} {unit}"
+    return f"{b / 1024:.3g} KiB"
+
+
+def _check_size(est: dict, sc, backend: str, where: str) -> None:
+    """BadInput when the run would not fit: too many particles or too much memory."""
+    avail = _mem_available()
+    problems = []
+    if est["particles"] > MAX_PARTICLES:
+        problems.append(f"more than the {MAX_PARTICLES:,} particles allowed")
+    if avail is not None and est["bytes"] > MEMORY_SHARE * avail:
+        problems.append(f"more than {MEMORY_SHARE:.0%} of the {_fmt_bytes(avail)} of memory available")
+    if problems:
+        raise BadInput(
+            f"{where}: {sc.name} would need about {est['particles']:,} particles "
+            f"({est['fluid']:,} fluid + {est['boundary']:,} boundary) and "
+            f"{_fmt_bytes(est['bytes'])} of memory ({BYTES_PER_PARTICLE[backend]:,} bytes per "
+            f"particle on {backend}, neighbour search included), about {_fmt_s(est['s_per_step'])} "
+            f"per step on {est['threads']} thread(s): {' and '.join(problems)}; "
+            f"lower --H-dx, or add --force to run it anyway")
+
+
+def _prepare_out(out: Path, opt: str) -> Path | None:
+    """Create ``out`` if needed and check that a file can be written there (a probe file,
+    created and removed). Returns the topmost folder this created (None: it existed);
+    BadInput (one line naming ``opt``) otherwise."""
+    if out.exists() and not out.is_dir():
+        raise BadInput(f"{opt} {out}: exists and is not a folder")
+    top = None
+    for p in [out, *out.parents]:
+        if p.exists():
+            break
+        top = p
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as e:
+        raise BadInput(f"{opt} {out}: cannot create the folder ({e.strerror or e})") from None
+    import tempfile
+    try:
+        fd, tmp = tempfile.mkstemp(dir=out, prefix=".sph-write-test.")
+        os.close(fd)
+        os.unlink(tmp)
+    except OSError as e:
+        _remove_created(out, top)
+        raise BadInput(f"{opt} {out}: cannot write there ({e.strerror or e})") from None
+    return top
+
+
+def _remove_created(out: Path, top: Path | None) -> None:
+    """Remove the empty folders from ``out`` up to ``top`` (what _prepare_out created)."""
+    if top is None:
+        return
+    p = out
+    while True:
+        try:
+            p.rmdir()
+        except OSError:
+            return
+        if p == top:
+            return
+        p = p.parent
+
+
+def _run_options(out: Path) -> dict:
+    """The options the run in ``out`` was started with ({} if it did not record them)."""
+    for name, key in (("run.json", "options"), (OPTIONS_FILE, None)):
+        try:
+            info = json.loads((out / name).read_text())
+        except (OSError, ValueError):
+            continue
+        opts = info.get(key) if key else info
+        if isinstance(opts, dict):
+            return opts
+    return {}
+
+
+def _driver_takes_options(run_mod) -> bool:
+    """The driver records the options in run.json and looks at interrupt.requested() itself."""
+    import inspect
+    return "options" in inspect.signature(run_mod.simulate).parameters
+
+
+@contextlib.contextmanager
+def _safe_point_each_step(run_mod):
+    """For a driver that does not look at interrupt.requested() itself: a stop request is
+    turned into KeyboardInterrupt before each RK4 step, in plain Python (never inside
+    compiled code, which a KeyboardInterrupt from a signal handler can leave broken); the
+    driver catches it there, writes run.json "interrupted" and raises run.Interrupted."""
+    step = run_mod.rk4_step
+
+    def checked(*args, **kwargs):
+        if interrupt.requested() is not None:
+            raise KeyboardInterrupt
+        return step(*args, **kwargs)
+    run_mod.rk4_step = checked
+    try:
+        yield
+    finally:
+        run_mod.rk4_step = step
+
+
+# -- sph run ------------------------------------------------------------------------------
+
+class _RunContext:
+    """What an interrupted ``sph run`` reports: its folder and whether it made it."""
+
+    def __init__(self):
+        self.out: Path | None = None
+        self.created: Path | None = None   # topmost folder this command created
+        self.started = False               # the driver was called
+        self.resume = False
+        self.options: dict = {}
+
+
+def _interrupted_line(e: BaseException, ctx: _RunContext, run_mod=None) -> str:
+    """One line: where it stopped, what was kept, how to go on."""
+    sig = interrupt.name() or "Ctrl-C"
+    out = ctx.out
+    if out is not None and ctx.created is not None and (
+            not ctx.started or not (out / "scene.toml").exists()):
+        _remove_created(out, ctx.created)      # empty: this command made it, wrote nothing yet
+        if not out.exists():
+            out = None
+    if not ctx.started or out is None or not (out / "scene.toml").exists():
+        if ctx.resume and out is not None:
+            return (f"interrupted ({sig}) before the run went on: {out} is as it was; "
+                    f"go on with: sph run --resume {out}")
+        return f"interrupted ({sig}) during set-up: nothing written yet; run the same command again to start"
+    ck = None
+    try:
+        import numpy as np
+        with np.load(out / "checkpoint.npz", allow_pickle=False) as z:
+            ck = (int(z["step"]), float(z["t"]))
+    except Exception:     # none yet (or unreadable): the resume starts from t = 0
+        pass
+    if run_mod is not None and isinstance(e, run_mod.Interrupted):
+        head = f"interrupted after step {e.step}, t = {e.t:.6g} s ({sig})"
+    else:                 # stopped at once (a second signal): the driver may not have said so
+        head = f"interrupted at once ({sig})"
+        _mark_interrupted(out, ck, ctx)
+    n_snap = len(list(out.glob("snap_*.npz")))
+    kept = ["scene.toml", "run.json"] + ["probes.csv"] * (out / "probes.csv").exists()
+    kept += [f"{n_snap} snapshot{'s' * (n_snap != 1)}"] * (n_snap > 0)
+    kept += [f"checkpoint at step {ck[0]}, t = {ck[1]:.6g} s" if ck else
+             "no checkpoint yet (a resume starts from t = 0)"]
+    return f"{head}; kept {out}: {', '.join(kept)}; go on with: sph run --resume {out}"
+
+
+def _mark_interrupted(out: Path, ck, ctx: _RunContext) -> None:
+    """run.json says "interrupted" when the driver was stopped before it could write it:
+    the content it has is kept, the status set, steps and t those of the checkpoint
+    ``ck`` = (step, t) when run.json had none for this segment."""
+    from . import output
+
+    try:
+        info = json.loads((out / "run.json").read_text())
+    except (OSError, ValueError):
+        info = {}
+    if info.get("status") == "interrupted":
+        return
+    info.update(status="interrupted", reason="stopped at once, before the driver could say so")
+    info.setdefault("options", ctx.options)
+    if ck is not None and (info.get("steps") is None or info["steps"] < ck[0]):
+        info["steps"], info["t"] = ck
+    info.setdefault("steps", 0)
+    info.setdefault("t", 0.0)
+    with contextlib.suppress(OSError):
+        output.write_json(out / "run.json", info)
+
+
+def _resume_options(first: dict, a) -> tuple[dict, list[str]]:
+    """The options of the resumed run: the first run's, replaced by those this command
+    gives; the replacements as notes for the user."""
+    opts = dict(first)
+    notes = []
+    units = {"t_end": " s", "max_steps": "", "backend": "", "threads": ""}
+    for key in units:
+        new = getattr(a, key)
+        if new is None:
+            continue
+        old = first.get(key)
+        if old is not None and new != old:
+            u = units[key]
+            notes.append(f"{key} {new:g}{u} from the command line replaces {old:g}{u} of the first run"
+                         if isinstance(new, float) else
+                         f"{key} {new} from the command line replaces {old} of the first run")
+        elif old is None and key in first:
+            notes.append(f"{key} {new} from the command line (the first run used the scene's or the default)")
+        opts[key] = new
+    if a.set:
+        notes.append(f"{' '.join('--set ' + s for s in a.set)} from the command line changes the "
+                     f"first run's scene from here on")
+        opts["set"] = list(first.get("set", [])) + list(a.set)
+    return opts, notes
+
+
+def cmd_run(a, ctx: _RunContext) -> int:
+    from . import output, run, scene
+    _stop_point()
+
+    if a.H_dx is not None and not a.H_dx > 0:
+        raise BadInput(f"--H-dx {a.H_dx:g}: must be > 0")
+    if a.t_end is not None and not a.t_end >= 0:
+        raise BadInput(f"--t-end {a.t_end:g}: must be >= 0 (s)")
     if a.max_steps is not None and a.max_steps < 0:
-        return _fail(f"--max-steps {a.max_steps}: must be >= 0")
+        raise BadInput(f"--max-steps {a.max_steps}: must be >= 0")
     if a.threads is not None:
         import numba
         if not 1 <= a.threads <= numba.config.NUMBA_NUM_THREADS:
-            return _fail(f"--threads {a.threads}: allowed 1 <= threads <= "
-                         f"{numba.config.NUMBA_NUM_THREADS} (this machine's cores)")
-    try:
-        sc = scene.load(a.scene, H_dx=a.H_dx, overrides=_overrides(a.set))
-    except (scene.SceneError, ValueError) as e:
-        return _fail(str(e))
+            raise BadInput(f"--threads {a.threads}: allowed 1 <= threads <= "
+                           f"{numba.config.NUMBA_NUM_THREADS} (this machine's cores)")
+    if a.scene is None and a.resume is None:
+        raise BadInput("run: give a SCENE (see `sph list`) or --resume DIR")
+    _stop_point()
+
+    ck = None
     if a.resume is not None:
         # a resumed run goes on with the scene it started with (its resolved scene.toml, in
-        # which earlier --set values are kept); --set here changes what it says from now on
-        if not (Path(a.resume) / "checkpoint.npz").exists():
-            return _fail(f"--resume {a.resume}: no checkpoint.npz there")
-        try:
-            output.load_checkpoint(a.resume)
-            was = scene.load(Path(a.resume) / "scene.toml", overrides=_overrides(a.set))
-        except (output.CheckpointError, scene.SceneError) as e:
-            return _fail(f"--resume {a.resume}: {e}")
-        if was.name != sc.name or (a.H_dx is not None and was.dx != sc.dx):
-            return _fail(f"--resume {a.resume}: that run is {was.name} at H/dx = {was.H_dx:g}, "
-                         f"not {sc.name} at H/dx = {sc.H_dx:g}")
-        sc = was
-        done = Path(a.resume) / "run.json"
-        t_end = sc.t_end if a.t_end is None else a.t_end
+        # which earlier --set values are kept) and with the first run's options; what this
+        # command gives replaces them from here on
+        d = Path(a.resume)
+        if not d.is_dir():
+            raise BadInput(f"--resume {d}: no such folder")
+        if (d / output.CHECKPOINT).exists():
+            try:
+                ck = output.load_checkpoint(d)
+            except output.CheckpointError as e:
+                raise BadInput(f"--resume {d}: {e}") from None
+        if not (d / "scene.toml").exists():
+            raise BadInput(f"--resume {d}: not a run folder (no scene.toml there)")
+        sc = _load_scene(scene, d / "scene.toml", None, a.set, f"resuming {d}")
+        if a.scene is not None:
+            named = _load_scene(scene, a.scene, a.H_dx, [], f"scene {a.scene}")
+            if named.name != sc.name or (a.H_dx is not None and named.dx != sc.dx):
+                raise BadInput(f"--resume {d}: that run is {sc.name} at H/dx = {sc.H_dx:g}, "
+                               f"not {named.name} at H/dx = {named.H_dx:g}")
+        first = _run_options(d)
+        opts, notes = _resume_options(first, a)
+        opts.setdefault("scene", first.get("scene", sc.name))
+        opts["H_dx"] = sc.H_dx
+        t_end = opts.get("t_end")
+        t_end = sc.t_end if t_end is None else float(t_end)
+        max_steps = opts.get("max_steps")
+        backend = opts.get("backend") or "fast"
+        threads = opts.get("threads")
+        done = d / "run.json"
         if done.exists():
-            info = json.loads(done.read_text())
-            if info.get("status") == "ok" and info.get("t", 0.0) >= t_end * (1 - 1e-12):
-                print(f"sph: {a.resume}: finished at t = {info['t']:.6g} s >= t_end; nothing to do",
-                      file=sys.stderr)
+            try:
+                info = json.loads(done.read_text())
+            except ValueError:
+                info = {}
+            cap = max_steps if max_steps is not None else sc.data["time"]["max_steps"]
+            if info.get("status") == "ok" and (info.get("t", 0.0) >= t_end * (1 - 1e-12)
+                                               or info.get("steps", 0) >= cap):
+                _say(f"{d}: finished at t = {info['t']:.6g} s (t_end {t_end:g} s); nothing to do")
                 return EXIT_OK
+        if notes:
+            _say(f"resuming {d}: " + "; ".join(notes))
+        out, opt_name = d, "--resume"
+    else:
+        label = f"scene {a.scene}"
+        sc = _load_scene(scene, a.scene, a.H_dx, a.set, label)
+        backend = a.backend or "fast"
+        threads, max_steps = a.threads, a.max_steps
+        t_end = sc.t_end if a.t_end is None else a.t_end
+        opts = {"scene": a.scene, "H_dx": sc.H_dx, "t_end": t_end, "max_steps": max_steps,
+                "backend": backend, "threads": threads, "set": list(a.set)}
+        out = Path(a.out or f"results/{sc.name}-Hdx{sc.H_dx:g}-{backend}")
+        opt_name = "--out"
+    ctx.options, ctx.resume = opts, a.resume is not None
+    _stop_point()
+
+    t0 = float(ck["t"]) if ck is not None else 0.0
+    step0 = int(ck["step"]) if ck is not None else 0
+    est = estimate(sc, backend, threads, t0, t_end,
+                   None if max_steps is None else max(0, max_steps - step0))
+    if not a.force:
+        where = f"--H-dx {a.H_dx:g}" if a.H_dx is not None else f"H/dx = {sc.H_dx:g}"
+        _check_size(est, sc, backend, where)
+    ctx.out = out
+    ctx.created = _prepare_out(out, opt_name)
+    _stop_point()
+
     try:
-        sc.particles()          # a fluid block inside a body is bad input too (built once, kept)
+        parts = sc.particles()  # a fluid block inside a body is bad input too (built once, kept)
     except scene.SceneError as e:
-        return _fail(str(e))
-    out = a.resume or a.out or f"results/{sc.name}-Hdx{sc.H_dx:g}-{a.backend}"
-    if Path(out).exists() and not Path(out).is_dir():
-        return _fail(f"--out {out}: exists and is not a folder")
-    print(f"sph: {sc.name}, H/dx = {sc.H_dx:g}, backend {a.backend}, output {out}", file=sys.stderr)
-    # SIGTERM (a batch system, `kill`) ends the run like Ctrl-C: run.json and probes kept
-    # (signal handlers can only be set from the main thread)
-    main_thread = threading.current_thread() is threading.main_thread()
-    term = signal.signal(signal.SIGTERM, _terminate) if main_thread else None
-    try:
-        res = run.simulate(sc, backend=a.backend, t_end=a.t_end, max_steps=a.max_steps,
-                           out=None if a.resume else out, resume=a.resume,
-                           progress=not a.quiet, threads=a.threads)
-    except run.Unstable as e:
-        print(f"sph: {e}", file=sys.stderr)
-        return EXIT_UNSTABLE
-    except run.Interrupted as e:
-        hint = f"; go on with: sph run {a.scene} --resume {out}" if e.checkpoint else ""
-        print(f"sph: {e}{hint}", file=sys.stderr)
-        return EXIT_INTERRUPTED
-    finally:
-        if main_thread:
-            signal.signal(signal.SIGTERM, term)
-    print(f"sph: done: {res.steps} steps to t = {res.t:.6g} s in {res.wall_s:.1f} s; output in {res.out}",
-          file=sys.stderr)
+        _remove_created(out, ctx.created)
+        raise BadInput(str(e)) from None
+    _stop_point()
+    nf, nb = parts.fluid.n, parts.boundary.n
+    thr = "" if backend == "ref" else f", {est['threads']} thread{'s' * (est['threads'] > 1)}"
+    _say(f"{sc.name}, H/dx = {sc.H_dx:g}: {nf:,} fluid + {nb:,} boundary particles, backend "
+         f"{backend}{thr}; writing to {out}")
+    s_step = (nf + nb) * est["s_per_step"] / max(est["particles"], 1)
+    _say(f"estimate: about {est['steps']:,} steps to t = {t_end:g} s (dt ~ {est['dt']:.3g} s = "
+         f"cfl h/(c0 + {est['umax']:.3g} m/s)), about {_fmt_s(est['steps'] * s_step)} of stepping "
+         f"({US_PER_PARTICLE_STEP[backend]:g} us per particle-step on one thread; an estimate, "
+         f"compile and output not included)")
+
+    takes = _driver_takes_options(run)
+    kw = {"options": opts} if takes else {}
+    if not takes:
+        output.write_json(out / OPTIONS_FILE, opts)
+    _stop_point()
+    ctx.started = True
+    with contextlib.nullcontext() if takes else _safe_point_each_step(run):
+        try:
+            # a folder without a checkpoint (stopped before its first output) starts from t = 0
+            res = run.simulate(sc, backend=backend, t_end=t_end, max_steps=max_steps,
+                               out=None if ck is not None else out,
+                               resume=out if ck is not None else None,
+                               progress=not a.quiet, threads=threads, **kw)
+        except run.Unstable as e:
+            _say(str(e))
+            return EXIT_UNSTABLE
+    # a stop asked for after the driver's last safe point: the run is complete, so it is done
+    _say(f"done: {res.steps} steps to t = {res.t:.6g} s in {res.wall_s:.1f} s; output in {res.out}")
     return EXIT_OK
 
 
@@ -133,16 +575,73 @@ def cmd_list(a) -> int:
     return EXIT_OK
 
 
+def _long_verb(fn, rest: list[str], verb: str) -> int:
+    """``sph bench`` / ``sph study``: Ctrl-C or SIGTERM ends them with one line and exit 130."""
+    def _raise(signum, frame):
+        raise KeyboardInterrupt
+    old = signal.signal(signal.SIGTERM, _raise)
+    try:
+        return int(fn(rest) or 0)
+    except BaseException as e:
+        if not _is_interrupt(e):
+            raise
+        _say(f"{verb} interrupted: what it had written so far is kept; nothing else")
+        return EXIT_INTERRUPTED
+    finally:
+        signal.signal(signal.SIGTERM, old)
+
+
 def cmd_bench(rest: list[str]) -> int:
     from . import bench
 
-    return int(bench.main(rest) or 0)
+    return _long_verb(bench.main, rest, "bench")
 
 
 def cmd_study(rest: list[str]) -> int:
     from . import study
 
-    return int(study.main(rest) or 0)
+    return _long_verb(study.main, rest, "study")
+
+
+def _parser() -> _Parser:
+    p = _Parser(prog="sph", description="2D delta-SPH with enhanced solid boundaries "
+                "(Marrone et al. 2011). Exit status: 0 done, 2 bad input, 3 unstable, 130 interrupted.")
+    sub = p.add_subparsers(dest="verb", required=True, parser_class=_Parser, metavar="VERB")
+    r = sub.add_parser(
+        "run", help="run a scene",
+        description="Run a scene from rest, or go on with a run (--resume DIR). Prints the particle "
+                    "counts and an estimate of the steps and time first; Ctrl-C or SIGTERM stops at "
+                    "the next step and keeps run.json, probes.csv and the last checkpoint.")
+    r.add_argument("scene", nargs="?", default=None,
+                   help="built-in scene name (see sph list) or a TOML file; may be left out with --resume")
+    r.add_argument("--H-dx", dest="H_dx", type=float, default=None, metavar="N",
+                   help="resolution: the scene's reference length H over the particle spacing dx "
+                        "(default: the scene's [scene] H_dx)")
+    r.add_argument("--backend", choices=["ref", "fast"], default=None,
+                   help="ref: the paper's equations in NumPy (slow); fast: their numba twins "
+                        "(default: fast, or the first run's with --resume)")
+    r.add_argument("--t-end", dest="t_end", type=float, default=None, metavar="T",
+                   help="end time in s (default: the scene's [time] t_end, or the first run's with --resume)")
+    r.add_argument("--out", default=None, metavar="DIR",
+                   help="output folder, created if needed (default: results/SCENE-HdxN-BACKEND)")
+    r.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
+                   help="override a scene key, e.g. --set physics.c0=40 (units as in the scene file; "
+                        "repeatable; default: none)")
+    r.add_argument("--resume", default=None, metavar="DIR",
+                   help="go on with the run in DIR from its last checkpoint, with its scene.toml and "
+                        "its options; options given here replace them (default: a new run)")
+    r.add_argument("--threads", type=int, default=None, metavar="N",
+                   help="numba threads, fast backend (default: all cores, or the first run's with --resume)")
+    r.add_argument("--max-steps", dest="max_steps", type=int, default=None, metavar="N",
+                   help="stop after this many steps in all (default: the scene's [time] max_steps)")
+    r.add_argument("--force", action="store_true",
+                   help=f"run even when the estimate says it will not fit (over {MAX_PARTICLES:,} "
+                        f"particles or {MEMORY_SHARE * 100:.0f}%% of the available memory)")
+    r.add_argument("--quiet", action="store_true", help="no progress bar")
+    sub.add_parser("list", help="list the built-in scenes", description="List the built-in scenes.")
+    sub.add_parser("bench", help="time ref against fast (see sph bench --help)", add_help=False)
+    sub.add_parser("study", help="speed/accuracy sweeps (see sph study --help)", add_help=False)
+    return p
 
 
 def main(argv=None) -> int:
@@ -151,26 +650,23 @@ def main(argv=None) -> int:
         return cmd_bench(argv[1:])
     if argv and argv[0] == "study":
         return cmd_study(argv[1:])
-    p = _Parser(prog="sph", description="2D delta-SPH with enhanced solid boundaries")
-    sub = p.add_subparsers(dest="verb", required=True, parser_class=_Parser)
-    r = sub.add_parser("run", help="run a scene")
-    r.add_argument("scene", help="built-in scene name (see `sph list`) or a TOML file")
-    r.add_argument("--H-dx", dest="H_dx", type=float, default=None, help="resolution H/dx")
-    r.add_argument("--backend", choices=["ref", "fast"], default="fast")
-    r.add_argument("--t-end", dest="t_end", type=float, default=None, help="end time (s)")
-    r.add_argument("--out", default=None, help="output folder")
-    r.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
-                   help="override a scene key, e.g. physics.c0=40")
-    r.add_argument("--resume", default=None, metavar="DIR",
-                   help="continue the run in DIR with its own scene.toml (--set changes it from there on)")
-    r.add_argument("--threads", type=int, default=None, help="numba threads (fast backend)")
-    r.add_argument("--max-steps", dest="max_steps", type=int, default=None)
-    r.add_argument("--quiet", action="store_true", help="no progress bar")
-    sub.add_parser("list", help="list the built-in scenes")
-    sub.add_parser("bench", help="benchmark ref against fast (see sph bench --help)")
-    sub.add_parser("study", help="speed/accuracy sweeps (see sph study --help)")
-    a = p.parse_args(argv)
-    return {"run": cmd_run, "list": cmd_list}[a.verb](a)
+    ctx = _RunContext()
+    run_mod = None
+    with interrupt.deferred():
+        try:
+            a = _parser().parse_args(argv)
+            _stop_point()
+            if a.verb == "list":
+                return cmd_list(a)
+            from . import run as run_mod
+            return cmd_run(a, ctx)
+        except BadInput as e:
+            return _fail(str(e))
+        except BaseException as e:
+            if not _is_interrupt(e):
+                raise
+            _say(_interrupted_line(e, ctx, run_mod))
+            return EXIT_INTERRUPTED
 
 
 if __name__ == "__main__":

@@ -1,11 +1,16 @@
-"""The sph command: exit codes and one-line errors (DESIGN.md section 6)."""
+"""The sph command: exit codes 0/2/3/130, one-line errors naming the option, the size
+check before any particle is built, the run's opening estimate, resume with the first
+run's options, and help text for every option."""
 import json
 import subprocess
 import sys
+import time
+from pathlib import Path
 
 import numpy as np
+import pytest
 
-from sph2d import cli, output
+from sph2d import cli, output, scene
 
 
 def _sph(*args):
@@ -18,10 +23,17 @@ def test_list_shows_scenes():
 
 
 def test_bad_set_value_exits_2_with_one_line():
-    r = _sph("run", "elliptic-drop", "--set", "physics.c0=-1", "--quiet")
-    assert r.returncode == 2
+    """A bad --set value is reported as the command-line option, not as the scene file."""
+    for item, word in (("physics.c0=-1", "out of range"), ("physics.c0=abc", "must be a number"),
+                       ("physics.nokey=1", "unknown key"), ("time.rho_min=2", "out of range")):
+        r = _sph("run", "elliptic-drop", "--set", item, "--quiet")
+        lines = r.stderr.strip().splitlines()
+        assert r.returncode == 2 and len(lines) == 1, (item, r.stderr)
+        assert f"--set {item}:" in lines[0] and word in lines[0] and "elliptic-drop" in lines[0], lines
+        assert ".toml" not in lines[0], lines
+    r = _sph("run", "elliptic-drop", "--H-dx", "1", "--quiet")
     lines = r.stderr.strip().splitlines()
-    assert len(lines) == 1 and "[physics] c0" in lines[0] and "elliptic-drop.toml" in lines[0]
+    assert r.returncode == 2 and len(lines) == 1 and lines[0].startswith("sph: error: --H-dx 1:"), lines
 
 
 def test_bad_argument_exits_2():
@@ -57,3 +69,149 @@ def test_bad_counts_exit_2_with_one_line():
         r = _sph(*args, "--quiet") if args[0] == "run" else _sph(*args)
         lines = r.stderr.strip().splitlines()
         assert r.returncode == 2 and len(lines) == 1 and "error" in lines[0], (args, r.stderr)
+
+
+def _one_error(r, *words):
+    lines = r.stderr.strip().splitlines()
+    assert r.returncode == 2 and len(lines) == 1 and lines[0].startswith("sph: error:"), r.stderr
+    for w in words:
+        assert w in lines[0], (w, lines[0])
+    return lines[0]
+
+
+def test_output_folder_that_cannot_be_written_exits_2(tmp_path):
+    """--out under /proc (cannot be created) and a read-only folder: one line, exit 2,
+    checked before the run starts (nothing is built, nothing left behind)."""
+    _one_error(_sph("run", "hydrostatic", "--H-dx", "8", "--out", "/proc/forbidden", "--quiet"),
+               "--out /proc/forbidden", "cannot create")
+    ro = tmp_path / "ro"
+    ro.mkdir()
+    ro.chmod(0o555)
+    try:
+        probe = ro / "x"
+        try:                        # root ignores the mode bits: then /proc/self, a read-only folder
+            probe.write_text("")
+            probe.unlink()
+            ro = Path("/proc/self")
+        except PermissionError:
+            pass
+        _one_error(_sph("run", "hydrostatic", "--H-dx", "8", "--out", str(ro), "--quiet"),
+                   f"--out {ro}", "cannot write")
+        _one_error(_sph("run", "hydrostatic", "--H-dx", "8", "--out", str(ro / "sub" / "run"),
+                        "--quiet"), "--out", "cannot")
+    finally:
+        (tmp_path / "ro").chmod(0o755)
+    assert not any((tmp_path / "ro").iterdir())
+
+
+def test_too_large_a_run_exits_2_before_building_particles(tmp_path):
+    """H/dx = 2000 on dam-break: millions of particles; refused from the scene's areas
+    alone (in seconds, not the minutes building them would take), with the estimate and
+    how to override it."""
+    t0 = time.perf_counter()
+    line = _one_error(_sph("run", "dam-break", "--H-dx", "2000", "--out", str(tmp_path / "o"),
+                           "--quiet"), "--H-dx 2000", "particles", "memory", "per step", "--force")
+    assert time.perf_counter() - t0 < 60
+    assert not (tmp_path / "o").exists()
+    # the count is the fluid lattice's: 2H x H at H/dx = 2000 is 2000 x 4000 = 8,000,000
+    assert "8,0" in line.split("fluid")[0]
+
+
+def test_estimate_counts_and_steps(tmp_path):
+    """The pre-run count is the particles' count; the step estimate of still water is a
+    little above the steps taken (it allows |u| = sqrt(2 g H), still water stays near 0)."""
+    sc = scene.load("hydrostatic", H_dx=10)
+    est = cli.estimate(sc, "fast", 1, t_end=0.2)
+    parts = sc.particles()
+    assert est["fluid"] == parts.fluid.n
+    assert abs(est["boundary"] - parts.boundary.n) <= 0.2 * parts.boundary.n
+    out = tmp_path / "o"
+    r = _sph("run", "hydrostatic", "--H-dx", "10", "--t-end", "0.2", "--threads", "1", "--quiet",
+             "--out", str(out), "--set", "output.vtu=false", "--set", "output.figures=false")
+    assert r.returncode == 0, r.stderr
+    lines = r.stderr.strip().splitlines()
+    assert f"{parts.fluid.n} fluid + {parts.boundary.n} boundary particles" in lines[0]
+    assert f"writing to {out}" in lines[0]
+    assert lines[1].startswith("sph: estimate: about ") and "an estimate" in lines[1]
+    n_est = int(lines[1].split("about ")[1].split()[0].replace(",", ""))
+    steps = json.loads((out / "run.json").read_text())["steps"]
+    assert steps <= n_est <= 1.5 * steps, (n_est, steps)
+
+
+def test_resume_goes_on_with_the_first_runs_options(tmp_path, capsys, monkeypatch):
+    """`--resume D` ends at the first run's t_end (0.2 s, not the scene's 3.19 s) and uses
+    its backend, threads and --set list; `--resume D --t-end 0.3` goes on to 0.3 and says
+    that it replaces 0.2. The same after an interrupted first run."""
+    base = ["run", "hydrostatic", "--H-dx", "10", "--t-end", "0.2", "--threads", "1", "--quiet",
+            "--set", "output.every=0.05", "--set", "output.vtu=false", "--set", "output.figures=false"]
+    d = tmp_path / "d"
+    assert cli.main(base + ["--out", str(d)]) == 0
+    capsys.readouterr()
+    assert cli.main(["run", "--resume", str(d), "--quiet"]) == 0
+    assert "nothing to do" in capsys.readouterr().err
+    assert json.loads((d / "run.json").read_text())["t"] == pytest.approx(0.2)
+    assert cli.main(["run", "--resume", str(d), "--t-end", "0.3", "--quiet"]) == 0
+    err = capsys.readouterr().err
+    assert "t_end 0.3 s from the command line replaces 0.2 s of the first run" in err
+    info = json.loads((d / "run.json").read_text())
+    assert info["t"] == pytest.approx(0.3) and info["status"] == "ok"
+    assert float(output.load_checkpoint(d)["t"]) == pytest.approx(0.3)
+
+    # interrupted (SIGINT during the 20th step): the resume ends at 0.2, quietly
+    import os
+    import signal
+
+    from sph2d import run
+    e = tmp_path / "e"
+    step, calls = run.rk4_step, []
+
+    def interrupting(*a, **k):
+        calls.append(1)
+        if len(calls) == 20:
+            os.kill(os.getpid(), signal.SIGINT)
+        return step(*a, **k)
+    monkeypatch.setattr(run, "rk4_step", interrupting)
+    assert cli.main(base + ["--out", str(e)]) == 130
+    monkeypatch.setattr(run, "rk4_step", step)
+    err = capsys.readouterr().err.strip().splitlines()
+    assert err[-1].startswith(("sph: interrupted after step 19,", "sph: interrupted after step 20,"))
+    assert f"--resume {e}" in err[-1]
+    assert json.loads((e / "run.json").read_text())["status"] == "interrupted"
+    assert cli.main(["run", "--resume", str(e), "--quiet"]) == 0
+    assert "replaces" not in capsys.readouterr().err
+    info = json.loads((e / "run.json").read_text())
+    assert info["t"] == pytest.approx(0.2) and info["status"] == "ok"
+
+
+def test_every_option_has_help_with_its_default():
+    """sph run/list/bench/study --help: every option has a help text that states its
+    default (or is a flag); sph bench --help is plain text and says how long it takes."""
+    for verb in ("run", "bench", "study"):
+        r = _sph(verb, "--help")
+        assert r.returncode == 0, r.stderr
+        opts = [a for a in _options(r.stdout) if a[0] != "-h"]
+        assert len(opts) >= 5, (verb, r.stdout)
+        for name, text in opts:
+            assert text, (verb, name)
+            assert "default" in text, (verb, name, text)
+    r = _sph("bench", "--help")
+    for markup in ("``", ":func:", ":mod:", "`"):
+        assert markup not in r.stdout, markup
+    assert "minutes on 2 cores" in " ".join(r.stdout.split())
+    assert _sph("list", "--help").returncode == 0
+
+
+def _options(help_text: str) -> list[tuple[str, str]]:
+    """(option, its help text) from an argparse help page."""
+    out, cur = [], None
+    for line in help_text.splitlines():
+        s = line.strip()
+        if line.startswith("  -"):
+            name, _, text = s.partition("  ")
+            cur = [name.split()[0].rstrip(","), text.strip()]
+            out.append(cur)
+        elif cur is not None and line.startswith("    ") and s:
+            cur[1] = (cur[1] + " " + s).strip()
+        elif not s:
+            cur = None
+    return [tuple(o) for o in out]
