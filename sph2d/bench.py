@@ -20,6 +20,7 @@ Writes bench.md and bench.json into --out (default results/bench).
 """
 from __future__ import annotations
 
+import argparse
 import json
 import os
 import platform
@@ -403,11 +404,18 @@ For a quick look: sph bench --sizes 5000,20000 --no-compile --free-surface 0.
 DEFAULT_MINUTES = "3.5 minutes on 2 cores"   # sph bench --threads 2, measured once (load ~8)
 
 
+class _Parser(argparse.ArgumentParser):
+    """argparse that reports a bad argument in one line and exits with status 2 (its own:
+    sph2d.cli imports this module)."""
+
+    def error(self, message):
+        self.exit(2, f"sph: error: {message}\n")
+
+
 def main(argv=None) -> int:
     """``sph bench [--sizes 5000,20000,...] [--threads 1,2] [--out DIR]``."""
-    from .cli import _Parser   # one-line errors, exit 2
-
-    ap = _Parser(prog="sph bench", description=_HELP.format(minutes=DEFAULT_MINUTES))
+    ap = _Parser(prog="sph bench", description=_HELP.format(minutes=DEFAULT_MINUTES),
+                 formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--sizes", default=",".join(map(str, DEFAULT_SIZES)), metavar="N,N,...",
                     help="comma-separated fluid particle counts of the block (default %(default)s)")
     ap.add_argument("--threads", default="1,2", metavar="T,T,...",

@@ -187,7 +187,7 @@ def estimate(sc, backend: str = "fast", threads: int | None = None, t0: float = 
     Particles: fluid blocks' lattice counts (a disc: pi R^2 / dx^2), boundary: the bodies'
     lengths over dx times the boundary layers (sph_ref.boundary.NLAYERS). Memory: the
     measured bytes per particle of a run. Steps: (t_end - t0) / dt with the CFL time step
-    dt = cfl h / (c0 + |u|max) (DESIGN's time-step rule without its acceleration bound),
+    dt = cfl h / (c0 + |u|max) (sph_ref.integrate.time_step without its acceleration bound),
     |u|max ~ sqrt(2 g H) (a free fall over the height H) when g > 0, and at least the
     largest initial speed. Wall time: steps x particles x the per-particle-step cost,
     shared out over the threads.

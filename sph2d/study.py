@@ -674,8 +674,10 @@ def main(argv=None) -> int:
     p.add_argument("--workers", type=int, default=2, help="worker processes (default 2)")
     p.add_argument("--scheduler", default=None, metavar="ADDRESS",
                    help="dask.distributed scheduler address (optional extra 'dask'; default: local processes)")
-    p.add_argument("--quick", action="store_true", help="small sizes and short runs (tests, CI)")
-    p.add_argument("--backend", choices=["fast", "ref"], default="fast", help="solver backend")
+    p.add_argument("--quick", action="store_true",
+                   help="small sizes and short runs (tests, CI; default: off)")
+    p.add_argument("--backend", choices=["fast", "ref"], default="fast",
+                   help="solver backend (default fast)")
     p.add_argument("--threads", type=int, default=None, help="numba threads per worker (default 1)")
     a = p.parse_args(argv)
     try:
