@@ -260,7 +260,8 @@ def _check_size(est: dict, sc, backend: str, where: str) -> None:
             f"({est['fluid']:,} fluid + {est['boundary']:,} boundary) and "
             f"{_fmt_bytes(est['bytes'])} of memory ({BYTES_PER_PARTICLE[backend]:,} bytes per "
             f"particle on {backend}, neighbour search included), about {_fmt_s(est['s_per_step'])} "
-            f"per step on {est['threads']} thread(s): {' and '.join(problems)}; "
+            f"per step on {est['threads']} thread{'s' * (est['threads'] > 1)} for about "
+            f"{est['steps']:,} steps ({_fmt_s(est['wall_s'])}): {' and '.join(problems)}; "
             f"lower --H-dx, or add --force to run it anyway")
 
 
@@ -454,7 +455,7 @@ def cmd_run(a, ctx: _RunContext) -> int:
             raise BadInput(f"--threads {a.threads}: allowed 1 <= threads <= "
                            f"{numba.config.NUMBA_NUM_THREADS} (this machine's cores)")
     if a.scene is None and a.resume is None:
-        raise BadInput("run: give a SCENE (see `sph list`) or --resume DIR")
+        raise BadInput("run: give a SCENE (see sph list) or --resume DIR")
     _stop_point()
 
     ck = None
