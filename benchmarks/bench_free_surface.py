@@ -1,15 +1,13 @@
-"""Cost of free-surface detection against one right-hand-side evaluation.
-
-The case and the timing live in sph2d.bench (dam_block, free_surface_cost), which
-``sph bench`` runs; this script prints them as a table.
+"""Cost of free-surface detection against one right-hand-side evaluation (book chapter 05).
 
 The paper (section 1) claims the detection costs "an order of magnitude" less than
 the particle-interaction pass; the project's target is <= 0.2x one sph_fast rhs at 80k
 particles. Same particles for both: a dam-break-like block of fluid at rest
 (width 2 x height 1, square lattice, h = 1.33 dx) in a tank whose floor and left and
-right walls carry four layers of boundary particles (paper section 4).
+right walls carry four layers of boundary particles (docs/physics.md, solid boundary).
 
-``run(n_particles=80_000, repeat=5, threads=None) -> dict`` (sph2d.bench.free_surface_cost);
+``run(n_particles=80_000, repeat=5, threads=None) -> dict`` is sph2d.bench.free_surface_cost
+(the case, ``dam_block``, lives there too: ``sph bench`` runs it; this script prints a table);
 the keys ``detect_s`` (best of ``repeat`` sph_fast.free_surface.detect calls), ``rhs_s``
 (best of ``repeat`` sph_fast.scheme.rhs calls, all terms of eq. 5 on, the paper's
 coefficients, boundary particles in every sum) and ``ratio`` = detect_s / rhs_s (wall
