@@ -544,10 +544,10 @@ def cmd_run(a, ctx: _RunContext) -> int:
 
     takes = _driver_takes_options(run)
     kw = {"options": opts} if takes else {}
-    if not takes:
-        output.write_json(out / OPTIONS_FILE, opts)
     _stop_point()
     ctx.started = True
+    if not takes:       # (the driver's first step is the next safe point)
+        output.write_json(out / OPTIONS_FILE, opts)
     with contextlib.nullcontext() if takes else _safe_point_each_step(run):
         try:
             # a folder without a checkpoint (stopped before its first output) starts from t = 0
