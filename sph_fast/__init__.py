@@ -5,12 +5,12 @@ mirror the sph_ref modules of the same names; ``cells`` is its own):
 
 * ``cells``        cell-linked list by counting sort (3h cells; finer cells and
                    x-windows for the hot loops) and the neighbour-visit pattern
-* ``kernel``       eq. 1: W, grad_W, and the loop helpers wf, exp_neg
+* ``kernel``       eq. 1: W, grad_W, and the loop helpers wf, exp_neg, exp_m32
 * ``operators``    sum_W, matrix_M (eq. 6), density_gradient (MLS / renormalised),
                    mls_interpolate
 * ``scheme``       rhs: the full eq. 4-5 right-hand side, one fused pass
 * ``free_surface`` detect (eq. 6-7 and the scan region)
-* ``boundary``     mirror, probe (DESIGN.md section 3)
+* ``boundary``     mirror, probe (paper section 4)
 
 The particle loops are numba ``prange`` gathers (each particle accumulates only into
 itself; the few serial loops say so), float64, ``cache=True``: results do not depend

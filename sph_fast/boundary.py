@@ -1,22 +1,12 @@
-"""Numba twins of :func:`sph_ref.boundary.mirror` and :func:`sph_ref.boundary.probe`
-(issue 5 item 7): same signatures, same numbers to round-off (1e-10 relative).
+"""Numba twins of :func:`sph_ref.boundary.mirror` and :func:`sph_ref.boundary.probe`:
+same signatures, same numbers to round-off (1e-10 relative).
 
-The construction of the boundary particles (:func:`build`) is geometry, done
-once per run: it is re-exported from sph_ref unchanged.
-
-:func:`mirror` is one ``prange`` gather over the boundary particles built on
-:mod:`sph_fast.cells`: each particle b fits the fluid's (p, rho, u) at its node
-by linear MLS (the 3x3 normal equations solved by the adjugate,
-:func:`sph_fast.operators.sym3_adjugate`; Shepard where det <= DET_MLS_MIN;
-dry where no fluid particle lies within 3h) and writes only its own outputs
-(DESIGN section 3 "Each stage"):
-
-    p_b   = p~ + rho~ (g - a_wall).(r_b - node)     (= p~ + 2 d rho~ (g - a_wall).n)
-    rho_b = rho0 + p_b / c0^2
-    u_b   = u~ - 2 ((u~ - u_wall).n) n  (free slip)   or   2 u_wall - u~  (no slip)
-    grad_rho_b = MLS gradient of rho at the node
-
-The conditioning test follows ``sph_ref.boundary.MIRROR_CONDITION`` (read at every call).
+The construction of the boundary particles (:func:`build`) is geometry, done once per
+run: it is re-exported from sph_ref unchanged. :func:`mirror` is one ``prange`` gather
+over the boundary particles: each fits the fluid's (p, rho, u) at its node by linear
+MLS (the 3x3 normal equations solved by :func:`sph_fast.operators.sym3_adjugate`) and
+writes only its own outputs; the formulas are sph_ref.boundary.mirror's
+(docs/physics.md, mirroring formulas), the conditioning test ``phys.mirror_condition``.
 """
 from __future__ import annotations
 
@@ -37,7 +27,7 @@ from .operators import _f1, _f2, _mls, sym3_adjugate
 @njit(cache=True, parallel=True)
 def _mirror(xb, node, normal, slip, u_wall, x, u, rho, m, h, c0, rho0, gx, gy, normalised,
             ambient, ambient_gamma):
-    """Mirroring gather (DESIGN section 3): one boundary particle per prange iteration."""
+    """Mirroring gather (paper section 4): one boundary particle per prange iteration."""
     nf = x.shape[0]
     V = np.empty(nf)
     p = np.empty(nf)
@@ -162,14 +152,12 @@ def _mirror(xb, node, normal, slip, u_wall, x, u, rho, m, h, c0, rho0, gx, gy, n
 
 
 def mirror(bnd: Boundary, x, u, rho, m, phys: Physics, info: dict | None = None) -> Boundary:
-    """Twin of :func:`sph_ref.boundary.mirror` (DESIGN section 3 "Each stage")."""
+    """Twin of :func:`sph_ref.boundary.mirror` (paper section 4)."""
     M = bnd.n
     if M == 0:
         return bnd.with_fields(np.zeros((0, 2)), np.zeros(0), np.zeros(0), np.zeros((0, 2)))
     g = np.asarray(phys.g, float)
-    cond = _ref.MIRROR_CONDITION
-    if cond not in ("design", "normalised"):
-        raise ValueError(f"MIRROR_CONDITION must be 'design' or 'normalised', got {cond!r}")
+    cond = _ref.check_mirror_condition(phys)
     ub, rb, pb, grb, nbad, ndry = _mirror(
         _f2(bnd.x), _f2(bnd.node), _f2(bnd.normal),
         np.ascontiguousarray(bnd.slip, dtype=np.bool_), _f2(bnd.u_wall),
@@ -192,7 +180,7 @@ def _pressure(rho, c0, rho0):
 
 
 def probe(points, x, rho, m, phys: Physics):
-    """Twin of :func:`sph_ref.boundary.probe` (DESIGN.md section 3, "Probes"): MLS of the
+    """Twin of :func:`sph_ref.boundary.probe` (docs/physics.md, probes): MLS of the
     fluid pressure at wall points, Shepard fallback, 0 when dry, never NaN."""
     pts = _f2(points)
     if len(pts) == 0:

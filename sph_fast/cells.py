@@ -1,79 +1,24 @@
-"""Cell-linked list by counting sort (DESIGN.md section 2, issue 3 item 1).
+"""Cell-linked lists by counting sort: the neighbour search of every sph_fast loop.
 
-The plane is cut into square cells of side ``cell >= 3h`` (the support of
-eq. 1), so every source within 3h of a point lies in the 3 x 3 block of cells
-around the point's cell. Sources are bucketed by a counting sort (two O(N)
-passes, no comparisons), cells are numbered row-major ``c = cy * ncx + cx``,
-and because the sort is stable the sources of one cell appear in increasing
-original index. Three cells side by side in a row are contiguous in the sorted
-order, so a neighbour visit is three index ranges (one per row), not nine.
+The plane is cut into square cells of side >= 3h (the support of eq. 1; finer cells of
+3h/nsub for the hot loops), sources are bucketed by a stable counting sort and cells are
+numbered row-major, so the cells of one row of a neighbour block are one contiguous index
+range. All functions are ``@njit(cache=True)`` and take arrays and scalars only.
 
-API (all numba ``@njit(cache=True)``; arguments are arrays and scalars only, so
-other njit code can pass them around):
+* :func:`build` / :func:`build_sub`: (order, cell_start, origin, ncx, ncy, inv_cell);
+  :func:`row_ranges` / :func:`row_ranges_sub`: the block of cells around a point.
+* :func:`support_bounds` + :func:`in_support`, or :func:`r2_cut`: the exact cut of
+  :func:`sph_ref.neighbors.pairs`, sqrt(r2) <= 3h, so pair sets are bitwise sph_ref's.
+* :func:`sort_cells_by_x` + :func:`x_window`: rows sorted by x, and the x-window of a row
+  that can hold sources within 3h (fewer wasted candidates in the vector loops).
+* :func:`build_strips` + :func:`row_span` / :func:`row_window`: thin cells with padded
+  rows for the vector loops of sph_fast.free_surface.
+* :func:`pair_list`: an explicit pair list, same content as sph_ref.neighbors.pairs.
 
-``build(x_src, h) -> (order, cell_start, origin, ncx, ncy, inv_cell)``
-    ``x_src`` (Ns,2) float64. ``order`` (Ns,) int64: source indices sorted by
-    cell; the sources of cell c are ``order[cell_start[c]:cell_start[c+1]]``.
-    ``cell_start`` (ncx*ncy+2,) int64 (the last bucket, after the grid, holds
-    the non-finite sources and is never visited); ``origin`` (2,) float64
-    lower-left corner; ``inv_cell`` = 1/cell. The cell side is 3h(1 + 1e-9) (the margin
-    keeps round-off in the cell index from ever losing a pair at exactly 3h),
-    enlarged only when the bounding box would need more than 4 Ns + 4096 cells
-    (a particle thrown far away): larger cells stay correct, just slower.
-    Non-finite positions go to the extra bucket: they are nobody's neighbour.
-
-``row_ranges(px, py, cell_start, origin, ncx, ncy, inv_cell) -> (cy0, cy1, cx0, cx1)``
-    The block of cells that can hold sources within 3h of an arbitrary point
-    (px, py), clipped to the grid; empty (cy0 > cy1) for a point far outside.
-    Targets may be any set: fluid, boundary particles, nodes, probes.
-
-``support_bounds(h) -> (R, R2lo, R2hi)`` and ``in_support(r2, R, R2lo, R2hi)``
-    The exact cut of :func:`sph_ref.neighbors.pairs`: keep a pair iff
-    ``sqrt(r2) <= R`` with ``R = 3.0 * h`` and ``r2 = dx*dx + dy*dy`` of
-    ``target - source``. The square root is only taken inside the thin band
-    R2lo < r2 <= R2hi, so the cut is bitwise that of sph_ref at the cost of a
-    multiply-compare.
-
-``r2_cut(h) -> T``: the same cut without a square root: the largest double T
-    with ``sqrt(T) <= 3h`` (sqrt is correctly rounded, hence monotone), so
-    ``r2 <= T`` iff ``sqrt(r2) <= 3h``. Branch-free loops use this mask.
-
-``pair_count(...)`` / ``pair_list(x_tgt, x_src, h, same)``: the directed pair list
-    (i, j) sorted by i then j, same content as ``sph_ref.neighbors.pairs`` (used
-    by tests and by code that wants an explicit list).
-
-Usage from other njit code (the loop pattern every sph_fast gather uses)::
-
-    from numba import njit
-    from sph_fast import cells
-
-    @njit(cache=True, parallel=True)
-    def shepard(points, x, V, h):
-        order, cell_start, origin, ncx, ncy, inv_cell = cells.build(x, h)
-        R, R2lo, R2hi = cells.support_bounds(h)
-        out = np.zeros(points.shape[0])
-        for i in prange(points.shape[0]):          # gather: i writes only out[i]
-            px, py = points[i, 0], points[i, 1]
-            cy0, cy1, cx0, cx1 = cells.row_ranges(px, py, cell_start, origin,
-                                                  ncx, ncy, inv_cell)
-            acc = 0.0
-            for cy in range(cy0, cy1 + 1):
-                row = cy * ncx
-                for k in range(cell_start[row + cx0], cell_start[row + cx1 + 1]):
-                    j = order[k]
-                    dx = px - x[j, 0]
-                    dy = py - x[j, 1]
-                    r2 = dx * dx + dy * dy
-                    if not cells.in_support(r2, R, R2lo, R2hi):
-                        continue
-                    acc += ...  # kernel of r2, V[j], ...
-            out[i] = acc
-        return out
-
-For a same-set sum (targets are the sources) skip ``j == i`` where the
-reference has no self pair. The order in which sources are visited (by cell,
-then by index) differs from sph_ref's (by index), so sums agree to round-off,
-not bitwise; it does not depend on the number of threads.
+Sources are visited by cell, then by index, not in sph_ref's order: sums agree to
+round-off, not bitwise; they do not depend on the number of threads. Non-finite sources
+belong to no cell (nobody's neighbour); a particle thrown far away enlarges the cells
+(the grid never exceeds 4 Ns + 4096 cells), which stays correct, only slower.
 """
 from __future__ import annotations
 
@@ -88,7 +33,7 @@ CELL_MARGIN = 1e-9
 
 @njit(cache=True)
 def build(x_src, h):
-    """Counting-sort cell list of the sources x_src (Ns,2), cell side >= 3h (issue 3 item 1).
+    """Counting-sort cell list of the sources x_src (Ns,2), cell side >= 3h (the support of eq. 1).
 
     Returns (order, cell_start, origin, ncx, ncy, inv_cell); see the module docstring.
     """
@@ -370,3 +315,117 @@ def x_window(X0, cell_start, row, cx0, cx1, px, py, cy, origin, inv_cell, R):
     if hi < lo:
         hi = lo
     return lo, hi
+
+
+# ---------------------------------------------------------------------------
+# strips: thin cells with padded rows, for the vector loops of sph_fast.free_surface
+# ---------------------------------------------------------------------------
+
+#: dummy sources after each grid row of :func:`build_strips`: a window rounded up to a
+#: multiple of 4 (the vector width) stays in its row
+PAD = 3
+
+
+@njit(cache=True)
+def build_strips(xs, h, nx, ny):
+    """Counting-sort cell list of the sources xs (Ns,2): cells (3h/nx) x (3h/ny), PAD
+    dummies after each grid row of cells.
+
+    Returns (order, cs, origin, ncx, ncy, icw, ich): ``order`` (Np,) source index at
+    each sorted position, -1 for a dummy; the sources of cell (cx, cy) are at
+    positions ``cs[cy*(ncx+1) + cx] : cs[cy*(ncx+1) + cx + 1]`` and the dummies of row
+    cy at ``cs[cy*(ncx+1) + ncx] : cs[(cy+1)*(ncx+1)]``; icw, ich = 1/cell width,
+    1/cell height. Cells grow (same aspect) when the bounding box would need more than
+    4 Ns + 4096 of them (a particle thrown far away), as in :func:`build_sub`;
+    non-finite sources are in no cell (nobody's neighbour).
+    """
+    n = xs.shape[0]
+    xmin, xmax, ymin, ymax = finite_bbox(xs)
+    reach = SUPPORT * h * (1.0 + CELL_MARGIN)
+    cw = reach / nx
+    ch = reach / ny
+    wx = xmax - xmin
+    wy = ymax - ymin
+    max_cells = 4.0 * n + 4096.0
+    if (wx / cw + 1.0) * (wy / ch + 1.0) > max_cells:
+        lo = 1.0
+        hi = max(wx / cw, wy / ch) + 2.0
+        for _ in range(200):
+            mid = 0.5 * (lo + hi)
+            if (wx / (cw * mid) + 1.0) * (wy / (ch * mid) + 1.0) > max_cells:
+                lo = mid
+            else:
+                hi = mid
+        cw *= hi
+        ch *= hi
+    icw = 1.0 / cw
+    ich = 1.0 / ch
+    ncx = np.int64(wx * icw) + 1
+    ncy = np.int64(wy * ich) + 1
+    stride = ncx + 1                      # slot ncx of a row: its dummies
+    nslot = ncy * stride
+    cid = np.empty(n, dtype=np.int64)
+    cs = np.zeros(nslot + 1, dtype=np.int64)
+    for i in range(n):
+        a = xs[i, 0]
+        b = xs[i, 1]
+        c = -1
+        if np.isfinite(a) and np.isfinite(b):
+            cx = min(np.int64((a - xmin) * icw), ncx - 1)
+            cy = min(np.int64((b - ymin) * ich), ncy - 1)
+            c = cy * stride + cx
+            cs[c + 1] += 1
+        cid[i] = c
+    for cy in range(ncy):
+        cs[cy * stride + ncx + 1] = PAD
+    for c in range(nslot):
+        cs[c + 1] += cs[c]
+    fill = cs[:-1].copy()
+    order = np.full(cs[nslot], -1, dtype=np.int64)
+    for i in range(n):  # stable: within a cell, increasing source index
+        c = cid[i]
+        if c >= 0:
+            order[fill[c]] = i
+            fill[c] += 1
+    origin = np.empty(2)
+    origin[0] = xmin
+    origin[1] = ymin
+    return order, cs, origin, ncx, ncy, icw, ich
+
+
+@njit(cache=True, inline="always")
+def row_span(py, oy, ncy, ich, R):
+    """Grid rows r0..r1 that can hold sources within R of height py."""
+    r0 = max(np.int64(np.floor((py - R - oy) * ich)), 0)
+    r1 = min(np.int64(np.floor((py + R - oy) * ich)), ncy - 1)
+    return r0, r1
+
+
+@njit(cache=True, inline="always")
+def row_window(px, py, r, cs, ox, oy, ncx, icw, ich, R):
+    """Sorted positions [lo, hi) of the cells of grid row r that can hold sources within R
+    of (px, py): the columns covering |x - px| <= sqrt(R^2 - dy^2), dy the distance from
+    py to the row's band.
+
+    The band is widened by 1e-7 of a cell and the half-width by a relative 1e-9 so that
+    round-off in the cell index never drops a source; the exact cut is r^2 <= r2_cut(h)
+    in the loops (the cell index is monotone in x, so every source of the row in that
+    x range lies in these columns).
+    """
+    ch = 1.0 / ich
+    y0 = oy + r * ch
+    dy = max(0.0, max(y0 - py, py - (y0 + ch)) - 1e-7 * ch)
+    w2 = R * R - dy * dy
+    if w2 < 0.0:
+        w2 = 0.0
+    w = np.sqrt(w2) * (1.0 + 1e-9) + 1e-9 * R
+    fa = (px - w - ox) * icw
+    fb = (px + w - ox) * icw
+    ca = np.int64(0)
+    if fa > 0.0:
+        ca = min(np.int64(fa), ncx - 1)
+    cb = ncx - 1
+    if fb < ncx - 1:
+        cb = max(np.int64(np.floor(fb)), 0)
+    base = r * (ncx + 1)
+    return cs[base + ca], cs[base + cb + 1]

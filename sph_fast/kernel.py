@@ -4,7 +4,10 @@
 
 The public functions ``W(r, h)`` and ``grad_W(r_ij, h)`` have the signatures of
 sph_ref's. Inside other njit code the pair loops call :func:`wf`, which returns
-W and W'(r)/r from one exp(-(r/h)^2), evaluated from |r|^2 without a sqrt.
+W and W'(r)/r from one exp(-(r/h)^2), evaluated from |r|^2 without a sqrt, or one of
+two vectorisable polynomial exponentials: :func:`exp_neg` (exp(-t) on [0, 10], the
+right-hand side's loops) and :func:`exp_m32` (exp(-r^2/h^2) inside the support only,
+cheaper, the free-surface detection's step-1 loop).
 """
 from __future__ import annotations
 
@@ -98,3 +101,26 @@ def exp_neg(t):
     y = y * y
     y = y * y
     return y
+
+
+@njit(cache=True, inline="always", fastmath=FASTMATH)
+def exp_m32(u):
+    """exp(-32 u) for 0 <= u <= 9/32, i.e. exp(-r^2/h^2) of eq. 1 at u = r^2/(32 h^2), r <= 3h.
+
+    [p(u)]^32 with p the degree-7 Chebyshev interpolant of exp(-u) on [0, 9/32]
+    (error 3.5e-14 relative, times 32 through the five squarings), evaluated by
+    Estrin's scheme (shorter dependency chain than Horner's: the loop is latency
+    bound). Measured relative error 1.1e-12 on [0, 9/32] (tests: < 3e-12). Outside
+    the support the result is not used (the loop masks it), whatever it is.
+    """
+    u2 = u * u
+    a0 = 0.9999999999999737 + u * -0.999999999988039
+    a1 = 0.49999999910742843 + u * -0.16666664124712557
+    a2 = 0.04166631039497174 + u * -0.008330613535710957
+    a3 = 0.0013773245206543238 + u * -0.0001724804718575428
+    y = (a0 + u2 * a1) + (u2 * u2) * (a2 + u2 * a3)
+    y = y * y
+    y = y * y
+    y = y * y
+    y = y * y
+    return y * y

@@ -17,6 +17,7 @@ import numpy as np
 from numba import njit, prange
 
 from sph_ref.operators import DET_M_MIN, DET_MLS_MIN
+from sph_ref.state import sources
 
 from . import cells
 from .kernel import C0, FASTMATH, SUPPORT, exp_neg, norm, wf
@@ -142,16 +143,10 @@ def _matrix_M(xt, xs, Vs, h):
     return M
 
 
-def _sources(x, V, extra):
-    if extra is None:
-        return x, V
-    return np.vstack([x, _f2(extra[0])]), np.concatenate([V, _f1(extra[1])])
-
-
 def matrix_M(x, V, h: float, boundary=None):
     """Eq. 6 (un-inverted) at fluid particles x from fluid (and boundary (xb, Vb)) sources."""
     x = _f2(x)
-    xs, Vs = _sources(x, _f1(V), boundary)
+    xs, Vs = sources((x, _f1(V)), boundary)
     return _matrix_M(x, np.ascontiguousarray(xs), np.ascontiguousarray(Vs), float(h))
 
 
@@ -241,8 +236,8 @@ def mls_interpolate(points, x, f, V, h: float):
 
 
 #: cells of side 3h/NSUB for the hot loops (density gradient, sph_fast.scheme):
-#: a (2 NSUB + 1)^2 block visited as 2 NSUB + 1 contiguous rows (measured:
-#: fewer wasted candidates than 3h cells, rows still long enough to vectorise)
+#: a (2 NSUB + 1)^2 block visited as 2 NSUB + 1 contiguous rows (fewer wasted
+#: candidates than 3h cells, rows still long enough to vectorise)
 NSUB = 2
 
 
@@ -422,18 +417,15 @@ def _grad_pass(X0, X1, RH, VV, FL, G0, G1, BAD, WIN, S, cell_start, origin, ncx,
 
 @njit(cache=True, parallel=True, fastmath=FASTMATH, error_model="numpy")
 def _moments_pass(X0, X1, VV, FL, WIN, S, h, kind, order, MM, GS):
-    """Section 3's free-surface moments at each fluid target i = order[k] (FL[k] = 1) of the
-    cell-sorted sources [fluid; boundary], after :func:`_grad_pass` (its windows WIN and
-    sums S): MM[i] = M_i of eq. 6 (un-inverted), GS[i] = sum_j grad_i W_ij V_j of eq. 7.
+    """The free-surface moments (paper section 3) at each fluid target i = order[k]
+    (FL[k] = 1), from :func:`_grad_pass`'s windows WIN and sums S: MM[i] = M_i of eq. 6
+    (un-inverted), GS[i] = sum_j grad_i W_ij V_j of eq. 7.
 
-    With grad_i W_ij = -cw e s (s = x_j - x_i, e = exp(-r^2/h^2), cw = 2 nrm/h^2) and
-    W = nrm (e - C0): M_i = cw sum e V s (x) s and the eq. 7 sum = cw sum e V s. Kind 0
-    adds the exponential-free sum V s (x) s, sum V s times C0 to the MLS sums
-    sum (e - C0) V s (x) s, sum (e - C0) V s (5 multiply-adds per pair); kind 1 has M's
-    sums and adds sum e V s (an exponential per pair). A pass of its own (the rhs asks for
-    moments at output steps only), not extra sums inside the gradient's loops: fused,
-    the compiler reassociated the gradient's sums differently (numba 0.68), a last-bit
-    difference in drho between runs with and without outputs.
+    With grad_i W_ij = -cw e s (s = x_j - x_i, e = exp(-r^2/h^2), cw = 2 nrm/h^2):
+    M_i = cw sum e V s (x) s and the eq. 7 sum = cw sum e V s. Kind 0 (MLS) has the sums
+    of (e - C0) V in S and adds C0 times the exponential-free sums of V; kind 1 has M's
+    sums and adds sum e V s. A pass of its own rather than extra sums in the gradient's
+    loops, so that the derivatives are bitwise the same whether moments are asked or not.
     """
     ns = X0.shape[0]
     T = cells.r2_cut(h)
@@ -489,7 +481,7 @@ def _moments_pass(X0, X1, VV, FL, WIN, S, h, kind, order, MM, GS):
 @njit(cache=True, parallel=True)
 def _density_gradient(xs, rs, Vs, n, h, kind, nsub):
     """Density gradient at the first n sources (the fluid) over all sources, cell-sorted:
-    the gradient inside eq. 5's psi_ij (DESIGN.md section 3, "Gradients")."""
+    the gradient inside eq. 5's psi_ij (the paper's <grad rho>^MLS, section 2)."""
     ns = xs.shape[0]
     order, cell_start, origin, ncx, ncy, inv_cell = cells.build_sub(xs, h, nsub)
     cells.sort_cells_by_x(order, cell_start, xs)
@@ -539,8 +531,6 @@ def density_gradient(x, rho, V, h: float, kind: str = "mls", boundary=None):
     """
     code = grad_kind_code(kind)
     x = _f2(x)
-    rho = _f1(rho)
-    xs, Vs = _sources(x, _f1(V), boundary)
-    rs = rho if boundary is None else np.concatenate([rho, _f1(boundary[2])])
+    xs, Vs, rs = sources((x, _f1(V), _f1(rho)), boundary)
     return _density_gradient(np.ascontiguousarray(xs), np.ascontiguousarray(rs),
                              np.ascontiguousarray(Vs), len(x), float(h), code, NSUB)

@@ -8,27 +8,15 @@
 
 (signs, guard and switches exactly as sph_ref.scheme, see its docstring).
 
-How it is fast (one :func:`rhs` call = a few NumPy copies + one njit call):
-
-* one cell list (sph_fast.cells, cells of 3h/NSUB, x-sorted inside) over the
-  sources [fluid; boundary] per call, and one set of x-windows per target
-  (sph_fast.cells.x_window), shared by the density-gradient pass and the main
-  pass: about 1.4 candidates are examined per real pair;
-* the sources are copied into cell order, so each row of a neighbour visit
-  reads contiguous memory; outputs are written back at the original index
-  (each target writes only its own row);
-* every term of eq. 5 is fused in one pair loop, W and grad W share one
-  exp(-r^2/h^2), and exp(-8 r^2/h^2) of F_ij is that exp to the 8th power
-  (three squarings), so a pair costs one exp, itself a polynomial
-  (sph_fast.kernel.exp_neg) so that the loop vectorises;
-* the inner loops are branch-free: the support cut r <= 3h is the exact
-  mask r^2 <= T (sph_fast.cells.r2_cut) applied to V_j, and a zero
-  coefficient zeroes its term (0 * finite = 0; the density-gradient pass is
-  skipped entirely when xi = 0); error_model="numpy" removes the
-  zero-divisor check of the guarded 1/|r|^2, which otherwise blocks
-  vectorisation;
-* ``prange`` over targets with private accumulators (a gather, no atomics):
-  bitwise the same result for any number of threads.
+How it is fast: one cell list over the sources [fluid; boundary] per call (cells of
+3h/NSUB, x-sorted rows, one set of x-windows per target shared by the density-gradient
+pass and the main pass); sources copied into cell order; every term of eq. 5 fused in one
+branch-free pair loop that shares one polynomial exp(-r^2/h^2) (sph_fast.kernel.exp_neg)
+among W, grad W and F_ij (its 8th power); a zero coefficient zeroes its term;
+error_model="numpy" drops the zero-divisor check of the guarded 1/|r|^2, which would
+block vectorisation. ``prange``
+over targets with private accumulators (a gather, no atomics): bitwise the same result
+for any number of threads.
 """
 from __future__ import annotations
 
@@ -37,6 +25,7 @@ from numba import njit, prange
 
 from sph_ref.kernel import C0
 from sph_ref.scheme import GUARD, Physics, eos  # noqa: F401  (Physics re-exported)
+from sph_ref.state import sources
 
 from . import cells
 from .kernel import FASTMATH, exp_neg, norm
@@ -215,11 +204,8 @@ def rhs(x, u, rho, m, phys: Physics, boundary=None, moments: bool = False):
     V = m / rho
     p = eos(rho, phys.c0, phys.rho0)
     if boundary is not None and boundary.n:
-        xs = np.vstack([x, _c2(boundary.x)])
-        us = np.vstack([u, _c2(boundary.u)])
-        rs = np.concatenate([rho, np.asarray(boundary.rho, float)])
-        ps = np.concatenate([p, np.asarray(boundary.p, float)])
-        Vs = np.concatenate([V, np.asarray(boundary.V, float)])
+        xs, us, rs, ps, Vs = sources((x, u, rho, p, V), (boundary.x, boundary.u, boundary.rho,
+                                                          boundary.p, boundary.V))
         gb = _c2(boundary.grad_rho) if phys.xi != 0.0 else np.zeros((len(Vs) - n, 2))
     else:
         xs, us, rs, ps, Vs = x, u, rho, p, V

@@ -1,66 +1,29 @@
-"""Fixed boundary particles, interpolation nodes, mirroring and probes
-(paper section 4; DESIGN.md section 3 "Solid boundary" and "Probes").
+"""Fixed boundary particles, interpolation nodes, mirroring and probes (paper section 4).
 
-**Construction** (:func:`build`). For every smooth arc of every profile, four
-offset curves at ``delta_k = (k + 1/2) ds`` (k = 0..3) outside the fluid,
-``c(s) = r(s) + delta_k n(s)``, each re-sampled every ds by its *own* arc
-length: n = round(l/ds) equal pieces of the offset length l. Each piece has a
-*cell*, the part of the layer strip ``k ds <= depth <= (k+1) ds`` between the
-normals through its ends; the particle sits at the cell's centroid and its
-volume is the cell's area (Gauss quadrature in arc length and depth). On a
-straight wall whose length is a multiple of ds that is exactly the paper's
-construction (midpoints on the offset line, volume ds^2); elsewhere the
-volumes differ from ds^2 by a few percent at most, and they always add up to
-the exact area of the band (tests/test_boundary.py).
+**Construction** (:func:`build`): four layers of particles outside the fluid, on the
+offset curves at depths (k + 1/2) ds of every smooth arc, each re-sampled every ds by
+its own arc length; each particle sits at the centroid of its cell (the layer strip
+between the normals through its ends) with the cell's area as volume. On a straight
+wall that is the paper's construction (volume ds^2); elsewhere the volumes add up to the
+band's exact area. Convex corners: each layer is cut where it stops being nearest to its
+own arc. Concave corners: the uncovered wedge is filled (a 4 x 4 lattice at 90 deg,
+rings of sectors otherwise).
 
-Corners (see :mod:`sph_ref.geometry` for the convex/concave convention):
+**Interpolation nodes**: the mirror image 2 r_s - r_b of each particle's nearest wall
+point (a point reflection in corner fills, compressed in angle into an acute fluid
+wedge); a node that still lands in the solid is pulled back along its ray.
 
-* convex (fluid angle > 180 deg: the obstacle's back edge, the knife edge): the
-  offset layers of the two arcs overlap inside the solid wedge. A layer point
-  is kept only where the arc it comes from is (one of) its nearest arcs, i.e.
-  where its distance to the whole profile is still delta_k; each layer is cut
-  exactly (bisection) where that stops being true, on the wedge's bisector,
-  and re-sampled between its cuts; the end cells are bounded by the cut at
-  every depth, so their centroids move towards the edge. The same rule trims a
-  layer that would run into another part of the same profile (thin bodies);
-  layers of *different* profiles are not trimmed against each other.
-* concave (fluid angle < 180 deg: tank corners, the toe): the layers end on
-  the normals through the vertex and leave a wedge of angle ``phi`` (the
-  turning angle) uncovered. It is filled: for phi = 90 deg with the 4 x 4 lattice
-  continuing both walls' layers (volume ds^2 sin(phi)); otherwise with four
-  rings ``k ds <= r <= (k+1) ds`` about the vertex, each cut into
-  round(phi (k+1/2)) equal sectors, one particle at each sector's centroid
-  with the sector's exact area as volume.
-
-Smooth joins (floor -> fillet -> wall) lie inside one arc: its offset curves are
-continuous there and re-sampled as a whole, so there is no gap or overlap.
-
-**Interpolation nodes.** Each boundary particle b gets the mirror image
-``node = 2 r_s - r_b`` of its nearest point r_s on the body (flat wall: the plain
-mirror; corner fill: the point reflection through the vertex). ``d = |r_b - r_s|``
-and ``normal = (r_b - r_s)/d``. Two refinements keep every node in the fluid:
-
-* acute fluid wedge (fluid angle alpha < 90 deg, the 45 deg toe of the
-  undercut face): the point reflection of the fill wedge (angle 180 - alpha)
-  is wider than the fluid wedge (alpha). Fill nodes are instead mapped by the
-  point reflection compressed in angle by alpha / (180 - alpha) about the fluid
-  bisector (for alpha = 90 deg this *is* the point reflection);
-* any node that still lands on the solid side (e.g. the mirror of a floor
-  particle next to the toe lands in the obstacle) is pulled back along its ray
-  from r_s to the last point in the fluid (bisection).
-
-Mirroring therefore uses ``r_b - node`` where DESIGN.md section 3 writes ``2 d n`` (they are
-equal wherever the node is the plain mirror image):
-``p_b = p~ + rho~ (g - a_wall).(r_b - node)``, exact for hydrostatics.
+**Mirroring** (:func:`mirror`) and **probes** (:func:`probe`): the formulas are in
+docs/physics.md, mirroring formulas and probes.
 """
 from __future__ import annotations
 
 import numpy as np
 
 from . import geometry as geo
-from .kernel import W
+from .kernel import C0, SUPPORT, W, norm
 from .neighbors import pairs
-from .operators import gather, mls_fit
+from .operators import DET_MLS_MIN, gather, mls_fit, sum_W
 from .scheme import Physics, eos
 from .state import Boundary
 
@@ -68,17 +31,10 @@ from .state import Boundary
 NLAYERS = 4
 #: dense samples per ds used to measure offset lengths and find the cuts
 DENSE = 8
-#: conditioning test of the mirroring MLS fit (read at every call, both backends):
-#: "design": Shepard where the h-scaled determinant of the moment matrix A is
-#: <= DET_MLS_MIN (DESIGN section 3, as sph_ref.operators.mls_fit);
-#: "normalised": the same test on A / A_00 (A_00 = sum W V, the fluid's kernel sum at
-#: the node), i.e. det A <= DET_MLS_MIN A_00^3. It is scale-free: a node above a
-#: free surface, whose support is only partly filled, keeps its linear fit (and so
-#: the pressure continued through the surface) while a degenerate cloud (a line of
-#: particles) still falls back. Measured on still water (book chapter 06, report of
-#: issue 5): max |u| over t sqrt(g/H) <= 1.5 drops from 0.035 to 0.014 sqrt(gH) at
-#: H/dx = 30. Off by default (it departs from DESIGN's criterion).
-MIRROR_CONDITION = "design"
+#: the conditioning tests of the mirroring MLS fit (Physics.mirror_condition): "design"
+#: is that of sph_ref.operators.mls_fit, det A <= DET_MLS_MIN; "normalised" tests A / A_00
+#: (A_00 = sum W V at the node), det A <= DET_MLS_MIN A_00^3 (book chapter 06 compares them)
+MIRROR_CONDITIONS = ("design", "normalised")
 
 #: kernel sum below which a Shepard node is beyond the free surface (phys.mirror_ambient)
 AMBIENT_GAMMA = 0.5
@@ -280,7 +236,7 @@ def _pull_into_fluid(rs, node, profiles, iters=50):
 
 
 def build(profiles, ds: float, return_info: bool = False):
-    """Boundary particles of DESIGN section 3 for a list of profiles (paper section 4).
+    """Boundary particles of the paper's section 4 for a list of profiles.
 
     Returns a :class:`sph_ref.state.Boundary` with x, V, normal, node, d, slip
     (True = free slip) and u_wall; with ``return_info`` also a dict of per-particle
@@ -339,27 +295,20 @@ def build(profiles, ds: float, return_info: bool = False):
 # ---------------------------------------------------------------------------
 
 def mirror(bnd: Boundary, x, u, rho, m, phys: Physics, info: dict | None = None) -> Boundary:
-    """Mirroring of DESIGN section 3 "Each stage" (paper section 4): boundary fields from FLUID.
+    """Mirroring (paper section 4): the boundary particles' fields from the FLUID.
 
-    At each node: linear MLS (:func:`sph_ref.operators.mls_fit`) of p, rho, u
-    from the fluid particles (volumes m/rho), Shepard where the moment matrix is
-    ill-conditioned; no fluid at all (dry): p = 0, rho = rho0, u = u_wall.
-    Then (a_wall = 0, fixed walls)
+    At each node: linear MLS (:func:`sph_ref.operators.mls_fit`) of p, rho, u from the
+    fluid, Shepard where the moment matrix fails ``phys.mirror_condition``; no fluid
+    within 3h (dry): p = 0, rho = rho0, u = u_wall. Then
 
-        p_b   = p~ + rho~ (g - a_wall).(r_b - node)      (= p~ + 2 d rho~ (g - a_wall).n)
-        rho_b = rho0 + p_b / c0^2                        (EOS, eq. 4)
-        u_b   = u~ - 2 ((u~ - u_wall).n) n               free slip
-        u_b   = 2 u_wall - u~                            no slip
-        grad_rho_b = MLS gradient of rho at the node (zero where Shepard/dry)
+        p_b   = p~ + rho~ g.(r_b - node)            (= p~ + 2 d rho~ g.n, fixed walls)
+        rho_b = rho0 + p_b / c0^2                   (eq. 4)
+        u_b   = u~ - 2 ((u~ - u_wall).n) n  (free slip),  2 u_wall - u~  (no slip)
+        grad_rho_b = MLS gradient of rho at the node (zero where Shepard or dry)
 
-    With ``phys.mirror_ambient`` (not in the paper or DESIGN): a Shepard node whose fluid
-    kernel sum Gamma = sum_j W V_j is below 1/2 lies beyond the free surface (a node on a
-    flat surface has Gamma = 1/2), in the air: there p~ = 0, the ambient pressure, instead
-    of the Shepard average of the water below. This is what wall particles above the water
-    line see; measured on ``hydrostatic`` (book 06), it halves the start-up transient of the
-    fluid particles where the free surface meets the wall.
-
-    ``info`` (optional dict) receives the counts ``mls_fallback`` and ``dry``.
+    ``phys.mirror_ambient`` (not in the paper): a Shepard node whose fluid kernel sum is
+    below AMBIENT_GAMMA lies beyond the free surface and takes p~ = 0, the ambient
+    pressure. ``info`` (optional dict) receives the counts ``mls_fallback`` and ``dry``.
     """
     x, u, rho, m = (np.asarray(a, float) for a in (x, u, rho, m))
     M = bnd.n
@@ -369,14 +318,13 @@ def mirror(bnd: Boundary, x, u, rho, m, phys: Physics, info: dict | None = None)
     V = m / rho
     P = pairs(bnd.node, h, y=x)
     F = np.column_stack([eos(rho, c0, rho0), rho, u])
+    cond = check_mirror_condition(phys)
     if not len(P):  # all dry
         val, grad, bad = np.zeros((M, 4)), np.zeros((M, 4, 2)), np.ones(M, bool)
-    elif MIRROR_CONDITION == "design":
+    elif cond == "design":
         val, grad, bad = mls_fit(P, F, V, h, M)
-    elif MIRROR_CONDITION == "normalised":
-        val, grad, bad = _mls_fit_normalised(P, F, V, h, M)
     else:
-        raise ValueError(f"MIRROR_CONDITION must be 'design' or 'normalised', got {MIRROR_CONDITION!r}")
+        val, grad, bad = _mls_fit_normalised(P, F, V, h, M)
     dry = np.bincount(P.i, minlength=M) == 0
     p_t, rho_t, u_t = val[:, 0], val[:, 1], val[:, 2:4]
     if phys.mirror_ambient and len(P):
@@ -399,12 +347,19 @@ def mirror(bnd: Boundary, x, u, rho, m, phys: Physics, info: dict | None = None)
     return bnd.with_fields(u_b, rho_b, p_b, gr)
 
 
+def check_mirror_condition(phys: Physics) -> str:
+    """``phys.mirror_condition``, or ValueError naming the allowed values."""
+    cond = phys.mirror_condition
+    if cond not in MIRROR_CONDITIONS:
+        raise ValueError(f"mirror_condition must be 'design' or 'normalised', got {cond!r}")
+    return cond
+
+
 def _mls_fit_normalised(P, F, V, h, n):
     """:func:`sph_ref.operators.mls_fit` (linear MLS, ref. [14]) with the conditioning
     test on the weight-normalised moment matrix, det A <= DET_MLS_MIN A_00^3
-    (see MIRROR_CONDITION). F is (Ns, k); returns (value (n,k), grad (n,k,2), bad (n,))."""
-    from .kernel import W
-    from .operators import DET_MLS_MIN, gather
+    (Physics.mirror_condition = "normalised": scale-free, so a node above a free surface
+    keeps its linear fit while a degenerate cloud still falls back). F is (Ns, k); returns (value (n,k), grad (n,k,2), bad (n,))."""
     w = W(P.r, h) * V[P.j]
     b = np.column_stack([np.ones(len(P)), -P.rij / h])
     A = gather(P, w[:, None, None] * b[:, :, None] * b[:, None, :], n)
@@ -419,7 +374,7 @@ def _mls_fit_normalised(P, F, V, h, n):
 
 
 def probe(points, x, rho, m, phys: Physics):
-    """Probe pressure (DESIGN section 3 "Probes"): linear MLS of the fluid pressure
+    """Probe pressure (docs/physics.md, probes): linear MLS of the fluid pressure
     p = c0^2 (rho - rho0) (eq. 4) at wall points, Shepard fallback, 0 when dry."""
     points = np.asarray(points, float).reshape(-1, 2)
     rho, m = np.asarray(rho, float), np.asarray(m, float)
@@ -433,12 +388,11 @@ def probe(points, x, rho, m, phys: Physics):
 
 
 # ---------------------------------------------------------------------------
-# diagnostics: kernel coverage (issue 5 item 3)
+# diagnostics: kernel coverage of the boundary particles
 # ---------------------------------------------------------------------------
 
 def _G(r, h):
     """int_0^r W(q) q dq for eq. 1: norm (h^2/2 (1 - exp(-r^2/h^2)) - C0 r^2 / 2)."""
-    from .kernel import C0, norm
     return norm(h) * (0.5 * h * h * (1.0 - np.exp(-(r / h) ** 2)) - 0.5 * C0 * r * r)
 
 
@@ -452,7 +406,6 @@ def solid_kernel_integral(points, is_solid, h: float, n_theta: int = 360, n_r: i
     bisection, and the radial integral of W r over the solid intervals is exact
     (the closed form ``_G``). One crossing per radial sample interval is assumed.
     """
-    from .kernel import SUPPORT
     pts = np.asarray(points, float).reshape(-1, 2)
     R = SUPPORT * h
     th = (np.arange(n_theta) + 0.5) * 2 * np.pi / n_theta
@@ -487,7 +440,6 @@ def solid_kernel_integral(points, is_solid, h: float, n_theta: int = 360, n_r: i
 
 def coverage(points, bnd: Boundary, h: float):
     """Sum_b W(|x - x_b|) V_b at points (eq. 1 with f = 1 over boundary particles only)."""
-    from .operators import sum_W
     return sum_W(points, bnd.x, bnd.V, h)
 
 
@@ -500,16 +452,11 @@ class WallBand:
     (a driver device, not in the paper).
 
     A point needs its exact signed distance to the walls when it lies within
-    ``reach_wall`` of a body surface (the surface sampled every dx/4: a point at most dx
-    behind or in front of a wall lies within dx + dx/8 of a sample, corners and knife edges
-    included) or within ``reach_b`` of a boundary particle (the layers fill 4 dx behind
-    every wall, so every point deeper than dx in a body is one of those). Asking two k-d
-    trees that for every fluid particle at every step costs as much as the rest of the stage
-    (10 ms of 14 ms at 6 700 particles); instead a table of cells of size dx/2 is built once:
-    a cell is *near* when its centre is within reach + half its diagonal of a sample or a
-    boundary particle, so that every point of every near cell is kept and the table
-    returns a superset of the two queries' answer (``tests/test_wall_contact.py``). Points
-    outside the table (farther than the reach from every wall) are not near.
+    ``reach_wall`` dx of a body surface or ``reach_b`` dx of a boundary particle. Instead
+    of two k-d tree queries per particle and step, a table of cells of side dx/2 is built
+    once: a cell is *near* when its centre is within reach + half its diagonal of a wall
+    sample (every dx/4) or a boundary particle, so the table returns a superset of the two
+    queries' answer (tests/test_wall_contact.py). Points outside the table are not near.
     """
 
     def __init__(self, profiles, xb, dx: float, reach_wall: float = 1.25, reach_b: float = 1.0):
@@ -560,18 +507,13 @@ def _deepest(x, profiles):
 def reflect_through_walls(x, u, profiles, candidates=None, max_depth=np.inf, passes=4):
     """Specular reflection of fluid particles that crossed a body surface (not in the paper).
 
-    The fixed boundary particles repel a fluid particle only through its own compression
-    (p_b is mirrored from the fluid), so a fast splash particle, or one pushed along a wall
-    by its neighbours, can cross the body surface before its pressure stops it; once on a
-    boundary particle it feels no force at all (every pair force of eq. 5 goes as
-    grad W ~ r_ij -> 0). A particle whose centre lies behind a profile (signed distance
-    0 < d <= ``max_depth``) is put back at its mirror image through its nearest wall point
-    r_s, x <- 2 r_s - x (the point symmetry that makes the interpolation nodes), and its
-    velocity into the wall is reversed, u <- u - 2 (u.n) n (free slip, energy conserving).
-    In an acute fluid wedge (the toe of the undercut) the image through one face can lie
-    behind the other: the reflection is repeated, at most ``passes`` times. A particle in
-    front of every wall is never touched, nor is one deeper than ``max_depth`` (it did not
-    cross the surface, it jumped into the body: the driver reports that as an instability).
+    A particle that reached a boundary particle feels no force from it (every pair force
+    of eq. 5 goes as grad W ~ r_ij -> 0), so one whose centre lies behind a profile
+    (signed distance 0 < d <= ``max_depth``) goes back to its mirror image through its
+    nearest wall point, x <- 2 r_s - x, and its velocity into the wall is reversed,
+    u <- u - 2 (u.n) n (free slip, energy conserving). In an acute wedge the image can
+    lie behind the other face: repeated at most ``passes`` times. A particle deeper than
+    ``max_depth`` is left alone (the driver reports it as an instability).
 
     ``candidates``: indices to test (default all). Returns (x, u, indices reflected,
     signed distances of the candidates afterwards).

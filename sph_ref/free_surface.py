@@ -1,56 +1,25 @@
 """Free-surface detection (paper section 3, eq. 6-7; Marrone et al. 2010 JCP).
 
-Two steps (DESIGN.md section 3, "Free-surface detection"):
+**Step 1 (eq. 6).** lambda_i is the minimum eigenvalue of the *un-inverted* matrix
+M_i = sum_j grad_i W_ij (x) (r_j - r_i) V_j (the paper's "eigenvalue of B" is loose:
+B = M^-1). M_i is symmetric positive semi-definite (grad_i W_ij is parallel to r_ij), so
+lambda >= 0, ~1 in the bulk, ~0.5 on a flat surface row, 0 for an isolated particle.
+Boundary particles count as neighbours. lambda <= LAM_SURFACE: free surface;
+lambda > LAM_INTERIOR: interior; otherwise a candidate for step 2 (docs/physics.md,
+lambda classes).
 
-**Step 1 (eq. 6).** lambda_i is the minimum eigenvalue of the *un-inverted*
-renormalisation matrix
+**Step 2 (eq. 7 and the scan region).** For a candidate, n_i = v_i / |v_i| with
+v_i = -B_i sum_j grad_i W_ij V_j, and T_i = r_i + h n_i; i is *not* on the surface if a
+neighbour j lies in the "umbrella" (the paper's Fig. 1):
+(A) |r_ji| >= sqrt(2) h and |r_j - T_i| < h, or (B) |r_ji| < sqrt(2) h and
+|n.(r_j - T)| + |tau.(r_j - T)| < h, tau = (-n_y, n_x).
 
-    M_i = sum_j grad_i W_ij (x) (r_j - r_i) V_j
-
-(the paper's "eigenvalue of B" is loose: B = M^-1). Because grad_i W_ij is
-parallel to r_ij, M_i = -sum_j (W'/r) r_ij (x) r_ij V_j is symmetric positive
-semi-definite, so lambda is real, lambda >= 0, and lambda = 0 for an isolated
-particle. In the bulk of a regular lattice M_i ~ I (lambda ~ 1); on a flat
-lattice with h = 1.33 dx the surface row has lambda ~ 0.50, the next ~ 0.77,
-the next ~ 0.97. Boundary particles count as neighbours, so fluid at a wall
-keeps lambda ~ 1.
-
-    lambda <= LAM_SURFACE (0.2)  -> free surface (splashes, isolated particles)
-    lambda >  LAM_INTERIOR (0.75) -> interior
-    otherwise                    -> candidate, decided by step 2.
-
-**Step 2 (eq. 7 and the scan region).** For a candidate
-
-    v_i = -B_i sum_j grad_i W_ij V_j,   n_i = v_i / |v_i|,   tau_i = (-n_y, n_x),
-    T_i = r_i + h n_i.
-
-i is *not* on the free surface if some neighbour j (fluid or boundary) lies in
-the "umbrella" (the paper's Fig. 1):
-
-    (A) |r_ji| >= sqrt(2) h  and  |r_j - T_i| < h                     (the cap)
-    (B) |r_ji| <  sqrt(2) h  and  |n.(r_j - T)| + |tau.(r_j - T)| < h  (the 45 deg cone)
-
-If the umbrella is empty, i is a free-surface particle.
-
-Conventions of this module (documented choices):
-
-* ``normal`` is the eq. 7 unit vector for free-surface particles and the zero
-  vector for every other particle (``scan_normal`` keeps the eq. 7 vector of
-  every particle with lambda <= 0.75, zero for lambda > 0.75).
-* Where det M_i <= DET_M_MIN, B_i = I (``sph_ref.operators.guarded_inverse``), so
-  the normal of a near-isolated particle is the plain kernel-gradient sum; an
-  isolated particle (no neighbour) has lambda = 0, is on the surface and has a
-  zero normal. Nothing here produces NaN. (det M <= 1e-3 forces lambda <= 0.03,
-  so a candidate always has a regular B.)
-* A candidate whose |v_i| h <= V_MIN has no defined direction (a perfectly
-  balanced neighbourhood, e.g. the middle row of a three-row strip): it is
-  *not* flagged.
-* The strict inequalities of (A) and (B) are tested with a relative margin
-  SCAN_MARGIN: a neighbour exactly on the edge of the umbrella (this happens on
-  regular lattices: with n along a lattice axis the diagonal neighbour sits on
-  the cone edge) is outside in exact arithmetic, and the margin keeps it outside
-  whatever the round-off of the sums, so both backends and every rotation of a
-  configuration agree on the flags.
+Choices: ``normal`` is eq. 7's vector on surface particles and 0 elsewhere
+(``scan_normal`` keeps it wherever lambda <= 0.75); B = I where det M <= DET_M_MIN, so
+nothing is NaN; a candidate with |v| h <= V_MIN (a perfectly balanced neighbourhood) has
+no direction and is not flagged; the strict inequalities of (A), (B) carry the relative
+margin SCAN_MARGIN, so that a neighbour exactly on the umbrella's edge (regular
+lattices) stays outside whatever the round-off, in both backends and every rotation.
 """
 from __future__ import annotations
 
@@ -60,11 +29,12 @@ import numpy as np
 
 from .kernel import grad_W
 from .neighbors import pairs
-from .operators import gather, guarded_inverse, renorm_matrix
+from .operators import gather, guarded_inverse, renorm_matrix, sum_W
+from .state import sources
 
-#: lambda <= this: free surface without step 2 (DESIGN section 3)
+#: lambda <= this: free surface without step 2 (paper section 3)
 LAM_SURFACE = 0.2
-#: lambda > this: interior (DESIGN section 3)
+#: lambda > this: interior (paper section 3)
 LAM_INTERIOR = 0.75
 #: |v| h at or below this: no eq. 7 direction (candidate not flagged)
 V_MIN = 1e-10
@@ -130,7 +100,7 @@ def eq7_normal(B, gsum, h: float):
 
 
 def in_umbrella(d, r, n, h: float):
-    """Scan-region test of DESIGN section 3 for neighbours at d = r_j - T_i, r = |r_ji|.
+    """Scan-region test of the paper's section 3 (Fig. 1) for neighbours at d = r_j - T_i, r = |r_ji|.
 
     (A) r >= sqrt(2) h and |d| < h; (B) r < sqrt(2) h and |n.d| + |tau.d| < h,
     with tau = (-n_y, n_x); strict inequalities with the margin SCAN_MARGIN.
@@ -157,11 +127,7 @@ def detect(x, V, h: float, boundary=None) -> Detection:
     if n == 0:
         e2, e1 = np.zeros((0, 2)), np.zeros(0, dtype=bool)
         return Detection(np.zeros(0), e2, e1, e1.copy(), e2.copy(), e1.copy())
-    if boundary is not None and len(boundary[0]):
-        xs = np.vstack([x, np.asarray(boundary[0], float).reshape(-1, 2)])
-        Vs = np.concatenate([V, np.asarray(boundary[1], float).reshape(-1)])
-    else:
-        xs, Vs = x, V
+    xs, Vs = sources((x, V), boundary)
     # two-set mode: the self pair (r = 0) is kept but adds exactly 0 to M and to sum gradW
     P = pairs(x, h, y=xs)
 
@@ -199,8 +165,8 @@ def detect(x, V, h: float, boundary=None) -> Detection:
 
 def lambda_only(x, V, h: float, boundary=None, threshold: float = LAM_INTERIOR):
     """Step 1 alone: flag every particle with lambda <= threshold (eq. 6)."""
-    xs, Vs = _sources(x, V, boundary)
     x = np.asarray(x, float).reshape(-1, 2)
+    xs, Vs = sources((x, np.asarray(V, float).reshape(-1)), boundary)
     P = pairs(x, h, y=xs)
     return min_eigenvalue(renorm_matrix(P, Vs, h, len(x))) <= threshold
 
@@ -208,15 +174,6 @@ def lambda_only(x, V, h: float, boundary=None, threshold: float = LAM_INTERIOR):
 def shepard_only(x, V, h: float, boundary=None, threshold: float = 0.9):
     """Kernel-sum criterion: flag where sum_j W_ij V_j (eq. 1 with f = 1, self
     included) is below ``threshold`` (the kernel support is cut by the surface)."""
-    from .operators import sum_W
-
-    xs, Vs = _sources(x, V, boundary)
-    return sum_W(np.asarray(x, float).reshape(-1, 2), xs, Vs, h) < threshold
-
-
-def _sources(x, V, boundary):
     x = np.asarray(x, float).reshape(-1, 2)
-    V = np.asarray(V, float).reshape(-1)
-    if boundary is None or not len(boundary[0]):
-        return x, V
-    return np.vstack([x, boundary[0]]), np.concatenate([V, boundary[1]])
+    xs, Vs = sources((x, np.asarray(V, float).reshape(-1)), boundary)
+    return sum_W(x, xs, Vs, h) < threshold

@@ -1,5 +1,5 @@
 """Body profiles: chains of straight segments, circular arcs and cubic splines
-(DESIGN.md section 3 "Solid boundary", paper section 4).
+(paper section 4).
 
 A *profile* is a chain of *pieces* walked with the fluid on the LEFT. The
 outward normal (out of the fluid, into the solid) is the direction of travel
@@ -50,7 +50,7 @@ SMOOTH_DEG = 1.0
 
 
 def _rot_out(t):
-    """Outward normal (DESIGN.md section 3, "Solid boundary"): the tangent rotated by
+    """Outward normal (paper section 4): the tangent rotated by
     -90 degrees, (t_y, -t_x)."""
     t = np.asarray(t, float)
     return np.stack([t[..., 1], -t[..., 0]], axis=-1)
@@ -366,13 +366,6 @@ class Profile:
             nrm.append(arc.normal(s))
         return np.vstack(pts), np.vstack(nrm)
 
-    def point_on_piece(self, i: int, frac: float):
-        """Point and outward normal at fraction ``frac`` of the arc length of piece i
-        (pieces numbered as in the scene's ``path``), e.g. to place a probe on a wall."""
-        p = self.pieces[i]
-        s = np.array([frac * p.length])
-        return p.point(s)[0], p.normal(s)[0]
-
     # -- nearest point -------------------------------------------------------
     def _nearest(self, x):
         """Nearest arc, its parameter, the point and distance, for points x (P,2)."""
@@ -550,19 +543,3 @@ def inside_solid(points, profiles):
     for p in profiles:
         out |= p.inside_solid(x)
     return out
-
-
-def dam_break_obstacle_spec() -> dict:
-    """The DESIGN section 5 closed chain (tank, obstacle, fillet), lengths in H."""
-    return {
-        "name": "tank", "slip": "free", "closed": True, "start": [0, 8],
-        "path": [{"line": [0, 0]}, {"line": [6, 0]}, {"line": [5, 1]}, {"line": [7, 1]},
-                 {"line": [7, 0]}, {"line": [9, 0]}, {"arc": [10, 1], "center": [9, 1]},
-                 {"line": [10, 8]}, {"line": [0, 8]}],
-    }
-
-
-def hydrostatic_spec() -> dict:
-    """The DESIGN section 5 hydrostatic tank (open top), lengths in H."""
-    return {"name": "tank", "slip": "free", "closed": False, "start": [0, 1.5],
-            "path": [{"line": [0, 0]}, {"line": [2, 0]}, {"line": [2, 1.5]}]}

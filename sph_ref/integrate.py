@@ -1,7 +1,7 @@
 """Time integration: the time-step rule and classical 4th-order Runge-Kutta.
 
 The paper does not say how it integrates; the same group uses RK4
-(DESIGN.md section 3). The evolved state is (x, u, rho); masses are constant.
+(docs/physics.md, time stepping). The evolved state is (x, u, rho); masses are constant.
 
     dt = CFL * min( h / (c0 + |u|max),  0.25 * sqrt(h / |a|max) )
 
@@ -21,7 +21,7 @@ Derivative = Callable[[Fluid, float], tuple]
 
 
 def time_step(h: float, c0: float, u, a, cfl: float) -> float:
-    """DESIGN.md section 3: dt = CFL min(h/(c0 + |u|max), 0.25 sqrt(h/|a|max))."""
+    """The time-step rule (docs/physics.md, time stepping): dt = CFL min(h/(c0 + |u|max), 0.25 sqrt(h/|a|max))."""
     umax = float(np.sqrt(np.max(np.einsum("nk,nk->n", u, u)))) if len(u) else 0.0
     amax = float(np.sqrt(np.max(np.einsum("nk,nk->n", a, a)))) if len(a) else 0.0
     dt = h / (c0 + umax)
@@ -37,8 +37,8 @@ def _advance(f: Fluid, k, c: float) -> Fluid:
 
 
 def rk4_step(f: Fluid, t: float, dt: float, deriv: Derivative, k1=None) -> Fluid:
-    """One classical RK4 step for dy/dt = deriv(y, t), y = (x, u, rho) (DESIGN.md
-    section 3, "Time stepping": the paper does not say; its group uses RK4).
+    """One classical RK4 step for dy/dt = deriv(y, t), y = (x, u, rho) (docs/physics.md,
+    time stepping: the paper does not say; its group uses RK4).
 
     y_{n+1} = y_n + dt/6 (k1 + 2 k2 + 2 k3 + k4). ``k1`` may be passed in when
     the caller already evaluated it (it is needed for the time-step rule).

@@ -9,7 +9,7 @@ Subtracting C0 makes W vanish continuously at the cut-off r = 3h; dividing by
     int_0^{3h} 2 pi r [exp(-(r/h)^2) - C0] dr = pi h^2 [1 - C0] - pi C0 (3h)^2
                                                = pi h^2 (1 - C0 (1 + 9)).
 
-Conventions (DESIGN.md section 3): r_ij = r_i - r_j and
+Conventions (docs/physics.md, kernel constants): r_ij = r_i - r_j and
 grad_i W_ij = W'(r) r_ij / r, which points from i towards j because W' < 0.
 """
 from __future__ import annotations

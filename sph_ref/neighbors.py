@@ -1,4 +1,4 @@
-"""Pair search: every pair (i, j) with |r_i - r_j| <= 3h (DESIGN.md section 2).
+"""Pair search: every pair (i, j) with |r_i - r_j| <= 3h, the support of eq. 1.
 
 The reference backend uses scipy's k-d tree. Pairs are *directed*: both (i, j)
 and (j, i) appear, so that every SPH sum in the code is a plain gather

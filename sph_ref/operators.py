@@ -17,11 +17,12 @@ import numpy as np
 
 from .kernel import W, grad_W
 from .neighbors import Pairs, pairs
+from .state import sources
 
 #: det(M) below this (M is dimensionless, ~I in the bulk): B = M^-1 is replaced by I
 DET_M_MIN = 1e-3
 #: det of the h-scaled MLS moment matrix below this: Shepard / eq. 3 fallback.
-#: In the bulk the determinant is about 1 * 1/2 * 1/2 = 0.25 (DESIGN section 3).
+#: In the bulk the determinant is about 1 * 1/2 * 1/2 = 0.25.
 DET_MLS_MIN = 1e-3
 
 
@@ -87,8 +88,7 @@ def renorm_gradient(P: Pairs, f_tgt, f_src, V_src, h: float, n: int):
 
 
 def mls_fit(P: Pairs, f_src, V_src, h: float, n: int, self_f=None, self_V=None):
-    """Linear MLS fit at each target (the paper's <.>^MLS of section 4, ref. [14]; DESIGN.md
-    section 3, "Gradients" and "Solid boundary").
+    """Linear MLS fit at each target (the paper's <.>^MLS of sections 2 and 4, ref. [14]).
 
     Weighted least squares with weights w_ij = W_ij V_j and the h-scaled basis
     b_j = [1, (x_j - x_i)/h, (y_j - y_i)/h]: solve A_i c_i = sum_j w_ij b_j f_j
@@ -130,13 +130,6 @@ def mls_fit(P: Pairs, f_src, V_src, h: float, n: int, self_f=None, self_V=None):
 # Position-level wrappers: what tests, the book and the fast twins compare.
 # ---------------------------------------------------------------------------
 
-def _sources(x, V, extra):
-    """Stack fluid sources with optional boundary sources (xb, Vb, fb...)."""
-    if extra is None:
-        return x, V
-    return np.vstack([x, extra[0]]), np.concatenate([V, extra[1]])
-
-
 def sum_W(points, x, V, h: float):
     """Eq. 1 with f = 1: sum_j W(points - x_j) V_j, the kernel's discrete unity."""
     P = pairs(points, h, y=x)
@@ -167,8 +160,7 @@ def density_gradient(x, rho, V, h: float, kind: str = "mls", boundary=None):
     ``boundary``: None or (xb, Vb, rhob). Returns (grad (N,2), fallback mask).
     """
     x = np.asarray(x, float)
-    xs, Vs = _sources(x, np.asarray(V, float), boundary)
-    rs = np.asarray(rho, float) if boundary is None else np.concatenate([rho, boundary[2]])
+    xs, Vs, rs = sources((x, V, rho), boundary)
     if kind == "mls":
         P = pairs(x, h, y=xs)  # two-set mode: keeps the self pair (r = 0)
         _, g, bad = mls_fit(P, rs, Vs, h, len(x))
@@ -184,7 +176,7 @@ def density_gradient(x, rho, V, h: float, kind: str = "mls", boundary=None):
 def matrix_M(x, V, h: float, boundary=None):
     """Eq. 6 (un-inverted) at fluid particles x from fluid (and boundary (xb, Vb)) sources."""
     x = np.asarray(x, float)
-    xs, Vs = _sources(x, np.asarray(V, float), boundary)
+    xs, Vs = sources((x, V), boundary)
     return renorm_matrix(pairs(x, h, y=xs), Vs, h, len(x))
 
 

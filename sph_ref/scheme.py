@@ -11,34 +11,17 @@
     pi_ij  = (u_j - u_i).r_ji / |r_ij|^2
     F_ij   = (h^2 / |r_ij|^2) exp(-8 |r_ij|^2 / h^2)
 
-with gradW = grad_i W_ij, which points from i towards j (DESIGN.md section 3).
+with gradW = grad_i W_ij, which points from i towards j.
 
-**The sign of the anti-clumping term.** The paper prints ``+ chi h ...``. Since
-F_ij > 0 and gradW points from i to j, a plus sign pushes i *towards* j: it
-attracts, like a negative pressure, and makes clumping worse. The term must
-repel, so it enters with a minus sign, exactly like the pressure term with a
-positive pressure. ``tests/test_scheme.py`` proves it on two particles.
+Three choices (docs/physics.md, guard):
 
-**The guard.** Every 1/|r_ij|^2 is evaluated as 1/(|r_ij|^2 + GUARD h^2) with
-GUARD = 0.01 (eta^2 = 0.01 h^2, the usual choice of Monaghan's viscosity), so
-coincident particles give finite terms. In F_ij the guard also bounds the
-repulsion at r = 0 to 100 (instead of infinity).
-
-**Walls that do not pull (an option, off by default).** With ``wall_suction = False`` a
-pair of a fluid particle i and a boundary particle b uses max(p_i + p_b, 0) in the pressure
-term. Mirroring copies the fluid pressure onto the wall, and a weakly-compressible fluid
-reaches negative pressures near free surfaces and under overhangs (the 45-degree undercut
-of the paper's obstacle: p_b = p~ + 2 d rho~ g.n < 0 there, since g.n < 0 under a
-ceiling); a negative p_i + p_b pulls particles onto the first boundary layer, where they
-stick. Measured on dam-break-obstacle (fast backend, default everything else): with the
-paper's plain formula (the default, ``wall_suction = True``) the runs at H/dx = 8, 10, 12
-stopped at t sqrt(g/H) = 6.9, 7.7, 7.4 with a particle 0.51 dx behind the undercut face;
-with the clip H/dx = 12 ran to 8, but at H/dx = 20 the clip lets particles at the knife
-edge expand to 0.48 rho0 by t sqrt(g/H) = 2.06 (the continuity equation still sees the
-separating wall while the momentum equation no longer does), and it disturbs still water at
-c0 = 200 sqrt(gH), so it is not the default. At the paper's H/dx = 33.5 the plain formula
-stops at t sqrt(g/H) = 3.69 (an isolated splash droplet at negative pressure sucked through
-the left wall) and the clip reaches 7.31 (a particle again 0.51 dx behind the undercut).
+* the anti-clumping term enters with a minus sign: the paper's ``+ chi h ...`` with
+  F_ij > 0 would attract, so it must repel like a positive pressure
+  (tests/test_scheme.py shows it on two particles);
+* every 1/|r_ij|^2 is guarded, 1/(|r_ij|^2 + GUARD h^2) with GUARD = 0.01, so
+  coincident particles give finite terms (F_ij at r = 0 is bounded by 100);
+* ``wall_suction = False`` (an option, off by default) clips a fluid-boundary pair at
+  max(p_i + p_b, 0): walls push but never pull (book chapter 08 shows why it stays off).
 
 A term whose coefficient is zero is not computed at all.
 """
@@ -65,10 +48,12 @@ class Physics:
     L: characteristic length of the anti-clumping term (m); g: body force (m/s^2);
     grad_kind: "mls" (paper) or "renorm" density gradient inside psi;
     delta_boundary: whether boundary particles enter the delta term;
-    wall_suction: whether a fluid-boundary pair may pull (True: the paper; see
-    "Walls that do not pull");
+    wall_suction: whether a fluid-boundary pair may pull (True: the paper);
     mirror_ambient: a boundary particle whose node lies beyond the free surface takes
-    the ambient pressure (sph_ref.boundary.mirror; False: DESIGN's Shepard value).
+    the ambient pressure (False: the Shepard value; sph_ref.boundary.mirror);
+    mirror_condition: the conditioning test of the mirroring MLS fit, "design" (the
+    h-scaled det of the moment matrix) or "normalised" (the same on A / A_00);
+    sph_ref.boundary.mirror.
     """
 
     h: float
@@ -84,6 +69,7 @@ class Physics:
     delta_boundary: bool = True
     wall_suction: bool = True
     mirror_ambient: bool = False
+    mirror_condition: str = "design"
 
 
 def eos(rho, c0: float, rho0: float):
@@ -119,14 +105,11 @@ def F_clump(r, h: float):
 def splash_reset(rho, lam, rho0: float, lam_splash: float = 0.2):
     """Splash particles carry no tension (a driver stage, not in the paper; sph2d.run).
 
-    A particle whose eq. 6 matrix over FLUID neighbours has min eigenvalue lam <= 0.2
-    (DESIGN.md section 3's class "splashes, isolated particles" of eq. 6, here without the
-    boundary particles, so that a droplet or a one-particle film on a wall counts too) and
-    whose density is below rho0 gets rho = rho0, i.e. p = 0 (eq. 4), the ambient pressure
-    a detached droplet must have. Without it a droplet torn off in tension keeps its
-    negative pressure for ever (no neighbours, no delta-diffusion), and at a wall the
-    mirrored p_b ~ p_i < 0 pulls it in. Bulk particles next to a wall (lam ~ 0.5 over
-    fluid alone, a half-space) and compressed splash particles are never touched.
+    A particle whose eq. 6 matrix over FLUID neighbours has lam <= 0.2 (the class
+    "splashes, isolated particles", docs/physics.md, lambda classes; boundary particles
+    left out so that a droplet or a one-particle film on a wall counts) and whose density
+    is below rho0 gets rho = rho0, p = 0 (eq. 4): a detached droplet has no neighbours to
+    relax its tension, and at a wall the mirrored p_b ~ p_i < 0 would pull it in.
     Returns (new rho, number reset).
     """
     rho = np.asarray(rho, float)

@@ -1,9 +1,10 @@
-"""Particle containers shared by both backends.
+"""Particle containers shared by both backends, and the source stacking.
 
 ``Fluid`` holds the evolved fields of the fluid particles. ``Boundary`` holds
-the fixed boundary particles of DESIGN.md section 3 (built by
+the fixed boundary particles of the paper's section 4 (built by
 :mod:`sph_ref.boundary`) and the fields they receive at every stage by
-mirroring (``u, rho, p, grad_rho``).
+mirroring (``u, rho, p, grad_rho``). Every SPH sum runs over the sources
+[fluid; boundary] stacked by :func:`sources`.
 """
 from __future__ import annotations
 
@@ -23,7 +24,7 @@ class Fluid:
 
     @property
     def V(self) -> np.ndarray:
-        """Volumes V_i = m_i / rho_i (DESIGN.md section 3 notation)."""
+        """Volumes V_i = m_i / rho_i (the V_j of every sum of eq. 1-7)."""
         return self.m / self.rho
 
     @property
@@ -44,7 +45,7 @@ def _empty1():
 
 @dataclass
 class Boundary:
-    """Fixed boundary particles (four layers outside the fluid, DESIGN.md section 3).
+    """Fixed boundary particles (four layers outside the fluid, paper section 4).
 
     Geometry (fixed): x (M,2), V (M,) the particle's cell area (ds^2 on a straight
     wall; corner fills and curved walls differ, sph_ref.boundary), normal (M,2) out of
@@ -81,3 +82,19 @@ class Particles:
 
     fluid: Fluid
     boundary: Boundary
+
+
+def sources(fluid, boundary=None):
+    """The source arrays [fluid; boundary] of every SPH sum: each fluid array (N, ...) with
+    its boundary twin (M, ...) stacked below it, so that source j >= N is boundary
+    particle j - N.
+
+    ``fluid``: a tuple of arrays; ``boundary``: None or a tuple of as many arrays (extra
+    ones are ignored). Returns a tuple of float64 arrays; the fluid arrays themselves when
+    there is no boundary particle.
+    """
+    fluid = tuple(np.asarray(a, dtype=float) for a in fluid)
+    if boundary is None or len(boundary[0]) == 0:
+        return fluid
+    return tuple(np.concatenate([a, np.asarray(b, dtype=float).reshape((-1,) + a.shape[1:])])
+                 for a, b in zip(fluid, boundary))

@@ -1,4 +1,6 @@
-"""Boundary particles, coverage, mirroring and probes (issue 5 items 2-5)."""
+"""Boundary particles, coverage, mirroring and probes (paper section 4)."""
+import dataclasses
+
 import numpy as np
 import pytest
 from hypothesis import assume, example, given, settings, strategies as st
@@ -10,13 +12,13 @@ from sph_ref.operators import sum_W
 from sph_ref.scheme import Physics
 from sph_ref.state import Boundary
 
-from test_geometry import dam_fluid
+from test_geometry import dam_fluid, scene_body
 
 H = 1.0
 HDX = 33.5                       # the paper's coarsest resolution: lengths are not multiples of ds
 DS = H / HDX
 HS = 1.33 * DS
-DAM = geo.profile_from_spec(geo.dam_break_obstacle_spec(), H)
+DAM = geo.profile_from_spec(scene_body("dam-break-obstacle"), H)
 
 
 @pytest.fixture(scope="module")
@@ -26,7 +28,7 @@ def dam():
 
 def tank(Hdx):
     dx = H / Hdx
-    prof = geo.profile_from_spec(geo.hydrostatic_spec(), H)
+    prof = geo.profile_from_spec(scene_body("hydrostatic"), H)
     i, j = np.meshgrid(np.arange(2 * Hdx), np.arange(Hdx), indexing="ij")
     x = np.column_stack([(i.ravel() + 0.5) * dx, (j.ravel() + 0.5) * dx])
     return prof, bd.build([prof], dx), x, dx
@@ -104,7 +106,7 @@ def test_no_bodies_no_boundary():
 
 
 # ---------------------------------------------------------------------------
-# coverage (issue 5 item 3)
+# coverage: the kernel sum of fluid + boundary particles near the walls
 # ---------------------------------------------------------------------------
 
 #: feature windows of the dam-break geometry (centres in H) by wall type
@@ -191,7 +193,7 @@ def test_acute_toe_is_two_walls(dam):
 
 
 def test_toe_bound_of_the_midpoint_layering(dam):
-    """Why issue 5 item 3's 95 %-within-0.02 cannot hold at the toe with the paper's layers
+    """Why the 95 %-within-0.02 coverage target cannot hold at the toe with the paper's layers
     (item 2: layers at (k + 1/2) ds), whatever fills the corner.
 
     Independent of the construction: the boundary sum of an infinite straight wall at
@@ -243,7 +245,7 @@ def test_straight_wall_error_is_the_midpoint_rule():
 
 
 def test_unity_on_the_tank_lattice():
-    """DESIGN section 3: sum_j W_ij V_j over fluid and boundary within 1% of 1 along the
+    """Coverage: sum_j W_ij V_j over fluid and boundary within 1% of 1 along the
     walls and in the corners of the hydrostatic tank (cell-centred fluid lattice),
     away from the free surface."""
     _, b, x, dx = tank(30)
@@ -255,7 +257,7 @@ def test_unity_on_the_tank_lattice():
 
 
 def test_unity_at_the_obstacle_corners():
-    """DESIGN section 3's "within about 1 % of 1 everywhere along the wall, corners
+    """The coverage target "within about 1 % of 1 everywhere along the wall, corners
     included" at the obstacle of the paper's case, on a fluid lattice that conforms to its
     walls: at H/dx = 67 the top (y = H), the rear face (x = 7H) and the floor are lattice
     lines, so the cell-centred lattice fills the fluid exactly and sum_j W_ij V_j over fluid
@@ -308,7 +310,7 @@ def _corner_profile(phi_deg, rot, ds):
 @example(90.0, 17.0, 0.3, 0.7)    # a rotated tank corner
 def test_coverage_any_corner(phi, rot, u, v):
     """Any corner angle, any orientation: coverage within 0.05 near the vertex (the
-    all-points bound of DESIGN's coverage target; the 95 % bound, 0.02, is tested per wall
+    all-points bound of the coverage target; the 95 % bound, 0.02, is tested per wall
     type above, and the acute toe's largest error is 0.0236, test_toe_bound_...)."""
     ds, h = 0.1, 0.133
     prof, fluid = _corner_profile(phi, rot, ds)
@@ -378,7 +380,7 @@ def test_mirror_linear_fields_exact(c, jitter, free, seed):
 
 
 def test_mirror_normalised_condition():
-    """MIRROR_CONDITION = "normalised": fewer Shepard fallbacks (nodes above the free
+    """Physics.mirror_condition = "normalised": fewer Shepard fallbacks (nodes above the free
     surface keep their linear fit), still exact for linear fields wherever it fits;
     a line of particles (degenerate cloud) still falls back."""
     prof, b, x, dx = tank(10)
@@ -388,14 +390,11 @@ def test_mirror_normalised_condition():
     phys = Physics(h=1.33 * dx, c0=20.0, g=(0.0, -9.81))
     i_d, i_n = {}, {}
     md = bd.mirror(b, x, u, rho, m, phys, info=i_d)
-    bd.MIRROR_CONDITION = "normalised"
-    try:
-        mn = bd.mirror(b, x, u, rho, m, phys, info=i_n)
-        line = x[np.abs(x[:, 1] - 0.45) < 1e-9]           # one row of particles
-        il = {}
-        ml = bd.mirror(b, line, u[:len(line)], rho[:len(line)], m[:len(line)], phys, info=il)
-    finally:
-        bd.MIRROR_CONDITION = "design"
+    pn = dataclasses.replace(phys, mirror_condition="normalised")
+    mn = bd.mirror(b, x, u, rho, m, pn, info=i_n)
+    line = x[np.abs(x[:, 1] - 0.45) < 1e-9]           # one row of particles
+    il = {}
+    ml = bd.mirror(b, line, u[:len(line)], rho[:len(line)], m[:len(line)], pn, info=il)
     assert i_n["dry"] == i_d["dry"] and i_n["mls_fallback"] < i_d["mls_fallback"]
     A = _moments(b, x, m / rho, phys.h)
     fit = np.linalg.det(A) > 1e-3 * A[:, 0, 0] ** 3
@@ -406,10 +405,22 @@ def test_mirror_normalised_condition():
     assert il["mls_fallback"] + il["dry"] == b.n        # collinear sources: no linear fit
 
 
+def test_mirror_condition_is_checked():
+    """A mirror_condition other than "design" or "normalised" is refused by both backends
+    with a message naming the setting and the allowed values."""
+    import sph_fast.boundary as fbd
+    prof, b, x, dx = tank(10)
+    rho = np.full(len(x), 1000.0)
+    phys = Physics(h=1.33 * dx, c0=20.0, g=(0.0, -9.81), mirror_condition="exact")
+    for B in (bd, fbd):
+        with pytest.raises(ValueError, match="mirror_condition must be 'design' or 'normalised'"):
+            B.mirror(b, x, np.zeros_like(x), rho, rho * dx * dx, phys)
+
+
 def test_mirror_ambient_beyond_the_free_surface():
     """phys.mirror_ambient: still water of depth H; on the side walls, the boundary
     particles whose node lies in the air (fluid kernel sum < 1/2, a Shepard fit) read
-    p_b = 0 exactly (vertical wall: no hydrostatic term), where DESIGN's Shepard value
+    p_b = 0 exactly (vertical wall: no hydrostatic term), where the plain Shepard value
     is the positive average of the water below. Everything else is unchanged."""
     import dataclasses
     prof, b, x, dx = tank(10)
@@ -448,7 +459,7 @@ def _dry(b, x, h):
 def test_mirror_dry_and_shepard():
     """No fluid near a node: p = 0, rho = rho0, u = u_wall. One lone fluid particle:
     Shepard, i.e. its own values (plus the hydrostatic term), never NaN."""
-    prof = geo.profile_from_spec(geo.hydrostatic_spec(), H)
+    prof = geo.profile_from_spec(scene_body("hydrostatic"), H)
     dx = 0.1
     b = bd.build([prof], dx)
     b = Boundary(**{**b.__dict__, "u_wall": np.tile([0.3, 0.0], (b.n, 1))})

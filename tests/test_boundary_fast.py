@@ -1,4 +1,4 @@
-"""sph_fast.boundary.mirror / probe against sph_ref (issue 5 item 7): 1e-10 relative."""
+"""sph_fast.boundary.mirror / probe against sph_ref (paper section 4): 1e-10 relative."""
 import dataclasses
 
 import numpy as np
@@ -10,13 +10,15 @@ from sph_ref import geometry as geo
 from sph_ref.scheme import Physics
 from sph_ref.state import Boundary
 
+from test_geometry import scene_body
+
 H = 1.0
 _TANKS = {}
 
 
 def tank(Hdx):
     if Hdx not in _TANKS:
-        prof = geo.profile_from_spec(geo.hydrostatic_spec(), H)
+        prof = geo.profile_from_spec(scene_body("hydrostatic"), H)
         _TANKS[Hdx] = rb.build([prof], H / Hdx)
     return _TANKS[Hdx]
 
@@ -58,14 +60,10 @@ def test_mirror_and_probe_match_ref(Hdx, jitter, depth, free, uw, seed):
     m = rho * dx * dx * rng.uniform(0.8, 1.2, len(x))
     # both conditioning tests of the MLS fit, and the ambient rule beyond the free surface
     for cond, ambient in (("design", False), ("normalised", False), ("design", True)):
-        rb.MIRROR_CONDITION = cond
-        ph = dataclasses.replace(phys, mirror_ambient=ambient)
-        try:
-            ir, iF = {}, {}
-            ref = rb.mirror(b, x, u, rho, m, ph, info=ir)
-            fst = fb.mirror(b, x, u, rho, m, ph, info=iF)
-        finally:
-            rb.MIRROR_CONDITION = "design"
+        ph = dataclasses.replace(phys, mirror_ambient=ambient, mirror_condition=cond)
+        ir, iF = {}, {}
+        ref = rb.mirror(b, x, u, rho, m, ph, info=ir)
+        fst = fb.mirror(b, x, u, rho, m, ph, info=iF)
         assert ir == iF
         # "normalised" also fits weakly determined clouds (a few sources at the edge of
         # the support, weights ~1e-4): the solve amplifies the different summation
@@ -81,9 +79,9 @@ def test_mirror_and_probe_match_ref(Hdx, jitter, depth, free, uw, seed):
 
 
 def test_dam_break_geometry_and_empty():
-    """The DESIGN section 5 geometry (all corner types), a column of water at rest."""
+    """The dam-break-obstacle geometry (all corner types), a column of water at rest."""
     dx = 1 / 20
-    prof = geo.profile_from_spec(geo.dam_break_obstacle_spec(), H)
+    prof = geo.profile_from_spec(scene_body("dam-break-obstacle"), H)
     b = rb.build([prof], dx)
     i, j = np.meshgrid(np.arange(60), np.arange(48), indexing="ij")
     x = np.column_stack([(i.ravel() + 0.5) * dx, (j.ravel() + 0.5) * dx])

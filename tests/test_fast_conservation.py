@@ -1,4 +1,4 @@
-"""Conservation on the fast backend (issue 3 item 3, the properties of issue 2).
+"""Conservation on the fast backend (the properties tests/test_scheme.py checks on sph_ref).
 
 Without walls and body force, eq. 5 is a sum of pairwise terms
 V_i V_j X_ij grad_i W_ij with X_ij symmetric (p_i + p_j, pi_ij, F_ij) and

@@ -1,4 +1,4 @@
-"""sph_fast against sph_ref (issue 3 item 3): every twin agrees to 1e-10 relative.
+"""sph_fast against sph_ref: every twin agrees to 1e-10 relative.
 
 "Relative" is relative to the natural scale of each sum: a sum of terms t_j
 computed in another order (and here with exp evaluated by a polynomial good to
@@ -29,7 +29,7 @@ RHO0 = 1000.0
 
 
 def cloud(seed, nx, ny, jitter, kind, h_dx, n_iso, n_dup):
-    """A configuration of issue 3: jittered lattice or clumps, isolated and coincident points.
+    """A test configuration: jittered lattice or clumps, isolated and coincident points.
 
     Returns (x, dx, h): spacing dx = 0.01 (so that coordinates are not O(1) only).
     """
@@ -399,6 +399,6 @@ def test_bench_writes_table_and_json(tmp_path):
         # a step is four rhs: compare CPU times (wall times suffer from the shared machine)
         assert 20 < r["neighbours"] < 50 and r["rhs_s"] > 0 and r["step_cpu_s"] > r["rhs_cpu_s"]
     assert "| N | neighbours |" in (tmp_path / "bench.md").read_text()
-    fs = res["free_surface"]  # detection against one rhs on the same particles (issue 4)
+    fs = res["free_surface"]  # detection against one rhs on the same particles
     assert fs["detect_s"] > 0 and fs["rhs_s"] > 0 and "Free-surface detection" in (tmp_path / "bench.md").read_text()
     assert bench.main(["--sizes", "abc", "--out", str(tmp_path)]) == 2

@@ -1,4 +1,4 @@
-"""Free-surface detection, sph_ref (issue 4 item 2; DESIGN.md section 3, eq. 6-7).
+"""Free-surface detection, sph_ref (paper section 3, eq. 6-7).
 
 Shapes with a known surface (slab, disc, square with corners, drop with a hole) are
 cut out of a square lattice (spacing dx = 1, h = 1.33 dx), optionally jittered, and
@@ -107,7 +107,7 @@ def make_shape(kind, R, hole=3.0, off=(0.0, 0.0), jitter=0.0, seed=0):
 
 def tank(width=16, depth=8, wall_height=12, jitter=0.0, seed=0):
     """Fluid at rest in a tank: fluid lattice [0, width] x [0, depth], four layers of
-    boundary particles (spacing dx, volume dx^2, DESIGN section 3) under the floor and
+    boundary particles (spacing dx, volume dx^2, paper section 4) under the floor and
     outside both walls, the walls higher than the water."""
     i, j = np.meshgrid(np.arange(width), np.arange(depth), indexing="ij")
     x = np.column_stack([i.ravel() + 0.5, j.ravel() + 0.5]).astype(float) * DX
@@ -165,12 +165,12 @@ def lattice_lambda_direct(row):
 
 
 def test_lattice_lambda_rows():
-    """Surface row, one and two rows down: lambda ~ 0.50, 0.77, 0.97 (DESIGN section 3)."""
+    """Surface row, one and two rows down: lambda ~ 0.50, 0.77, 0.97 (docs/physics.md, lambda classes)."""
     x, V, *_ = make_shape("slab", 8.0, off=(0.5, 0.5))
     res = fs.detect(x, V, H)
     top = x[:, 1].max()
     mid = np.abs(x[:, 0]) < 10 * DX   # far (> 3h) from the slab's ends
-    quoted = [0.4995, 0.772, 0.972]   # DESIGN / brief, measured on this lattice
+    quoted = [0.4995, 0.772, 0.972]   # the quoted values, measured on this lattice
     for row in range(3):
         sel = mid & np.isclose(x[:, 1], top - row * DX)
         lam = res.lam[sel]
@@ -202,7 +202,7 @@ def test_lambda_is_min_eigenvalue_of_M(args):
 # ---------------------------------------------------------------------------
 
 def test_scan_region_points():
-    """The umbrella of DESIGN section 3 (paper Fig. 1) for n = e_y at r_i = 0, T = (0, h):
+    """The umbrella of the paper's section 3 (Fig. 1) for n = e_y at r_i = 0, T = (0, h):
     the 45 deg cone up to sqrt(2) h (B) and the cap |r - T| < h beyond (A)."""
     n = np.array([0.0, 1.0])
     inside = [(0.0, 0.3), (0.5, 0.8), (-0.5, 0.8), (0.0, 1.5), (0.3, 1.9), (0.0, 1.99), (0.9, 1.3)]
@@ -333,7 +333,7 @@ def test_random_clouds_are_finite(n, size, seed):
     assert np.isfinite(res.lam).all() and (res.lam >= 0).all()
     nn = np.hypot(*res.normal.T)
     assert np.all((np.abs(nn - 1) < 1e-12) | (nn == 0))
-    assert fs.LAM_SURFACE == 0.2 and fs.LAM_INTERIOR == 0.75       # DESIGN.md section 3
+    assert fs.LAM_SURFACE == 0.2 and fs.LAM_INTERIOR == 0.75       # docs/physics.md, lambda classes
     assert res.is_surface[res.lam <= 0.2].all()
     assert not res.is_surface[res.lam > 0.75].any()
 

@@ -1,4 +1,4 @@
-"""sph_fast.free_surface equals sph_ref.free_surface (issue 4 item 2, "fast equals ref").
+"""sph_fast.free_surface equals sph_ref.free_surface ("fast equals ref").
 
 lambda and normals agree to 1e-10: the two backends sum the same terms in a different
 order (cell order vs index order) and the fast one uses a polynomial exp (1e-12
@@ -18,6 +18,7 @@ import pytest
 from hypothesis import example, given, strategies as st
 
 import sph_fast.free_surface as ffs
+import sph_fast.kernel as fk
 from sph_ref import free_surface as fs
 from sph_ref.operators import matrix_M
 from test_free_surface import DX, H, build, rotation, shape_args, tank
@@ -83,7 +84,7 @@ def test_exp_m32_accuracy():
     def many(u):
         out = np.empty_like(u)
         for k in range(u.size):
-            out[k] = ffs.exp_m32(u[k])
+            out[k] = fk.exp_m32(u[k])
         return out
 
     u = np.concatenate([np.linspace(0.0, 9.0 / 32.0, 200001), [1e-300, 4.5 / 32.0]])

@@ -1,17 +1,25 @@
-"""Body profiles (issue 5 item 1): pieces, smooth joins and corners, sampling,
+"""Body profiles (paper section 4): pieces, smooth joins and corners, sampling,
 nearest points, the solid side."""
 import numpy as np
 import pytest
 from hypothesis import example, given, settings, strategies as st
 
+from sph2d.scene import load as load_scene
 from sph_ref import geometry as geo
 
+
+def scene_body(name):
+    """The one [[bodies]] table of a built-in scene (lengths in units of H)."""
+    (body,) = load_scene(name).bodies
+    return body
+
+
 H = 1.0
-DAM = geo.profile_from_spec(geo.dam_break_obstacle_spec(), H)
+DAM = geo.profile_from_spec(scene_body("dam-break-obstacle"), H)
 
 
 def dam_fluid(p):
-    """Independent indicator of the DESIGN section 5 fluid region (lengths in H)."""
+    """Independent indicator of the dam-break-obstacle fluid region (lengths in H)."""
     x, y = p[:, 0] / H, p[:, 1] / H
     f = (x > 0) & (x < 10) & (y > 0) & (y < 8)
     f &= ~((y < 1) & (x < 7) & (x + y > 6))                      # obstacle
@@ -40,7 +48,7 @@ def test_piece_lengths_and_ends():
 
 
 def test_dam_break_arcs_and_corners():
-    """DESIGN section 5 chain: 9 pieces, smooth at (9,0) and (10,1), 7 corners."""
+    """The dam-break-obstacle chain: 9 pieces, smooth at (9,0) and (10,1), 7 corners."""
     assert len(DAM.pieces) == 9
     lengths = sorted(a.length for a in DAM.arcs)
     # arcs: left wall 8, floor 6, face sqrt(2), roof 2, back face 1,
@@ -115,7 +123,7 @@ def test_inside_solid_matches_independent_indicator(px, py):
 
 
 def test_open_tank_and_spec_errors():
-    tank = geo.profile_from_spec(geo.hydrostatic_spec(), 2.0)   # lengths scale with H
+    tank = geo.profile_from_spec(scene_body("hydrostatic"), 2.0)   # lengths scale with H
     assert tank.length == pytest.approx(2.0 * 5.0)
     assert len(tank.corners) == 2 and all(c.concave for c in tank.corners)
     pts = np.array([[1.0, 1.0], [-0.1, 1.0], [1.0, -0.1], [4.1, 1.0], [2.0, 3.5]])

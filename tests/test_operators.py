@@ -39,7 +39,7 @@ def test_renormalised_and_mls_gradients_exact_for_linear_fields(jitter, seed, a,
 
 
 def test_matrix_on_lattice_and_surface_eigenvalues():
-    # M ~ I in the bulk; half-space rows: lambda ~ 0.50, 0.77, 0.97 (DESIGN section 3), the
+    # M ~ I in the bulk; half-space rows: lambda ~ 0.50, 0.77, 0.97 (docs/physics.md, lambda classes), the
     # values follow from integrals of the Gaussian over a half plane, not from this code
     x = lattice(30, 15, 1.0)
     V = np.ones(len(x))
@@ -79,3 +79,20 @@ def test_operators_with_no_pairs_at_all():
     val, grad, bad = operators.mls_fit(P, np.array([3.0]), np.ones(1), 1.0, 1,
                                        self_f=np.array([3.0]), self_V=np.ones(1))
     assert bad.all() and val[0] == 3.0 and not grad.any()
+
+
+def test_sources_stacks_fluid_over_boundary():
+    """state.sources: fluid rows first, boundary rows after, field by field; the fluid arrays
+    themselves without a boundary (no copy), extra boundary fields ignored."""
+    from sph_ref.state import sources
+    x, V = np.arange(6.0).reshape(3, 2), np.array([1.0, 2.0, 3.0])
+    xb, Vb, rb = np.array([[9.0, 8.0]]), np.array([7.0]), np.array([5.0])
+    xs, Vs = sources((x, V), (xb, Vb, rb))
+    assert xs.shape == (4, 2) and np.array_equal(xs[:3], x) and np.array_equal(xs[3], xb[0])
+    assert np.array_equal(Vs, [1.0, 2.0, 3.0, 7.0])
+    a, b = sources((x, V), None)
+    assert a is x and b is V
+    a, b = sources((x, V), (np.zeros((0, 2)), np.zeros(0)))
+    assert a is x and b is V
+    # a flat boundary coordinate list is reshaped like the fluid's
+    assert sources((x,), (np.array([1.0, 2.0]),))[0].shape == (4, 2)
