@@ -83,6 +83,8 @@ SCHEMA: dict[str, dict[str, tuple]] = {
         "wall_suction": (bool, None, None, True, "true (the paper) or false (walls never pull)"),
         "mirror_ambient": (bool, None, None, False,
                            "true (wall nodes beyond the free surface read p = 0) or false (Shepard)"),
+        "mirror_condition": (str, None, None, "design",
+                             "'design' (h-scaled det of the mirroring MLS matrix) or 'normalised' (det of A / A_00)"),
         "splash_reset": (bool, None, None, True,
                          "true (splash particles at p < 0 reset to rho0 each step) or false (the paper)"),
         "wall_contact": (bool, None, None, True,
@@ -195,6 +197,7 @@ class Scene:
             delta_boundary=bool(ph["delta_boundary"]),
             wall_suction=bool(ph["wall_suction"]),
             mirror_ambient=bool(ph["mirror_ambient"]),
+            mirror_condition=ph["mirror_condition"],
         )
 
     def domain(self) -> np.ndarray:
@@ -376,6 +379,9 @@ def validate(data: dict, path) -> dict:
     ph, tm = data["physics"], data["time"]
     if ph["grad_kind"] not in ("mls", "renorm"):
         raise SceneError(f"{path}: [physics] grad_kind = {ph['grad_kind']!r}: allowed 'mls' or 'renorm'")
+    if ph["mirror_condition"] not in ("design", "normalised"):
+        raise SceneError(f"{path}: [physics] mirror_condition = {ph['mirror_condition']!r}: "
+                         "allowed 'design' or 'normalised'")
     for k in ("x", "y"):
         v = data["domain"][k]
         if not (len(v) == 2 and all(isinstance(a, _NUM) for a in v) and v[0] < v[1]):
