@@ -97,3 +97,62 @@ def signal_difference(a, b, lo: float, hi: float, dt: float = 0.01, window: floa
         box = np.ones(2 * half + 1) / (2 * half + 1)
         pa, pb = np.convolve(pa, box, "valid"), np.convolve(pb, box, "valid")
     return float(np.abs(pa - pb).mean())
+
+
+# ---------------------------------------------------------------------------
+# run folders: what the book chapters read back (added for book chapters 06 and 08)
+# ---------------------------------------------------------------------------
+
+def finished_run(name: str, dirs) -> Path | None:
+    """The first folder ``d / name`` (d in ``dirs``) whose run.json says the run finished
+    ("ok") or stopped ("unstable"), or None."""
+    import json
+    for d in dirs:
+        rj = Path(d) / name / "run.json"
+        if rj.exists() and json.loads(rj.read_text()).get("status") in ("ok", "unstable"):
+            return Path(d) / name
+    return None
+
+
+def run_folder(name: str, scene, dirs=(), work=None, threads=None) -> Path:
+    """A run folder NAME: the finished run in one of ``dirs`` (:func:`finished_run`), else
+    ``scene`` (an sph2d.scene.Scene) run now into ``work / name`` on the fast backend. A run
+    that became unstable is kept as far as it got (the driver keeps its snapshots)."""
+    d = finished_run(name, list(dirs) + ([work] if work is not None else []))
+    if d is None:
+        from . import run
+        d = Path(work) / name
+        try:
+            run.simulate(scene, backend="fast", out=d, threads=threads)
+        except run.Unstable:
+            pass
+    return d
+
+
+def load_run(d):
+    """(scene, run.json dict, probes dict, snapshot files) of a run folder: the scene from
+    its scene.toml, the probes.csv columns by header name ({} without probes)."""
+    import json
+    from . import output, scene
+    d = Path(d)
+    info = json.loads((d / "run.json").read_text())
+    sc = scene.load(d / "scene.toml")
+    pr = output.read_probes_csv(d / "probes.csv") if (d / "probes.csv").exists() else {}
+    return sc, info, pr, sorted(d.glob("snap_*.npz"))
+
+
+def snapshot_at(files, t: float) -> dict:
+    """The arrays of the snapshot among ``files`` whose time is closest to t (s)."""
+    ts = np.array([float(np.load(f)["t"]) for f in files])
+    with np.load(files[int(np.argmin(np.abs(ts - t)))]) as z:
+        return dict(z)
+
+
+def snapshot_max_speed(files) -> tuple[np.ndarray, np.ndarray]:
+    """(t, max |u|) over the particles of each snapshot file, in s and m/s."""
+    t, u = [], []
+    for f in files:
+        with np.load(f) as z:
+            t.append(float(z["t"]))
+            u.append(float(np.sqrt((z["u"] ** 2).sum(axis=1)).max()) if len(z["u"]) else 0.0)
+    return np.array(t), np.array(u)
