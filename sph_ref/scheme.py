@@ -34,6 +34,7 @@ import numpy as np
 from . import operators
 from .kernel import W, grad_W
 from .neighbors import Pairs, pairs
+from .state import sources
 
 #: 1/|r|^2 -> 1/(|r|^2 + GUARD h^2) for coincident particles
 GUARD = 0.01
@@ -176,11 +177,8 @@ def rhs(x, u, rho, m, phys: Physics, boundary=None):
     p = eos(rho, phys.c0, phys.rho0)
     info = {"grad_fallback": 0}
     if boundary is not None and boundary.n:
-        xs = np.vstack([x, boundary.x])
-        us = np.vstack([u, boundary.u])
-        rs = np.concatenate([rho, boundary.rho])
-        ps = np.concatenate([p, boundary.p])
-        Vs = np.concatenate([V, boundary.V])
+        xs, us, rs, ps, Vs = sources((x, u, rho, p, V), (boundary.x, boundary.u, boundary.rho,
+                                                          boundary.p, boundary.V))
     else:
         boundary = None
         xs, us, rs, ps, Vs = x, u, rho, p, V
