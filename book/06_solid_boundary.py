@@ -32,24 +32,25 @@
 # mirroring, probes), `sph_fast/boundary.py` (numba twins).
 
 # %%
+import copy
+import tempfile
 import time
 
 import numpy as np
 import matplotlib.pyplot as plt
 
-from _common import FAST, pick, savefig, table
-from sph_ref import boundary as bd, geometry as geo, integrate, kernel, scheme
+from _common import FAST, ROOT, pick, savefig, table
+from sph2d import analysis, run as sph_run, scene as S
+from sph_ref import boundary as bd, geometry as geo, scheme
 from sph_ref.operators import sum_W
-from sph_ref.state import Fluid
-import sph_fast.boundary as fbd
-import sph_fast.scheme as fscheme
+from sph_ref.state import sources
 
 T0 = time.time()
 H = 1.0
 HDX = pick(20, 33.5)          # the paper's coarsest resolution in full mode
 ds = H / HDX
 h = 1.33 * ds
-dam = geo.profile_from_spec(geo.dam_break_obstacle_spec(), H)
+dam = S.load("dam-break-obstacle").profiles()[0]     # the scene's body, H = 1 m
 bnd, info = bd.build([dam], ds, return_info=True)
 print(f"H/dx = {HDX}: {bnd.n} boundary particles, {len(dam.arcs)} smooth arcs, "
       f"{len(dam.corners)} corners")
@@ -260,7 +261,7 @@ a = np.linspace(0.0, 4.0, 81) * ds
 q = np.column_stack([0.0123 * ds + 0 * a, a])
 e_wall = bd.coverage(q, bw, h) - bd.solid_kernel_integral(q, lambda y: y[:, 1] < 0, h)
 xf = np.column_stack([np.repeat((np.arange(-20, 20) + 0.5) * ds, 12), np.tile((np.arange(12) + 0.5) * ds, 40)])
-tot = sum_W(q, np.vstack([xf, bw.x]), np.concatenate([np.full(len(xf), ds * ds), bw.V]), h)
+tot = sum_W(q, *sources((xf, np.full(len(xf), ds * ds)), (bw.x, bw.V)), h)   # fluid + boundary
 fig, ax = plt.subplots(figsize=(6.5, 3.6))
 ax.plot(a / ds, e_wall, label=r"boundary: $\sum_b WV_b - \int_{solid}W$")
 ax.plot(a / ds, tot - 1, label=r"fluid + boundary: $\sum_j WV_j - 1$")
@@ -297,7 +298,7 @@ print(f"largest straight-wall error {e_wall.min():.4f} at {a[np.argmin(e_wall)] 
 # %%
 Hd = 10
 dx = H / Hd
-tank = geo.profile_from_spec(geo.hydrostatic_spec(), H)
+tank = S.load("hydrostatic").profiles()[0]
 bt = bd.build([tank], dx)
 i, j = np.meshgrid(np.arange(2 * Hd), np.arange(Hd), indexing="ij")
 x = np.column_stack([(i.ravel() + 0.5) * dx, (j.ravel() + 0.5) * dx])
@@ -343,60 +344,54 @@ print(f"max |p_b - exact linear continuation| / rho0 g H under water: "
 # The hydrostatic scene (DESIGN §5): depth $H$ in a tank $2H$ wide (open top), at
 # rest with $p = \rho_0 g(H-y)$ at $t=0$, $c_0 = 10\sqrt{gH}$, RK4 with CFL = 1,
 # mirroring at every stage. Probes: P1 at the middle of the floor, P2 on the left
-# wall at $y = H/2$. This runs the numba backend (`sph_fast.scheme.rhs` with
-# `sph_fast.boundary.mirror`), which agrees with sph_ref to round-off.
+# wall at $y = H/2$. The scene runs through the driver (`sph2d.run.simulate`) on the
+# numba backend (`sph_fast.scheme.rhs` with `sph_fast.boundary.mirror`), which agrees
+# with sph_ref to round-off; the scene's own `mirror_ambient` rule is off here (the
+# paper's mirroring) until the end of the chapter.
 #
 # Whether boundary particles should enter the δ-term of the continuity equation is
 # a choice the paper leaves open; both are run.
 
 # %%
-def still_water(Hd, t_star, delta_boundary=True, every=10, wall_top=1.5, ambient=False):
-    dx = H / Hd
-    spec = geo.hydrostatic_spec()
-    spec = {**spec, "start": [0.0, wall_top],
-            "path": [{"line": [0.0, 0.0]}, {"line": [2.0, 0.0]}, {"line": [2.0, wall_top]}]}
-    prof = geo.profile_from_spec(spec, H)
-    b = bd.build([prof], dx)
-    i, j = np.meshgrid(np.arange(2 * Hd), np.arange(Hd), indexing="ij")
-    x0 = np.column_stack([(i.ravel() + 0.5) * dx, (j.ravel() + 0.5) * dx])
-    ph = scheme.Physics(h=1.33 * dx, c0=c0, rho0=rho0, g=(0.0, -gz), L=H,
-                        delta_boundary=delta_boundary, mirror_ambient=ambient)
-    r0 = rho0 + rho0 * gz * (H - x0[:, 1]) / c0**2
-    f = Fluid(x0.copy(), np.zeros_like(x0), r0, r0 * dx * dx)
-    probes = np.array([[H, 0.0], [0.0, H / 2]])
+def still_water(Hd, t_star, wall_top=1.5, **physics):
+    """The `hydrostatic` scene at H/dx = Hd to t sqrt(g/H) = t_star, run by the driver
+    (`sph2d.run.simulate`, fast backend) with the paper's mirroring (the scene's
+    `mirror_ambient` off unless asked), walls up to `wall_top` H and [physics] overrides.
 
-    def deriv(fl, t):
-        mb = fbd.mirror(b, fl.x, fl.u, fl.rho, fl.m, ph)
-        dr, du, dxx, _ = fscheme.rhs(fl.x, fl.u, fl.rho, fl.m, ph, mb)
-        return dr, du, dxx
-
-    t, n, hist = 0.0, 0, []
-    t_end = t_star * np.sqrt(H / gz)
-    while t < t_end:
-        k1 = deriv(f, t)
-        dt = integrate.time_step(ph.h, c0, f.u, k1[1], 1.0)
-        f = integrate.rk4_step(f, t, dt, deriv, k1)
-        t += dt
-        n += 1
-        if n % every == 0:
-            pr = fbd.probe(probes, f.x, f.rho, f.m, ph) / (rho0 * gz * H)
-            hist.append([t * np.sqrt(gz / H), pr[0], pr[1], np.hypot(*f.u.T).max() / np.sqrt(gz * H)])
-    return f, np.array(hist), x0, ph
+    Returns (final state, initial positions, probes (t*, P1, P2) / rho0 g H,
+    max |u| / sqrt(gH) at the snapshots (t*, u), every 0.1 of t sqrt(g/H)).
+    """
+    over = {"physics.mirror_ambient": False, "time.t_end": float(t_star * np.sqrt(H / gz)),
+            "output.every": float(0.1 * np.sqrt(H / gz)), "output.figures": False,
+            "output.vtu": False, "output.animation": False}
+    over.update({f"physics.{k}": v for k, v in physics.items()})
+    sc = S.load("hydrostatic", H_dx=Hd, overrides=over)
+    if wall_top != 1.5:            # the same tank with its side walls cut at wall_top
+        data = copy.deepcopy(sc.data)
+        body = data["bodies"][0]
+        body["start"], body["path"][-1] = [0.0, wall_top], {"line": [2.0, wall_top]}
+        sc = S.Scene(S.validate(data, sc.path), sc.path, sc.H_dx)
+    with tempfile.TemporaryDirectory() as d:
+        res = sph_run.simulate(sc, backend="fast", out=d, threads=pick(1, None))
+        ts, umax = analysis.snapshot_max_speed(analysis.load_run(d)[3])
+    pref, tr = rho0 * gz * H, np.sqrt(H / gz)
+    (tp, p1), (_, p2) = res.probes["P1"], res.probes["P2"]
+    return (res.state, sc.particles().fluid.x, np.column_stack([tp / tr, p1 / pref, p2 / pref]),
+            np.column_stack([ts / tr, umax / np.sqrt(gz * H)]))
 
 
 runs = {}
 t_star = pick(2.0, 10.0)
 for Hd, dbd in pick([(10, True), (10, False)], [(15, True), (15, False), (30, True)]):
-    if True:
-        t = time.time()
-        runs[(Hd, dbd)] = still_water(Hd, t_star, dbd)
-        print(f"H/dx = {Hd}, delta-term with boundary = {dbd}: {time.time() - t:.0f} s")
+    t = time.time()
+    runs[(Hd, dbd)] = still_water(Hd, t_star, delta_boundary=dbd)
+    print(f"H/dx = {Hd}, delta-term with boundary = {dbd}: {time.time() - t:.0f} s")
 rows = []
-for (Hd, dbd), (f, hist, x0, ph) in runs.items():
-    late = hist[:, 0] > hist[-1, 0] - min(2.0, 0.5 * hist[-1, 0])
-    assert abs(hist[late, 1].mean() - 1) < 0.02 and abs(hist[late, 2].mean() - 0.5) < 0.02
-    rows.append([Hd, dbd, f"{hist[late, 1].mean():.4f}", f"{hist[late, 2].mean():.4f}",
-                 f"{hist[:, 3].max():.4f}", f"{hist[-1, 3]:.4f}",
+for (Hd, dbd), (f, x0, pr, sp) in runs.items():
+    late = pr[:, 0] > pr[-1, 0] - min(2.0, 0.5 * pr[-1, 0])
+    assert abs(pr[late, 1].mean() - 1) < 0.02 and abs(pr[late, 2].mean() - 0.5) < 0.02
+    rows.append([Hd, dbd, f"{pr[late, 1].mean():.4f}", f"{pr[late, 2].mean():.4f}",
+                 f"{sp[:, 1].max():.4f}", f"{sp[-1, 1]:.4f}",
                  f"{np.hypot(*(f.x - x0).T).max() * Hd:.2f}"])
 print(f"t sqrt(g/H) = {t_star}; means over the last {min(2.0, 0.5 * t_star):g} units")
 print(table(rows, ["H/dx", "delta w/ bnd", "P1/rho0gH", "P2/rho0gH", "max|u|/sqrt(gH)",
@@ -404,11 +399,11 @@ print(table(rows, ["H/dx", "delta w/ bnd", "P1/rho0gH", "P2/rho0gH", "max|u|/sqr
 
 # %%
 fig, (a1, a2, a3) = plt.subplots(1, 3, figsize=(15, 4.2))
-for (Hd, dbd), (f, hist, x0, ph) in runs.items():
+for (Hd, dbd), (f, x0, pr, sp) in runs.items():
     ls = "-" if dbd else "--"
-    a1.plot(hist[:, 0], hist[:, 1], ls, label=f"P1, H/dx={Hd}, delta bnd={dbd}")
-    a1.plot(hist[:, 0], hist[:, 2], ls, label=f"P2, H/dx={Hd}, delta bnd={dbd}")
-    a2.plot(hist[:, 0], hist[:, 3], ls, label=f"H/dx={Hd}, delta bnd={dbd}")
+    a1.plot(pr[:, 0], pr[:, 1], ls, label=f"P1, H/dx={Hd}, delta bnd={dbd}")
+    a1.plot(pr[:, 0], pr[:, 2], ls, label=f"P2, H/dx={Hd}, delta bnd={dbd}")
+    a2.plot(sp[:, 0], sp[:, 1], ls, label=f"H/dx={Hd}, delta bnd={dbd}")
 a1.axhline(1, c="k", lw=0.5)
 a1.axhline(0.5, c="k", lw=0.5)
 a1.set_xlabel(r"$t\sqrt{g/H}$")
@@ -419,15 +414,15 @@ a2.set_xlabel(r"$t\sqrt{g/H}$")
 a2.set_ylabel(r"max $|u|/\sqrt{gH}$")
 a2.legend(fontsize=7)
 Hd = max(k[0] for k in runs)
-f, hist, x0, ph = runs[(Hd, True)]
-p = scheme.eos(f.rho, c0, rho0) / (rho0 * gz * H)
+f, x0, pr, sp = runs[(Hd, True)]
+p = f.p / (rho0 * gz * H)
 a3.plot(p, 1 - f.x[:, 1] / H, ".", ms=2, label="particles")
 a3.plot([0, 1], [0, 1], "k-", lw=0.8, label=r"$\rho_0 g (H - y)$")
 a3.set_xlabel(r"$p/\rho_0 g H$")
 a3.set_ylabel("depth (H - y) / H")
 a3.invert_yaxis()
 a3.legend()
-a3.set_title(f"pressure against depth, H/dx = {Hd}, t sqrt(g/H) = {hist[-1, 0]:.1f}")
+a3.set_title(f"pressure against depth, H/dx = {Hd}, t sqrt(g/H) = {pr[-1, 0]:.1f}")
 savefig(fig, "06_hydrostatic")
 
 # %% [markdown]
@@ -444,21 +439,17 @@ savefig(fig, "06_hydrostatic")
 
 # %%
 low = still_water(10, 1.0, wall_top=1.0)
-tall = still_water(10, 1.0, wall_top=1.5)
-bd.MIRROR_CONDITION = "normalised"      # read by both backends at every call
-try:
-    tall_n = still_water(10, 1.0, wall_top=1.5)
-finally:
-    bd.MIRROR_CONDITION = "design"
-tall_a = still_water(10, 1.0, wall_top=1.5, ambient=True)
-print(table([["1.5 H (the scene)", "design", f"{tall[1][:, 3].max():.4f}"],
-             ["1.5 H (the scene)", "normalised", f"{tall_n[1][:, 3].max():.4f}"],
-             ["1.5 H (the scene)", "design + mirror_ambient", f"{tall_a[1][:, 3].max():.4f}"],
-             ["1.0 H (at the water line)", "design", f"{low[1][:, 3].max():.4f}"]],
+tall = still_water(10, 1.0)
+tall_n = still_water(10, 1.0, mirror_condition="normalised")
+tall_a = still_water(10, 1.0, mirror_ambient=True)
+print(table([["1.5 H (the scene)", "design", f"{tall[3][:, 1].max():.4f}"],
+             ["1.5 H (the scene)", "normalised", f"{tall_n[3][:, 1].max():.4f}"],
+             ["1.5 H (the scene)", "design + mirror_ambient", f"{tall_a[3][:, 1].max():.4f}"],
+             ["1.0 H (at the water line)", "design", f"{low[3][:, 1].max():.4f}"]],
             ["walls up to", "MLS conditioning", "max |u| / sqrt(gH), t sqrt(g/H) <= 1, H/dx = 10"]))
-assert low[1][:, 3].max() < 0.2 * tall[1][:, 3].max()
-assert tall_n[1][:, 3].max() < tall[1][:, 3].max()
-assert tall_a[1][:, 3].max() < tall[1][:, 3].max()
+assert low[3][:, 1].max() < 0.2 * tall[3][:, 1].max()
+assert tall_n[3][:, 1].max() < tall[3][:, 1].max()
+assert tall_a[3][:, 1].max() < tall[3][:, 1].max()
 
 # %% [markdown]
 # What the wall particles above the surface *should* carry is the fluid's pressure field
@@ -467,10 +458,11 @@ assert tall_a[1][:, 3].max() < tall[1][:, 3].max()
 # fit gives exactly that, but DESIGN's fallback test (Shepard where the $h$-scaled
 # determinant of the moment matrix is below $10^{-3}$) rejects it as soon as the node's
 # support is only partly filled, because that determinant scales with the cube of the
-# fluid's kernel sum $A_{00}$ at the node. `boundary.MIRROR_CONDITION = "normalised"`
+# fluid's kernel sum $A_{00}$ at the node. `Physics.mirror_condition = "normalised"`
+# (`[physics] mirror_condition` in a scene)
 # applies the same test to $A/A_{00}$ instead: scale-free, it keeps the linear fit of
 # a partly filled support and still rejects a degenerate cloud (a line of particles).
-# It cuts the transient by more than half here. It is **off by default**: it departs
+# It cuts the transient (table above). It is **off by default**: it departs
 # from DESIGN's criterion and fits weakly determined clouds (a few sources at the edge
 # of the support); in a dam break it doubled the largest velocities.
 #
@@ -478,30 +470,50 @@ assert tall_a[1][:, 3].max() < tall[1][:, 3].max()
 # (`Physics.mirror_ambient`): keep DESIGN's test and its Shepard fallback, but a Shepard
 # node whose fluid kernel sum $\Gamma = \sum_j W V_j$ is below $1/2$ (a node on a flat free
 # surface has $\Gamma = 1/2$) lies in the air, and there the fluid's pressure is the ambient
-# one, $\tilde p = 0$. Only wall particles above the water line change. Measured with the
-# scene (fast backend, max $|u|/\sqrt{gH}$ over $t\sqrt{g/H} \le 2$, snapshots every 0.1):
-#
-# | H/dx | DESIGN's Shepard value | `mirror_ambient` |
-# |---|---|---|
-# | 15 | 0.045 | 0.029 |
-# | 30 | 0.035 | 0.019 |
-# | 60 | not run | 0.012 |
-#
-# so the project's target (0.02 at $H/dx = 30$) holds with it (`tests/test_cases.py`), and the
-# transient falls roughly as $(H/dx)^{-0.6}$ with it (1.5x per doubling). The scene itself
-# to $t\sqrt{g/H} = 10$ (`benchmarks/paper_runs.py --only hydrostatic-Hdx15 hydrostatic-Hdx30
-# hydrostatic-Hdx60`, fast backend, snapshots every 0.1; measured 2026-12-12):
-#
-# | H/dx | particles (fluid + boundary) | steps | P1 / $\rho_0gH$, mean over 8-10 | P2 / $(\rho_0gH/2)$ | max $\lvert u\rvert/\sqrt{gH}$ (at $t\sqrt{g/H}$) | max after 2 |
-# |---|---|---|---|---|---|---|
-# | 15 | 450 + 328 | 1 200 | 1.0033 | 1.0007 | 0.029 (0.5) | 0.0127 |
-# | 30 | 1 800 + 632 | 2 300 | 1.0041 | 1.0012 | 0.019 (0.3) | 0.0131 |
-# | 60 | 7 200 + 1 232 | 4 600 | 1.0050 | 1.0024 | 0.012 (0.2) | 0.0123 |
-#
-# The project's targets (2 % on the means, 0.02 on the speed at H/dx = 30) hold at all three;
-# after the start-up transient a residual ~0.012 $\sqrt{gH}$ remains at every resolution
-# (at the top corners), so the peak is the transient only at the two coarser ones. It is not yet the default for
-# the dam-break scenes: its effect on them has not been measured.
+# one, $\tilde p = 0$. Only wall particles above the water line change (table above, and
+# in full mode at three resolutions below, max $|u|/\sqrt{gH}$ over $t\sqrt{g/H} \le 2$,
+# snapshots every 0.1); the project's target is 0.02 at $H/dx = 30$ (`tests/test_cases.py`).
+
+# %%
+rows = []
+for Hd in pick([], [15, 30, 60]):
+    plain = still_water(Hd, 2.0)[3][:, 1].max() if Hd < 60 else None
+    amb = still_water(Hd, 2.0, mirror_ambient=True)[3][:, 1].max()
+    rows.append([Hd, "not run" if plain is None else f"{plain:.3f}", f"{amb:.3f}"])
+    if Hd == 30:
+        assert amb < 0.02
+if rows:
+    print(table(rows, ["H/dx", "Shepard value (DESIGN)", "mirror_ambient"]))
+
+# %% [markdown]
+# The scene itself to $t\sqrt{g/H} = 10$ (`benchmarks/paper_runs.py --only
+# hydrostatic-Hdx15 hydrostatic-Hdx30 hydrostatic-Hdx60`, fast backend, snapshots every
+# 0.1) is read from `results/paper/` when those runs are there:
+
+# %%
+rows = []
+for Hd in (15, 30, 60):
+    d = analysis.finished_run(f"hydrostatic-Hdx{Hd}", [ROOT / "results" / "paper"])
+    if d is None:
+        continue
+    sc_k, info, pr, files = analysis.load_run(d)
+    late = pr["t_nd"] >= 8.0
+    ts, um = analysis.snapshot_max_speed(files)
+    ts, um = ts / sc_k.t_ref, um / np.sqrt(sc_k.g * sc_k.H)
+    rows.append([Hd, f"{info['particles']['fluid']} + {info['particles']['boundary']}",
+                 info["steps"], f"{pr['P1_nd'][late].mean():.4f}",
+                 f"{pr['P2_nd'][late].mean() / 0.5:.4f}",
+                 f"{um.max():.3f} ({ts[np.argmax(um)]:.1f})", f"{um[ts > 2].max():.4f}"])
+print(table(rows, ["H/dx", "fluid + boundary", "steps", "P1/rho0gH, mean 8-10",
+                   "P2/(rho0gH/2)", "max|u|/sqrt(gH) (at t*)", "max after 2"])
+      if rows else "no results/paper/hydrostatic-Hdx* runs here")
+
+# %% [markdown]
+# Where those runs have been made, the project's targets (2 % on the means, 0.02 on the
+# speed at H/dx = 30) hold at all three resolutions; after the start-up transient a
+# residual speed remains at every resolution (the last column, at the top corners). The
+# rule is not the default for the dam-break scenes: its effect on them has not been
+# measured.
 #
 # **The δ-term.** With boundary particles in the δ-term or without, the probes and
 # the velocity differ by far less than the tolerances at these resolutions (table
