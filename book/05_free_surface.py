@@ -49,7 +49,7 @@ import matplotlib.pyplot as plt
 from _common import FAST, lattice, pick, savefig, table
 import sph_fast.free_surface as ffs
 from sph_ref import free_surface as fs
-from sph_ref import kernel, operators
+from sph_ref import operators
 from sph2d import run, scene
 
 dx = 1.0
@@ -448,14 +448,12 @@ savefig(fig, "05_criteria")
 # (b - a + c)/a: a = one right-hand side, b = the same with the moments, c = step 2.
 #
 # The table gives both ratios; the second one splits the plain detection into its
-# parts, and the last line times the same step-1 loop with the exponential taken out,
-# to show what the exponential costs.
+# parts.
 
 # %%
 import sys
 
 import numba
-from numba import njit, prange
 
 numba.set_num_threads(1)
 from _common import ROOT
@@ -463,6 +461,7 @@ from _common import ROOT
 sys.path.insert(0, str(ROOT / "benchmarks"))
 import bench_free_surface
 from sph_fast import cells as fcells
+from sph_ref.state import sources
 
 rows = []
 for n in pick([20_000], [20_000, 80_000]):
@@ -474,58 +473,6 @@ for n in pick([20_000], [20_000, 80_000]):
 print("CPU times, one thread (ms)")
 print(table(rows, ["N fluid", "threads", "plain detect", "a: rhs", "plain / a",
                    "b: rhs + moments", "c: step 2", "(b - a + c) / a", "candidates"]))
-
-
-@njit(cache=True, fastmath=ffs.FASTMATH)
-def msum_without_exp(px, py, X0, X1, VV, lo, hi, T):
-    """sph_fast.free_surface._msum with e = 1 (the same vector loop, no exponential)."""
-    s00 = 0.0
-    s01 = 0.0
-    s11 = 0.0
-    m = (hi - lo + 3) & ~3
-    for q in range(np.uint64(lo), np.uint64(lo + m)):
-        rx = px - X0[q]
-        ry = py - X1[q]
-        rxx = rx * rx
-        ryy = ry * ry
-        rxy = rx * ry
-        r2 = rxx + ryy
-        w = VV[q] if r2 <= T else 0.0
-        s00 += w * rxx
-        s01 += w * rxy
-        s11 += w * ryy
-    return s00, s01, s11
-
-
-@njit(cache=True, parallel=True)
-def step1_without_exp(xs, Vs, n, h):
-    """Step 1 of sph_fast.free_surface (same cells, windows, loop) with e = 1: a bound."""
-    order, cs, origin, ncx, ncy, icw, ich = ffs.build_strips(xs, h, ffs.NX, ffs.NY)
-    X0, X1, VV = ffs._in_cell_order(xs, Vs, order)   # the same gather as detect()
-    npos = order.shape[0]
-    T = fcells.r2_cut(h)
-    R = 3.0 * h * (1.0 + 1e-9)
-    out = np.zeros(n)
-    for k in prange(npos):
-        i = order[k]
-        if i < 0 or i >= n:
-            continue
-        px = X0[k]
-        py = X1[k]
-        r0, r1 = ffs.row_span(py, origin[1], ncy, ich, R)
-        # the three windows first, as sph_fast.free_surface._msum_rows (NY = 1: r1 <= r0 + 2)
-        la, ha = ffs.row_window(px, py, r0, cs, origin[0], origin[1], ncx, icw, ich, R)
-        lb, hb = ffs.row_window(px, py, min(r0 + 1, r1), cs, origin[0], origin[1], ncx, icw,
-                                ich, R)
-        lc, hc = ffs.row_window(px, py, r1, cs, origin[0], origin[1], ncx, icw, ich, R)
-        hb = hb if r1 > r0 else lb
-        hc = hc if r1 > r0 + 1 else lc
-        s = 0.0
-        for lo, hi in ((la, ha), (lb, hb), (lc, hc)):
-            a, b_, c = msum_without_exp(px, py, X0, X1, VV, lo, hi, T)
-            s += a + b_ + c
-        out[i] = s
-    return out
 
 
 def best_cpu(f, repeat):
@@ -540,16 +487,14 @@ def best_cpu(f, repeat):
 
 nb = pick(20_000, 80_000)
 xd, Vd, _, hd, xbd, Vbd = bench_free_surface.dam_block(nb)
-xsd, Vsd = np.vstack([xd, xbd]), np.concatenate([Vd, Vbd])
-t_build = best_cpu(lambda: ffs.build_strips(xsd, hd, ffs.NX, ffs.NY), 5)
+xsd, Vsd = sources((xd, Vd), (xbd, Vbd))
+t_build = best_cpu(lambda: fcells.build_strips(xsd, hd, ffs.NX, ffs.NY), 5)
 t_step1 = best_cpu(lambda: ffs.matrix_M(xd, Vd, hd, boundary=(xbd, Vbd)), 5)
 t_all = best_cpu(lambda: ffs.detect(xd, Vd, hd, boundary=(xbd, Vbd)), 5)
-t_noexp = best_cpu(lambda: step1_without_exp(xsd, Vsd, len(xd), hd), 5)
 t_rhs = b["rhs_cpu_s"] if b["n_fluid"] == len(xd) else np.nan
 parts = [["cell build (counting sort)", t_build],
          ["+ copy, windows, step-1 sums (matrix_M)", t_step1],
-         ["+ step 2 where lambda <= 0.75, flags (detect)", t_all],
-         ["step 1 with the exponential taken out", t_noexp]]
+         ["+ step 2 where lambda <= 0.75, flags (detect)", t_all]]
 print(f"\nN = {len(xd)}, one thread, CPU time:")
 print(table([[p, f"{t * 1e3:.1f}", f"{t / t_rhs:.3f}"] for p, t in parts],
             ["cumulative part", "ms", "/ one rhs"]))
@@ -582,40 +527,22 @@ print(f"from the rhs's moments at N = {len(xs)}: flags equal: "
       f"{np.abs(reuse_det.normal - fast_det.normal).max():.1e}")
 
 # %% [markdown]
-# Measured on the development machine (two-core AMD EPYC, Zen 1, shared with other jobs),
-# one thread, CPU time, **from the right-hand side's moments** (what the driver does):
-# **0.093-0.095** of one right-hand side at 20k particles (a = 33.1 ms, b = 35.6 ms,
-# c = 0.62 ms) and **0.071-0.072** at 80k (a = 134.5 ms, b = 142.3 ms, c = 1.8 ms): the
-# extra sums cost 6-7.5 % of the right-hand side, step 2 about 1 %. That is the paper's
-# "about a tenth", and below the project's target of 0.2 with room (two threads on the loaded
-# machine: 0.06-0.10 at 80k). Those numbers are for the fused sums; with the moment sums
-# in their own pass (above), on a later two-core Intel Xeon (2.0 GHz, one right-hand side
-# 1.7x slower than on the EPYC: a = 56-67 ms at 20k, 181-237 ms at 80k between
-# repeats of the same session) the ratio came out at 0.03-0.13 at 20k and 0.05-0.06 at
-# 80k, and the fused version's at 0.04 and -0.05 in the same session: b - a is inside
-# this machine's timing noise (10-20 % between best-of-5 repeats), step 2 stays about 1 %.
-# The rest of this section is about the plain detection
-# (what runs when the scheme has no density-gradient pass, $\xi = 0$, and at the last
-# output of a run, which has no next step).
+# **Reading the tables.** The ratio (b - a + c) / a is what detection costs the driver,
+# **from the right-hand side's moments**: the extra sums of b are a few per cent of a
+# right-hand side, step 2 (c) a few per cent or less. That is the paper's "about a tenth" or
+# less, below the project's target of 0.2. On a loaded two-core machine b - a is of the
+# order of the timing noise between best-of-five repeats, so the ratio scatters from one
+# build to the next. The plain detection (what runs when the scheme has no
+# density-gradient pass, $\xi = 0$, and at the last output of a run, which has no next
+# step) costs "plain / a", about the 0.2 the project aimed at and above the paper's 0.1.
 #
-# The plain detection costs **0.22-0.23** of one right-hand side at both
-# 20k and 80k particles (7.6 ms against 32.5 ms, 30 ms against 132 ms); with two
-# threads the ratio came out at 0.14-0.23 (the detection has one parallel region per
-# call, the right-hand side several, and on a loaded machine each region waits for a
-# descheduled thread). That is about the 0.2 the project aimed at, not clearly below it,
-# and above the paper's 0.1, though well down from the 0.41 of the first version
-# (square $3h/2$ cells without windows, a polynomial exp with eight squarings, five sums
-# for every particle).
-#
-# The split shows why it does not go lower: almost all the time is the step-1 loop, and
-# half of that is the exponential. One candidate costs about 21 multiply-class vector
-# operations, 15 of them for $e$ (the polynomial and five squarings), and the loop runs
-# at about 3.5 ns per candidate for about 87 candidates per particle (45 pairs). The
-# right-hand side is itself a fused, vectorised pass that shares its exponential among
-# every term of eq. 5 (chapter 07), so there is less for the detection to be cheap
-# against than in the paper's code. Within the rules of this code (gathers: a pair's
-# exponential is computed once by each of its two particles) the detection pays two
-# exponentials per pair, as the right-hand side's main pass does.
+# The split shows why it does not go lower: almost all the time is the step-1 loop, whose
+# every candidate pays the polynomial exponential. The right-hand side is itself a fused,
+# vectorised pass that shares its exponential among every term of eq. 5 (chapter 07), so
+# there is less for the detection to be cheap against than in the paper's code. Within the
+# rules of this code (gathers: a pair's exponential is computed once by each of its two
+# particles) the detection pays two exponentials per pair, as the right-hand side's main
+# pass does.
 #
 # Hence the route above, the one the paper hints at: the moments come with the
 # density-gradient pass's sums for five multiply-adds per pair, against the plain detection's
