@@ -249,14 +249,27 @@ fig.suptitle("cost against N (every term of eq. 5 on)")
 savefig(fig, "07_cost_vs_N")
 
 # %% [markdown]
-# Where the time goes (`benchmarks/profile_fast_rhs.py`, CPU time, one thread, 80 000
-# particles, 45 neighbours, 1.4 candidates per pair): cell build and x-sort 0.4 ns per
-# pair, the copies into cell order 0.2, the x-windows 5, the MLS density-gradient
-# pass 14 (nine moment sums per pair and a 3x3 solve per particle), the fused pass
-# of eq. 5 16.5; 37.5 ns per pair for the whole call. Per candidate the fused pass does
-# about 70 floating-point operations (16 of them the polynomial exponential) and one
-# division, on a CPU (AMD EPYC, first generation) whose 256-bit AVX2 instructions
-# execute as two 128-bit halves. What would go further: dropping the MLS pass where
+# Where the time goes: `benchmarks/profile_fast_rhs.py` times each stage of one call
+# (CPU time, one thread, ns per directed pair) on the same block.
+
+# %%
+import sys
+
+from _common import ROOT
+
+sys.path.insert(0, str(ROOT / "benchmarks"))
+import profile_fast_rhs
+
+prof = profile_fast_rhs.main(pick(20_000, 80_000))
+numba.set_num_threads(numba.config.NUMBA_NUM_THREADS)
+assert prof["grad+win"] + prof["main"] > 0.5 * prof["rhs"]   # the two pair passes dominate
+
+# %% [markdown]
+# The two pair passes are nearly all of it: the MLS density-gradient pass (nine moment
+# sums per pair and a 3x3 solve per particle) and the fused pass of eq. 5; the cell build,
+# the copies into cell order and the x-windows are small next to them. Per candidate the
+# fused pass does about 70 floating-point operations (16 of them the polynomial
+# exponential) and one division. What would go further: dropping the MLS pass where
 # the renormalised gradient is acceptable (`grad_kind="renorm"`: 5 sums instead of 9);
 # float32 storage where the speed/accuracy study allows it (twice the lanes); and
 # Newton's-third-law scatter with a colouring of the cells (half the pairs, at the
