@@ -32,14 +32,11 @@
 #    data: the surge front of Martin & Moyce (1952) and the impact pressure on the wall.
 
 # %%
-import json
-from pathlib import Path
-
 import matplotlib.pyplot as plt
 import numpy as np
 
 from _common import FAST, FIGURES, ROOT, pick, savefig, table
-from sph2d import analysis, figures, output, run, scene
+from sph2d import analysis, figures, scene
 
 PAPER = ROOT / "results" / "paper"
 WORK = ROOT / "book" / "_build" / "runs"
@@ -47,43 +44,24 @@ WORK = ROOT / "book" / "_build" / "runs"
 
 def have_run(name):
     """The folder of a finished (or stopped) run NAME, or None."""
-    for d in (PAPER / name, WORK / name):
-        rj = d / "run.json"
-        if rj.exists() and json.loads(rj.read_text()).get("status") in ("ok", "unstable"):
-            return d
-    return None
+    return analysis.finished_run(name, [PAPER, WORK])
 
 
 def get_run(name, scene_name, H_dx, overrides=None):
     """A run folder: results/paper/NAME if benchmarks/paper_runs.py made it (full mode),
-    else computed now into book/_build/runs/NAME on the fast backend. A run that became
-    unstable is shown as far as it got (the driver keeps its snapshots and probes)."""
-    d = have_run(name)
-    if d is None:
-        sc = scene.load(scene_name, H_dx=H_dx, overrides=overrides or {})
-        d = WORK / name
-        try:  # one thread in fast mode: small runs gain nothing from two (chapter 07)
-            run.simulate(sc, backend="fast", out=d, threads=pick(1, None))
-        except run.Unstable:
-            pass
-    info = json.loads((d / "run.json").read_text())
+    else computed now into book/_build/runs/NAME on the fast backend (one thread in fast
+    mode: small runs gain nothing from two, chapter 07). A run that became unstable is
+    shown as far as it got."""
+    sc = scene.load(scene_name, H_dx=H_dx, overrides=overrides or {})
+    d = analysis.run_folder(name, sc, dirs=[PAPER], work=WORK, threads=pick(1, None))
+    info = analysis.load_run(d)[1]
     if info["status"] != "ok":
         print(f"{name}: stopped at t sqrt(g/H) = {info['t_nd']:.2f}: {info['reason']}")
     return d
 
 
-def load(d):
-    """(scene, run.json, probes dict, snapshot files) of a run folder."""
-    info = json.loads((Path(d) / "run.json").read_text())
-    sc = scene.load(Path(d) / "scene.toml")
-    pr = output.read_probes_csv(Path(d) / "probes.csv") if (Path(d) / "probes.csv").exists() else {}
-    return sc, info, pr, figures.snapshot_files(d)
-
-
-def snapshot_at(files, t):
-    ts = np.array([float(np.load(f)["t"]) for f in files])
-    with np.load(files[int(np.argmin(np.abs(ts - t)))]) as z:
-        return dict(z)
+load = analysis.load_run          # (scene, run.json, probes, snapshot files) of a run folder
+snapshot_at = analysis.snapshot_at
 
 # %% [markdown]
 # ## The geometry
@@ -281,8 +259,7 @@ print(table(rows, ["H/dx", "sound speed", "fluid", "boundary", "steps", "t sqrt(
 #   there stays.
 #
 # With both, every run reaches $t\sqrt{g/H} = 8$ (the table above counts the resets and
-# reflections: 278 reflections in $5.6\times10^7$ particle-steps at $H/dx = 33.5$, 1 915 in
-# $4.8\times10^8$ at 67). The splash stage
+# reflections of each run). The splash stage
 # alone is not enough (a run resumed at $3.5$ with it but without wall contact still stopped,
 # at $3.76$: particles sliding up the left wall as a one-particle film were pushed
 # $0.5\,dx$ into it). The clip `physics.wall_suction = false` (walls push but never pull,
@@ -431,37 +408,20 @@ savefig(fig, "08_fig8_probes")
 #
 # * At $t\sqrt{g/H} = 2.02$ the surge has run under the undercut and is climbing the 45°
 #   face, just before the ejection at the knife edge, as in the paper.
-# * The face probes rise in turn from the toe up (P3, P2, P1, measured at $H/dx = 12$:
-#   $t\sqrt{g/H}\approx$ 1.9, 2.0, 2.05) as the water climbs; P4 next to the edge wets as the
-#   jet leaves, P5 and P6 only when the water lands on the roof ($t\sqrt{g/H}\approx 6$).
+# * The face probes rise in turn from the toe up (P3, P2, P1) as the water climbs; P4 next
+#   to the edge wets as the jet leaves, P5 and P6 only when the water lands on the roof.
 #   The first peaks are acoustic water-hammer spikes of order $\rho_0 c_0 U$: at these
 #   coarse resolutions each impact is carried by a handful of particles.
-# * Doubling $c_0$ (the paper's Fig. 6, here at $H/dx = 33.5$; the $2c_0$ run was redone on
-#   2026-12-12 with the present wall-contact candidates, same means): the
-#   means of $P_1$/$P_2$/$P_3$ over $t\sqrt{g/H}\in[2, 4]$ are 1.465/3.015/3.877 $\rho_0 gH$ at
-#   $c_0$ and 1.384/3.019/4.157 at $2c_0$ (−6 %, 0 %, +7 %): the pressure *field* is almost
-#   unaffected, as the paper says; the first impact peaks are acoustic and are not (P3
-#   87.7 against 78.0, P2 28.0 against 58.1). At $H/dx = 67$ (Fig. 6 shows it when the run
-#   is present; 26 392 steps, ~76 min estimated from the 5.8 steps/s it ran at while it had
-#   two threads to itself; its run.json says 8 095 s, pauses included) the means are
-#   1.461/2.796/3.413 at $c_0$ and 1.444/2.820/3.290 at $2c_0$ (−1 %, +1 %, −4 %).
-# * $P_1$ converges (Fig. 5; runs of 2026-12-12, $H/dx$ = 16.75, 33.5, 67 at $c_0$). The raw
-#   signals ring with acoustic noise of about $\pm 1\rho_0gH$ at every resolution, so their
-#   mean difference levels off at that noise (0.59 then 0.54 $\rho_0gH$ over
-#   $t\sqrt{g/H}\in[4, 8]$); their running means over 0.2 converge: the mean difference
-#   between successive resolutions falls from 0.84 to 0.16 $\rho_0gH$ over $[2, 4]$ and from
-#   0.24 to 0.065 over $[4, 8]$ (3.6-5x per doubling), and the mean of $P_1$ over $[2, 4]$ is
-#   2.32 / 1.465 / 1.461 $\rho_0gH$. $H/dx = 134$ (129 444 fluid particles) has been run to
-#   $t\sqrt{g/H} = 3.5$ only (13 268 steps, 2026-12-12, about 2.5 h on two threads of the
-#   EPYC machine at 1.6-1.7 steps/s): the step falls from 2 900 to 4 750 steps per unit of
-#   $t\sqrt{g/H}$ as the jet up the face forms, its tip reaching $0.65c_0$ at
-#   $t\sqrt{g/H} = 2.02$ (0.24 / 0.30 / 0.48 $c_0$ at 16.75 / 33.5 / 67: a thin jet whose
-#   speed grows with resolution), the density stayed below $1.07\rho_0$. The whole run
-#   needs about 34 000 steps, 5.5-6 h on two quiet cores, which no working session of the
-#   project had (its results are not kept between sessions); paper_runs.py makes it,
-#   resumable, and this chapter shows it when present. In fast mode the resolutions are far
-#   too coarse to judge.
-# * Cost: $H/dx = 67$ is 32 361 fluid and 10 491 boundary particles, 14 981 steps (the step
-#   falls with the jet's speed, $dt = h/(c_0 + |u|_{max})$); the segment from
-#   $t\sqrt{g/H} = 2.02$ to 8 took 2 068 s on two threads (5.7 steps/s), so about 45 min for
-#   the whole run. $H/dx = 33.5$ at $2c_0$: 12 650 steps in 661 s on two quiet threads.
+# * Doubling $c_0$ (the paper's Fig. 6; the table under it): the means of $P_1$-$P_3$
+#   over $t\sqrt{g/H}\in[2, 4]$ change by a few per cent, so the pressure *field* is
+#   almost unaffected, as the paper says; the first impact peaks (the max columns) are
+#   acoustic and are not.
+# * $P_1$ against resolution (Fig. 5 and the table under it): the raw signals ring with
+#   acoustic noise of about $\pm 1\rho_0gH$ at every resolution, so their mean difference
+#   levels off at that noise, while their running means over 0.2 converge with each
+#   doubling. In fast mode the resolutions are far too coarse to judge.
+# * $H/dx = 134$ (about 130 000 fluid particles) needs about 34 000 steps, several hours on
+#   two cores: `benchmarks/paper_runs.py` makes it, resumable, and this chapter shows it
+#   when `results/paper/obstacle-Hdx134-c1` is present (its run.json gives how far it got).
+# * Cost: the run table above gives the steps and wall times of every run shown (the step
+#   falls with the jet's speed, $dt = h/(c_0 + |u|_{max})$).
