@@ -21,7 +21,7 @@ from __future__ import annotations
 import numpy as np
 
 from . import geometry as geo
-from .kernel import C0, SUPPORT, W, norm
+from .kernel import SUPPORT, W, radial_integral
 from .neighbors import pairs
 from .operators import DET_MLS_MIN, gather, mls_fit, sum_W
 from .scheme import Physics, eos
@@ -391,11 +391,6 @@ def probe(points, x, rho, m, phys: Physics):
 # diagnostics: kernel coverage of the boundary particles
 # ---------------------------------------------------------------------------
 
-def _G(r, h):
-    """int_0^r W(q) q dq for eq. 1: norm (h^2/2 (1 - exp(-r^2/h^2)) - C0 r^2 / 2)."""
-    return norm(h) * (0.5 * h * h * (1.0 - np.exp(-(r / h) ** 2)) - 0.5 * C0 * r * r)
-
-
 def solid_kernel_integral(points, is_solid, h: float, n_theta: int = 360, n_r: int = 64,
                           iters: int = 40, chunk: int = 64):
     """Reference quadrature of int W(|x - y|) dy over the solid part of the support of x.
@@ -404,7 +399,7 @@ def solid_kernel_integral(points, is_solid, h: float, n_theta: int = 360, n_r: i
     into ``n_theta`` rays (midpoint rule in angle); along each ray the indicator
     is sampled at ``n_r + 1`` radii, every change of state is located by
     bisection, and the radial integral of W r over the solid intervals is exact
-    (the closed form ``_G``). One crossing per radial sample interval is assumed.
+    (the closed form :func:`sph_ref.kernel.radial_integral`). One crossing per radial sample interval is assumed.
     """
     pts = np.asarray(points, float).reshape(-1, 2)
     R = SUPPORT * h
@@ -412,7 +407,7 @@ def solid_kernel_integral(points, is_solid, h: float, n_theta: int = 360, n_r: i
     e = np.column_stack([np.cos(th), np.sin(th)])
     r = np.linspace(0.0, R, n_r + 1)
     out = np.zeros(len(pts))
-    Gr = _G(r, h)
+    Gr = radial_integral(r, h)
     for c0 in range(0, len(pts), chunk):
         x = pts[c0:c0 + chunk]
         P = len(x)
@@ -432,7 +427,7 @@ def solid_kernel_integral(points, is_solid, h: float, n_theta: int = 360, n_r: i
                 lo = np.where(same, mid, lo)
                 hi = np.where(same, hi, mid)
             cr = 0.5 * (lo + hi)
-            Gc = _G(cr, h)
+            Gc = radial_integral(cr, h)
             tot[cp, ct, ck] = np.where(st0, Gc - Gr[ck], Gr[ck + 1] - Gc)
         out[c0:c0 + chunk] = tot.sum(axis=(1, 2)) * (2 * np.pi / n_theta)
     return out

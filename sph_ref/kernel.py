@@ -50,3 +50,9 @@ def grad_W(r_ij, h: float):
     r_ij = np.asarray(r_ij, dtype=float)
     r = np.sqrt(np.einsum("...k,...k->...", r_ij, r_ij))
     return dW_dr_over_r(r, h)[..., None] * r_ij
+
+
+def radial_integral(r, h: float):
+    """int_0^r W(q) q dq of eq. 1 (r <= 3h): norm (h^2/2 (1 - exp(-r^2/h^2)) - C0 r^2 / 2),
+    the radial part of the kernel's integral over a sector of the support."""
+    return norm(h) * (0.5 * h * h * (1.0 - np.exp(-(r / h) ** 2)) - 0.5 * C0 * r * r)

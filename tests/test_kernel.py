@@ -57,3 +57,15 @@ def test_grad_points_from_i_to_j():
     # r_ij = r_i - r_j = (+1, 0): j lies at -x from i, the gradient must point to -x
     g = kernel.grad_W(np.array([[1.0, 0.0]]), 1.0)
     assert g[0, 0] < 0 and g[0, 1] == 0
+
+
+def test_radial_integral_is_the_kernel_moment():
+    """kernel.radial_integral(r) = int_0^r W(q) q dq: against adaptive quadrature (accurate
+    to ~1e-13 on this smooth integrand), and 2 pi times it at the cut-off 3h is the unit
+    integral of eq. 1."""
+    from sph_ref.kernel import SUPPORT, W, radial_integral
+    h = 0.37
+    for r in np.linspace(0.0, SUPPORT * h, 7):
+        ref, _ = quad(lambda q: float(W(q, h)) * q, 0.0, r, epsabs=1e-14, epsrel=1e-13)
+        assert abs(radial_integral(r, h) - ref) < 1e-11
+    assert abs(2 * np.pi * radial_integral(SUPPORT * h, h) - 1.0) < 1e-14
