@@ -39,7 +39,6 @@ from . import interrupt
 EXIT_OK, EXIT_BAD_INPUT, EXIT_UNSTABLE = 0, 2, 3
 EXIT_INTERRUPTED = 130          # the shell's code for a run ended by SIGINT
 
-OPTIONS_FILE = "options.json"   # where the options go when the driver cannot take them
 
 # Set-up limits, checked on the scene before any particle is built (--force skips them).
 MAX_PARTICLES = 2_000_000       # fluid + boundary
@@ -308,40 +307,11 @@ def _remove_created(out: Path, top: Path | None) -> None:
 
 def _run_options(out: Path) -> dict:
     """The options the run in ``out`` was started with ({} if it did not record them)."""
-    for name, key in (("run.json", "options"), (OPTIONS_FILE, None)):
-        try:
-            info = json.loads((out / name).read_text())
-        except (OSError, ValueError):
-            continue
-        opts = info.get(key) if key else info
-        if isinstance(opts, dict):
-            return opts
-    return {}
-
-
-def _driver_takes_options(run_mod) -> bool:
-    """The driver records the options in run.json and looks at interrupt.requested() itself."""
-    import inspect
-    return "options" in inspect.signature(run_mod.simulate).parameters
-
-
-@contextlib.contextmanager
-def _safe_point_each_step(run_mod):
-    """For a driver that does not look at interrupt.requested() itself: a stop request is
-    turned into KeyboardInterrupt before each RK4 step, in plain Python (never inside
-    compiled code, which a KeyboardInterrupt from a signal handler can leave broken); the
-    driver catches it there, writes run.json "interrupted" and raises run.Interrupted."""
-    step = run_mod.rk4_step
-
-    def checked(*args, **kwargs):
-        if interrupt.requested() is not None:
-            raise KeyboardInterrupt
-        return step(*args, **kwargs)
-    run_mod.rk4_step = checked
     try:
-        yield
-    finally:
-        run_mod.rk4_step = step
+        opts = json.loads((out / "run.json").read_text()).get("options")
+    except (OSError, ValueError, AttributeError):
+        return {}
+    return opts if isinstance(opts, dict) else {}
 
 
 # -- sph run ------------------------------------------------------------------------------
@@ -542,22 +512,17 @@ def cmd_run(a, ctx: _RunContext) -> int:
          f"({US_PER_PARTICLE_STEP[backend]:g} us per particle-step on one thread; an estimate, "
          f"compile and output not included)")
 
-    takes = _driver_takes_options(run)
-    kw = {"options": opts} if takes else {}
     _stop_point()
     ctx.started = True
-    if not takes:       # (the driver's first step is the next safe point)
-        output.write_json(out / OPTIONS_FILE, opts)
-    with contextlib.nullcontext() if takes else _safe_point_each_step(run):
-        try:
-            # a folder without a checkpoint (stopped before its first output) starts from t = 0
-            res = run.simulate(sc, backend=backend, t_end=t_end, max_steps=max_steps,
-                               out=None if ck is not None else out,
-                               resume=out if ck is not None else None,
-                               progress=not a.quiet, threads=threads, **kw)
-        except run.Unstable as e:
-            _say(str(e))
-            return EXIT_UNSTABLE
+    try:
+        # a folder without a checkpoint (stopped before its first output) starts from t = 0
+        res = run.simulate(sc, backend=backend, t_end=t_end, max_steps=max_steps,
+                           out=None if ck is not None else out,
+                           resume=out if ck is not None else None,
+                           progress=not a.quiet, threads=threads, options=opts)
+    except run.Unstable as e:
+        _say(str(e))
+        return EXIT_UNSTABLE
     # a stop asked for after the driver's last safe point: the run is complete, so it is done
     _say(f"done: {res.steps} steps to t = {res.t:.6g} s in {res.wall_s:.1f} s; output in {res.out}")
     return EXIT_OK

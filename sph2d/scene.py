@@ -90,6 +90,8 @@ SCHEMA: dict[str, dict[str, tuple]] = {
         "mirror_ambient": (bool, None, None, False,
                            "false (the paper: every node interpolated) or true (not in the paper: "
                            "wall nodes beyond the free surface read p = 0)"),
+        "mirror_condition": (str, None, None, "scaled",
+                             "'scaled' (h-scaled det of the mirroring MLS matrix) or 'normalised' (det of A / A_00)"),
         "splash_reset": (bool, None, None, False,
                          "false (the paper) or true (not in the paper: splash particles at p < 0 "
                          "reset to rho0 each step)"),
@@ -210,6 +212,7 @@ class Scene:
             delta_boundary=bool(ph["delta_boundary"]),
             wall_suction=bool(ph["wall_suction"]),
             mirror_ambient=bool(ph["mirror_ambient"]),
+            mirror_condition=ph["mirror_condition"],
         )
 
     def domain(self) -> np.ndarray:
@@ -491,6 +494,9 @@ def _validate_tables(data: dict, path) -> None:
     ph, tm = data["physics"], data["time"]
     if ph["grad_kind"] not in ("mls", "renorm"):
         raise SceneError(f"{path}: [physics] grad_kind = {ph['grad_kind']!r}: allowed 'mls' or 'renorm'")
+    if ph["mirror_condition"] not in ("scaled", "normalised"):
+        raise SceneError(f"{path}: [physics] mirror_condition = {ph['mirror_condition']!r}: "
+                         "allowed 'scaled' or 'normalised'")
     for k in ("x", "y"):
         v = data["domain"][k]
         if not (len(v) == 2 and all(isinstance(a, _NUM) for a in v) and v[0] < v[1]):

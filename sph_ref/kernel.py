@@ -9,7 +9,7 @@ Subtracting C0 makes W vanish continuously at the cut-off r = 3h; dividing by
     int_0^{3h} 2 pi r [exp(-(r/h)^2) - C0] dr = pi h^2 [1 - C0] - pi C0 (3h)^2
                                                = pi h^2 (1 - C0 (1 + 9)).
 
-Conventions (DESIGN.md section 3): r_ij = r_i - r_j and
+Conventions (docs/physics.md, kernel constants): r_ij = r_i - r_j and
 grad_i W_ij = W'(r) r_ij / r, which points from i towards j because W' < 0.
 """
 from __future__ import annotations
@@ -50,3 +50,9 @@ def grad_W(r_ij, h: float):
     r_ij = np.asarray(r_ij, dtype=float)
     r = np.sqrt(np.einsum("...k,...k->...", r_ij, r_ij))
     return dW_dr_over_r(r, h)[..., None] * r_ij
+
+
+def radial_integral(r, h: float):
+    """int_0^r W(q) q dq of eq. 1 (r <= 3h): norm (h^2/2 (1 - exp(-r^2/h^2)) - C0 r^2 / 2),
+    the radial part of the kernel's integral over a sector of the support."""
+    return norm(h) * (0.5 * h * h * (1.0 - np.exp(-(r / h) ** 2)) - 0.5 * C0 * r * r)

@@ -1,4 +1,6 @@
 """Boundary particles, coverage, mirroring and probes (paper section 4; docs/physics.md)."""
+import dataclasses
+
 import numpy as np
 import pytest
 from hypothesis import assume, example, given, settings, strategies as st
@@ -10,13 +12,13 @@ from sph_ref.operators import sum_W
 from sph_ref.scheme import Physics
 from sph_ref.state import Boundary
 
-from test_geometry import dam_fluid
+from test_geometry import dam_fluid, scene_body
 
 H = 1.0
 HDX = 33.5                       # the paper's coarsest resolution: lengths are not multiples of ds
 DS = H / HDX
 HS = 1.33 * DS
-DAM = geo.profile_from_spec(geo.dam_break_obstacle_spec(), H)
+DAM = geo.profile_from_spec(scene_body("dam-break-obstacle"), H)
 
 
 @pytest.fixture(scope="module")
@@ -26,7 +28,7 @@ def dam():
 
 def tank(Hdx):
     dx = H / Hdx
-    prof = geo.profile_from_spec(geo.hydrostatic_spec(), H)
+    prof = geo.profile_from_spec(scene_body("hydrostatic"), H)
     i, j = np.meshgrid(np.arange(2 * Hdx), np.arange(Hdx), indexing="ij")
     x = np.column_stack([(i.ravel() + 0.5) * dx, (j.ravel() + 0.5) * dx])
     return prof, bd.build([prof], dx), x, dx
@@ -378,7 +380,7 @@ def test_mirror_linear_fields_exact(c, jitter, free, seed):
 
 
 def test_mirror_normalised_condition():
-    """MIRROR_CONDITION = "normalised": fewer Shepard fallbacks (nodes above the free
+    """Physics.mirror_condition = "normalised": fewer Shepard fallbacks (nodes above the free
     surface keep their linear fit), still exact for linear fields wherever it fits;
     a line of particles (degenerate cloud) still falls back."""
     prof, b, x, dx = tank(10)
@@ -388,14 +390,11 @@ def test_mirror_normalised_condition():
     phys = Physics(h=1.33 * dx, c0=20.0, g=(0.0, -9.81))
     i_d, i_n = {}, {}
     md = bd.mirror(b, x, u, rho, m, phys, info=i_d)
-    bd.MIRROR_CONDITION = "normalised"
-    try:
-        mn = bd.mirror(b, x, u, rho, m, phys, info=i_n)
-        line = x[np.abs(x[:, 1] - 0.45) < 1e-9]           # one row of particles
-        il = {}
-        ml = bd.mirror(b, line, u[:len(line)], rho[:len(line)], m[:len(line)], phys, info=il)
-    finally:
-        bd.MIRROR_CONDITION = "design"
+    pn = dataclasses.replace(phys, mirror_condition="normalised")
+    mn = bd.mirror(b, x, u, rho, m, pn, info=i_n)
+    line = x[np.abs(x[:, 1] - 0.45) < 1e-9]           # one row of particles
+    il = {}
+    ml = bd.mirror(b, line, u[:len(line)], rho[:len(line)], m[:len(line)], pn, info=il)
     assert i_n["dry"] == i_d["dry"] and i_n["mls_fallback"] < i_d["mls_fallback"]
     A = _moments(b, x, m / rho, phys.h)
     fit = np.linalg.det(A) > 1e-3 * A[:, 0, 0] ** 3
@@ -404,6 +403,18 @@ def test_mirror_normalised_condition():
     assert np.allclose(mn.p[fit], p_ex[fit], rtol=0, atol=1e-7 * np.abs(p_ex).max())
     assert np.isfinite(ml.p).all()
     assert il["mls_fallback"] + il["dry"] == b.n        # collinear sources: no linear fit
+
+
+def test_mirror_condition_is_checked():
+    """A mirror_condition other than "scaled" or "normalised" is refused by both backends
+    with a message naming the setting and the allowed values."""
+    import sph_fast.boundary as fbd
+    prof, b, x, dx = tank(10)
+    rho = np.full(len(x), 1000.0)
+    phys = Physics(h=1.33 * dx, c0=20.0, g=(0.0, -9.81), mirror_condition="exact")
+    for B in (bd, fbd):
+        with pytest.raises(ValueError, match="mirror_condition must be 'scaled' or 'normalised'"):
+            B.mirror(b, x, np.zeros_like(x), rho, rho * dx * dx, phys)
 
 
 def test_mirror_ambient_beyond_the_free_surface():
@@ -448,7 +459,7 @@ def _dry(b, x, h):
 def test_mirror_dry_and_shepard():
     """No fluid near a node: p = 0, rho = rho0, u = u_wall. One lone fluid particle:
     Shepard, i.e. its own values (plus the hydrostatic term), never NaN."""
-    prof = geo.profile_from_spec(geo.hydrostatic_spec(), H)
+    prof = geo.profile_from_spec(scene_body("hydrostatic"), H)
     dx = 0.1
     b = bd.build([prof], dx)
     b = Boundary(**{**b.__dict__, "u_wall": np.tile([0.3, 0.0], (b.n, 1))})

@@ -10,13 +10,15 @@ from sph_ref import geometry as geo
 from sph_ref.scheme import Physics
 from sph_ref.state import Boundary
 
+from test_geometry import scene_body
+
 H = 1.0
 _TANKS = {}
 
 
 def tank(Hdx):
     if Hdx not in _TANKS:
-        prof = geo.profile_from_spec(geo.hydrostatic_spec(), H)
+        prof = geo.profile_from_spec(scene_body("hydrostatic"), H)
         _TANKS[Hdx] = rb.build([prof], H / Hdx)
     return _TANKS[Hdx]
 
@@ -57,20 +59,16 @@ def test_mirror_and_probe_match_ref(Hdx, jitter, depth, free, uw, seed):
     rho, u = fields(x, rng, phys.rho0)
     m = rho * dx * dx * rng.uniform(0.8, 1.2, len(x))
     # both conditioning tests of the MLS fit, and the ambient rule beyond the free surface
-    for cond, ambient in (("design", False), ("normalised", False), ("design", True)):
-        rb.MIRROR_CONDITION = cond
-        ph = dataclasses.replace(phys, mirror_ambient=ambient)
-        try:
-            ir, iF = {}, {}
-            ref = rb.mirror(b, x, u, rho, m, ph, info=ir)
-            fst = fb.mirror(b, x, u, rho, m, ph, info=iF)
-        finally:
-            rb.MIRROR_CONDITION = "design"
+    for cond, ambient in (("scaled", False), ("normalised", False), ("scaled", True)):
+        ph = dataclasses.replace(phys, mirror_ambient=ambient, mirror_condition=cond)
+        ir, iF = {}, {}
+        ref = rb.mirror(b, x, u, rho, m, ph, info=ir)
+        fst = fb.mirror(b, x, u, rho, m, ph, info=iF)
         assert ir == iF
         # "normalised" also fits weakly determined clouds (a few sources at the edge of
         # the support, weights ~1e-4): the solve amplifies the different summation
         # order to ~1e-10 there (measured 1.6e-10 on the gradient), so 1e-8 for it
-        rel = 1e-10 if cond == "design" else 1e-8
+        rel = 1e-10 if cond == "scaled" else 1e-8
         # rho_b = rho0 + p_b / c0^2 inherits the absolute error of p_b / c0^2 (~1e-12 of rho0)
         assert close(fst.p, ref.p, rel) and close(fst.rho, ref.rho, 1e-12)
         assert close(fst.u, ref.u, rel) and close(fst.grad_rho, ref.grad_rho, rel)
@@ -83,7 +81,7 @@ def test_mirror_and_probe_match_ref(Hdx, jitter, depth, free, uw, seed):
 def test_dam_break_geometry_and_empty():
     """The paper's case geometry (docs/scenes.md; all corner types), a column of water at rest."""
     dx = 1 / 20
-    prof = geo.profile_from_spec(geo.dam_break_obstacle_spec(), H)
+    prof = geo.profile_from_spec(scene_body("dam-break-obstacle"), H)
     b = rb.build([prof], dx)
     i, j = np.meshgrid(np.arange(60), np.arange(48), indexing="ij")
     x = np.column_stack([(i.ravel() + 0.5) * dx, (j.ravel() + 0.5) * dx])

@@ -4,10 +4,18 @@ import numpy as np
 import pytest
 from hypothesis import example, given, settings, strategies as st
 
+from sph2d.scene import load as load_scene
 from sph_ref import geometry as geo
 
+
+def scene_body(name):
+    """The one [[bodies]] table of a built-in scene (lengths in units of H)."""
+    (body,) = load_scene(name).bodies
+    return body
+
+
 H = 1.0
-DAM = geo.profile_from_spec(geo.dam_break_obstacle_spec(), H)
+DAM = geo.profile_from_spec(scene_body("dam-break-obstacle"), H)
 
 
 def dam_fluid(p):
@@ -115,7 +123,7 @@ def test_inside_solid_matches_independent_indicator(px, py):
 
 
 def test_open_tank_and_spec_errors():
-    tank = geo.profile_from_spec(geo.hydrostatic_spec(), 2.0)   # lengths scale with H
+    tank = geo.profile_from_spec(scene_body("hydrostatic"), 2.0)   # lengths scale with H
     assert tank.length == pytest.approx(2.0 * 5.0)
     assert len(tank.corners) == 2 and all(c.concave for c in tank.corners)
     pts = np.array([[1.0, 1.0], [-0.1, 1.0], [1.0, -0.1], [4.1, 1.0], [2.0, 3.5]])
