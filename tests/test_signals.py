@@ -69,10 +69,6 @@ MOMENTS = [
     ("figure-written", signal.SIGTERM, "figure", 0.0, True),
     ("figures-late", signal.SIGINT, "figure", 0.3, True),
 ]
-# after the last step only a driver that looks at interrupt.requested() itself (at its
-# safe points before and after the figures) can stop; the CLI's per-step check cannot
-AFTER_LAST_STEP = {"last-output", "figures-start", "figures-import", "figures-draw",
-                   "figure-written", "figures-late"}
 
 
 def _deferring(pid: int) -> bool:
@@ -128,8 +124,7 @@ def test_signal_at_any_moment_stops_cleanly_and_resumes(tmp_path):
 
     # 3 signalled runs at a time in worker threads; this (main) thread checks and resumes
     # each as it ends (cli.main sets signal handlers, which only the main thread may)
-    from sph2d import run
-    moments = [m for m in MOMENTS if cli._driver_takes_options(run) or m[0] not in AFTER_LAST_STEP]
+    moments = list(MOMENTS)
     done, todo = queue.Queue(), list(moments)
     lock = threading.Lock()
 
