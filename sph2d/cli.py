@@ -32,6 +32,7 @@ import os
 import re
 import signal
 import sys
+from dataclasses import dataclass
 from pathlib import Path
 
 from . import interrupt
@@ -409,10 +410,8 @@ def _resume_options(first: dict, a) -> tuple[dict, list[str]]:
     return opts, notes
 
 
-def cmd_run(a, ctx: _RunContext) -> int:
-    from . import output, run, scene
-    _stop_point()
-
+def _check_run_args(a) -> None:
+    """The options of ``sph run`` that can be checked before anything is read."""
     if a.H_dx is not None and not a.H_dx > 0:
         raise BadInput(f"--H-dx {a.H_dx:g}: must be > 0")
     if a.t_end is not None and not a.t_end >= 0:
@@ -426,100 +425,133 @@ def cmd_run(a, ctx: _RunContext) -> int:
                            f"{numba.config.NUMBA_NUM_THREADS} (this machine's cores)")
     if a.scene is None and a.resume is None:
         raise BadInput("run: give a SCENE (see sph list) or --resume DIR")
-    _stop_point()
 
+
+@dataclass
+class _Plan:
+    """What ``sph run`` will do: the scene, its options (kept in run.json for --resume),
+    the folder and the checkpoint it goes on from (None: from t = 0)."""
+
+    sc: object
+    opts: dict
+    t_end: float
+    max_steps: int | None
+    backend: str
+    threads: int | None
+    out: Path
+    opt_name: str
+    ck: dict | None = None
+
+
+def _new_plan(a, scene) -> _Plan:
+    sc = _load_scene(scene, a.scene, a.H_dx, a.set, f"scene {a.scene}")
+    backend = a.backend or "fast"
+    t_end = sc.t_end if a.t_end is None else a.t_end
+    opts = {"scene": a.scene, "H_dx": sc.H_dx, "t_end": t_end, "max_steps": a.max_steps,
+            "backend": backend, "threads": a.threads, "set": list(a.set)}
+    out = Path(a.out or f"results/{sc.name}-Hdx{sc.H_dx:g}-{backend}")
+    return _Plan(sc, opts, t_end, a.max_steps, backend, a.threads, out, "--out")
+
+
+def _resume_plan(a, scene, output) -> _Plan | None:
+    """A resumed run goes on with the scene it started with (its resolved scene.toml, in
+    which earlier --set values are kept) and with the first run's options; what this
+    command gives replaces them from here on. None: the run is finished."""
+    d = Path(a.resume)
+    if not d.is_dir():
+        raise BadInput(f"--resume {d}: no such folder")
     ck = None
-    if a.resume is not None:
-        # a resumed run goes on with the scene it started with (its resolved scene.toml, in
-        # which earlier --set values are kept) and with the first run's options; what this
-        # command gives replaces them from here on
-        d = Path(a.resume)
-        if not d.is_dir():
-            raise BadInput(f"--resume {d}: no such folder")
-        if (d / output.CHECKPOINT).exists():
-            try:
-                ck = output.load_checkpoint(d)
-            except output.CheckpointError as e:
-                raise BadInput(f"--resume {d}: {e}") from None
-        if not (d / "scene.toml").exists():
-            raise BadInput(f"--resume {d}: not a run folder (no scene.toml there)")
-        sc = _load_scene(scene, d / "scene.toml", None, a.set, f"resuming {d}")
-        if a.scene is not None:
-            named = _load_scene(scene, a.scene, a.H_dx, [], f"scene {a.scene}")
-            if named.name != sc.name or (a.H_dx is not None and named.dx != sc.dx):
-                raise BadInput(f"--resume {d}: that run is {sc.name} at H/dx = {sc.H_dx:g}, "
-                               f"not {named.name} at H/dx = {named.H_dx:g}")
-        first = _run_options(d)
-        opts, notes = _resume_options(first, a)
-        opts.setdefault("scene", first.get("scene", sc.name))
-        opts["H_dx"] = sc.H_dx
-        t_end = opts.get("t_end")
-        t_end = sc.t_end if t_end is None else float(t_end)
-        max_steps = opts.get("max_steps")
-        backend = opts.get("backend") or "fast"
-        threads = opts.get("threads")
-        done = d / "run.json"
-        if done.exists():
-            try:
-                info = json.loads(done.read_text())
-            except ValueError:
-                info = {}
-            cap = max_steps if max_steps is not None else sc.data["time"]["max_steps"]
-            if info.get("status") == "ok" and (info.get("t", 0.0) >= t_end * (1 - 1e-12)
-                                               or info.get("steps", 0) >= cap):
-                _say(f"{d}: finished at t = {info['t']:.6g} s (t_end {t_end:g} s); nothing to do")
-                return EXIT_OK
-        if notes:
-            _say(f"resuming {d}: " + "; ".join(notes))
-        out, opt_name = d, "--resume"
-    else:
-        label = f"scene {a.scene}"
-        sc = _load_scene(scene, a.scene, a.H_dx, a.set, label)
-        backend = a.backend or "fast"
-        threads, max_steps = a.threads, a.max_steps
-        t_end = sc.t_end if a.t_end is None else a.t_end
-        opts = {"scene": a.scene, "H_dx": sc.H_dx, "t_end": t_end, "max_steps": max_steps,
-                "backend": backend, "threads": threads, "set": list(a.set)}
-        out = Path(a.out or f"results/{sc.name}-Hdx{sc.H_dx:g}-{backend}")
-        opt_name = "--out"
-    ctx.options, ctx.resume = opts, a.resume is not None
-    _stop_point()
+    if (d / output.CHECKPOINT).exists():
+        try:
+            ck = output.load_checkpoint(d)
+        except output.CheckpointError as e:
+            raise BadInput(f"--resume {d}: {e}") from None
+    if not (d / "scene.toml").exists():
+        raise BadInput(f"--resume {d}: not a run folder (no scene.toml there)")
+    sc = _load_scene(scene, d / "scene.toml", None, a.set, f"resuming {d}")
+    if a.scene is not None:
+        named = _load_scene(scene, a.scene, a.H_dx, [], f"scene {a.scene}")
+        if named.name != sc.name or (a.H_dx is not None and named.dx != sc.dx):
+            raise BadInput(f"--resume {d}: that run is {sc.name} at H/dx = {sc.H_dx:g}, "
+                           f"not {named.name} at H/dx = {named.H_dx:g}")
+    first = _run_options(d)
+    opts, notes = _resume_options(first, a)
+    opts.setdefault("scene", first.get("scene", sc.name))
+    opts["H_dx"] = sc.H_dx
+    t_end = sc.t_end if opts.get("t_end") is None else float(opts["t_end"])
+    plan = _Plan(sc, opts, t_end, opts.get("max_steps"), opts.get("backend") or "fast",
+                 opts.get("threads"), d, "--resume", ck)
+    if _finished(d, plan):
+        return None
+    if notes:
+        _say(f"resuming {d}: " + "; ".join(notes))
+    return plan
 
-    t0 = float(ck["t"]) if ck is not None else 0.0
-    step0 = int(ck["step"]) if ck is not None else 0
-    est = estimate(sc, backend, threads, t0, t_end,
-                   None if max_steps is None else max(0, max_steps - step0))
-    if not a.force:
-        where = f"--H-dx {a.H_dx:g}" if a.H_dx is not None else f"H/dx = {sc.H_dx:g}"
-        _check_size(est, sc, backend, where)
-    ctx.out = out
-    ctx.created = _prepare_out(out, opt_name)
-    _stop_point()
 
+def _finished(d: Path, plan: _Plan) -> bool:
+    """The run in d ended "ok" at its end time or step cap (then say so)."""
     try:
-        parts = sc.particles()  # a fluid block inside a body is bad input too (built once, kept)
-    except scene.SceneError as e:
-        _remove_created(out, ctx.created)
-        raise BadInput(str(e)) from None
-    _stop_point()
+        info = json.loads((d / "run.json").read_text())
+    except (OSError, ValueError):
+        return False
+    cap = plan.max_steps if plan.max_steps is not None else plan.sc.data["time"]["max_steps"]
+    if info.get("status") == "ok" and (info.get("t", 0.0) >= plan.t_end * (1 - 1e-12)
+                                       or info.get("steps", 0) >= cap):
+        _say(f"{d}: finished at t = {info['t']:.6g} s (t_end {plan.t_end:g} s); nothing to do")
+        return True
+    return False
+
+
+def _announce(plan: _Plan, parts, est: dict) -> None:
+    """Before stepping: particle counts, where it writes, the estimated steps and time."""
     nf, nb = parts.fluid.n, parts.boundary.n
+    sc, backend = plan.sc, plan.backend
     thr = "" if backend == "ref" else f", {est['threads']} thread{'s' * (est['threads'] > 1)}"
     _say(f"{sc.name}, H/dx = {sc.H_dx:g}: {nf:,} fluid + {nb:,} boundary particles, backend "
-         f"{backend}{thr}; writing to {out}")
+         f"{backend}{thr}; writing to {plan.out}")
     s_step = (nf + nb) * est["s_per_step"] / max(est["particles"], 1)
-    _say(f"estimate: about {est['steps']:,} steps to t = {t_end:g} s (dt ~ {est['dt']:.3g} s = "
+    _say(f"estimate: about {est['steps']:,} steps to t = {plan.t_end:g} s (dt ~ {est['dt']:.3g} s = "
          f"cfl h/(c0 + {est['umax']:.3g} m/s)), about {_fmt_s(est['steps'] * s_step)} of stepping "
          f"({US_PER_PARTICLE_STEP[backend]:g} us per particle-step on one thread; an estimate, "
          f"compile and output not included)")
 
+
+def cmd_run(a, ctx: _RunContext) -> int:
+    from . import output, run, scene
+    _stop_point()
+    _check_run_args(a)
+    _stop_point()
+    plan = _resume_plan(a, scene, output) if a.resume is not None else _new_plan(a, scene)
+    if plan is None:
+        return EXIT_OK
+    ctx.options, ctx.resume = plan.opts, a.resume is not None
+    _stop_point()
+    ck, sc = plan.ck, plan.sc
+    t0 = float(ck["t"]) if ck is not None else 0.0
+    step0 = int(ck["step"]) if ck is not None else 0
+    est = estimate(sc, plan.backend, plan.threads, t0, plan.t_end,
+                   None if plan.max_steps is None else max(0, plan.max_steps - step0))
+    if not a.force:
+        where = f"--H-dx {a.H_dx:g}" if a.H_dx is not None else f"H/dx = {sc.H_dx:g}"
+        _check_size(est, sc, plan.backend, where)
+    ctx.out = plan.out
+    ctx.created = _prepare_out(plan.out, plan.opt_name)
+    _stop_point()
+    try:
+        parts = sc.particles()  # a fluid block inside a body is bad input too (built once, kept)
+    except scene.SceneError as e:
+        _remove_created(plan.out, ctx.created)
+        raise BadInput(str(e)) from None
+    _stop_point()
+    _announce(plan, parts, est)
     _stop_point()
     ctx.started = True
     try:
         # a folder without a checkpoint (stopped before its first output) starts from t = 0
-        res = run.simulate(sc, backend=backend, t_end=t_end, max_steps=max_steps,
-                           out=None if ck is not None else out,
-                           resume=out if ck is not None else None,
-                           progress=not a.quiet, threads=threads, options=opts)
+        res = run.simulate(sc, backend=plan.backend, t_end=plan.t_end, max_steps=plan.max_steps,
+                           out=None if ck is not None else plan.out,
+                           resume=plan.out if ck is not None else None,
+                           progress=not a.quiet, threads=plan.threads, options=plan.opts)
     except run.Unstable as e:
         _say(str(e))
         return EXIT_UNSTABLE
@@ -535,6 +567,9 @@ def cmd_list(a) -> int:
         try:
             sc = scene.load(name)
             desc = sc.data["scene"]["description"]
+            extra = sc.not_in_paper()
+            if extra:
+                desc += f"  [not in the paper: {', '.join(extra)}]"
         except scene.SceneError as e:
             desc = f"(invalid: {e})"
         print(f"{name:22s} {desc}")

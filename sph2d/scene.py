@@ -196,6 +196,16 @@ class Scene:
     def probes(self) -> list[dict]:
         return self.data.get("probes", [])
 
+    def not_in_paper(self) -> list[str]:
+        """The stages and options of this scene that are not in the paper (empty: the paper's
+        scheme). Splash reset acts on the fluid; the others only where there are walls."""
+        ph = self.data["physics"]
+        used = ["splash_reset"] if ph["splash_reset"] else []
+        if self.bodies:
+            used += [k for k in ("wall_contact", "mirror_ambient") if ph[k]]
+            used += [] if ph["wall_suction"] else ["wall_suction = false"]
+        return used
+
     def probe_points(self) -> tuple[list[str], np.ndarray]:
         names = [p["name"] for p in self.probes]
         pts = np.array([p["at"] for p in self.probes], float).reshape(-1, 2) * self.H
