@@ -17,9 +17,21 @@ def _sph(*args):
     return subprocess.run([sys.executable, "-m", "sph2d.cli", *args], capture_output=True, text=True)
 
 
-def test_list_shows_scenes():
+def test_list_shows_scenes_and_marks_stages_not_in_the_paper():
+    """Each built-in scene on a line; exactly those whose TOML turns on a non-paper stage or
+    option carry the mark, naming what they turn on."""
     r = _sph("list")
-    assert r.returncode == 0 and "elliptic-drop" in r.stdout
+    assert r.returncode == 0
+    lines = {ln.split()[0]: ln for ln in r.stdout.splitlines() if ln.strip()}
+    assert set(lines) == set(scene.builtin_names())
+    for name, ln in lines.items():
+        ph = scene.load(name).data["physics"]
+        walls = bool(scene.load(name).bodies)
+        used = [k for k in ("splash_reset",) if ph[k]]
+        used += [k for k in ("wall_contact", "mirror_ambient") if walls and ph[k]]
+        assert ("not in the paper" in ln) == bool(used), ln
+        assert all(k in ln for k in used), ln
+    assert "splash_reset" in lines["dam-break-obstacle"] and "not in the paper" not in lines["dam-break"]
 
 
 def test_bad_set_value_exits_2_with_one_line():
