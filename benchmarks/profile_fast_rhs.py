@@ -76,9 +76,9 @@ def main(N=80000):
         "windows": lambda: operators._windows(X0, X1, FL, cs, org, ncx, ncy, ic, h, NSUB),
         "grad+win": lambda: operators._grad_pass(X0, X1, RH, VV, FL, G0, G1, BAD, WIN, S, cs, org,
                                                  ncx, ncy, ic, h, 0, NSUB),
-        "main": lambda: scheme._main_pass(X0, X1, U0, U1, RH, P, VV, G0, G1, DM, PLO, FL, o, WIN, n, h,
-                                          phys.c0, phys.rho0, phys.alpha, phys.xi, phys.chi,
-                                          phys.epsilon, phys.L, 0.0, -9.81),
+        "main": lambda: scheme._main_pass(X0, X1, U0, U1, RH, P, VV, G0, G1, DM, PLO, FL, o, WIN,
+                                          cs[-2], n, h, phys.c0, phys.rho0, phys.alpha, phys.xi,
+                                          phys.chi, phys.epsilon, phys.L, 0.0, -9.81),
         "rhs": lambda: scheme.rhs(x, u, rho, m, phys),
     }
     print(f"N = {n}, {npairs / n:.1f} neighbours, {ncand / (npairs + n):.2f} candidates per pair "

@@ -271,6 +271,25 @@ def sort_cells_by_x(order, cell_start, x_src):
             order[q + 1] = j
 
 
+#: the hot loops run each x-window up to a multiple of VEC candidates (the vector width
+#: of float64 on AVX2): whole vector iterations, no scalar remainder loop
+VEC = 4
+
+
+@njit(cache=True, inline="always")
+def padded_end(lo, hi, lim):
+    """End of the x-window [lo, hi) (uint64) stretched to lo + a multiple of VEC, not past lim.
+
+    The loop over [lo, padded_end) masks q >= hi out (V = 0) the way it masks r > 3h: the
+    extra candidates are real sources that lie elsewhere (further along the row, or the
+    next rows) and contribute exact zeros. lim: the number of finite sources (the
+    non-finite ones sit after them in cell order, see :func:`build_sub`), so that no
+    non-finite position enters a sum.
+    """
+    q = lo + ((hi - lo + np.uint64(VEC - 1)) // np.uint64(VEC)) * np.uint64(VEC)
+    return min(q, lim)
+
+
 @njit(cache=True, inline="always")
 def x_window(X0, cell_start, row, cx0, cx1, px, py, cy, origin, inv_cell, R):
     """Sub-range [lo, hi) of the row range ``cell_start[row+cx0] : cell_start[row+cx1+1]``,

@@ -305,8 +305,9 @@ def _grad_pass(X0, X1, RH, VV, FL, G0, G1, BAD, WIN, S, cell_start, origin, ncx,
     floating-point work of the sums) and keeps in S (ns, 5) the moment sums that eq. 6
     shares with the gradient, for :func:`_moments_pass`: kind 0 sum (e - C0) V s and
     sum (e - C0) V s (x) s (xx, xy, yy), kind 1 sum e V s (x) s in S[k, 2:5]
-    (s = x_j - x_i). Always stored, whether or not the moments are wanted: the loops are
-    then one piece of code, and the derivatives bitwise the same either way.
+    (s = x_j - x_i). Each window is run to a whole number of vector iterations
+    (sph_fast.cells.padded_end). Always stored, whether or not the moments are wanted: the
+    loops are then one piece of code, and the derivatives bitwise the same either way.
 
     Twin of sph_ref.operators.density_gradient over [fluid; boundary], self included.
     kind 0: linear MLS (fallback eq. 3 where the h-scaled det <= DET_MLS_MIN);
@@ -321,6 +322,7 @@ def _grad_pass(X0, X1, RH, VV, FL, G0, G1, BAD, WIN, S, cell_start, origin, ncx,
     inv_h2 = inv_h * inv_h
     cg = -2.0 * inv_h2 * nrm          # W'(r)/r = cg exp(-r^2/h^2)
     R = SUPPORT * h
+    lim = np.uint64(cell_start[cell_start.shape[0] - 2])   # number of finite sources
     for k in prange(ns):
         if FL[k] == 0:
             continue
@@ -346,13 +348,14 @@ def _grad_pass(X0, X1, RH, VV, FL, G0, G1, BAD, WIN, S, cell_start, origin, ncx,
         for rw in range(WIN.shape[1]):
             qa = np.uint64(WIN[k, rw, 0])
             qb = np.uint64(WIN[k, rw, 1])
+            qe = cells.padded_end(qa, qb, lim)   # q >= qb: masked like r > 3h
             if kind == 0:
-                for q in range(qa, qb):
+                for q in range(qa, qe):
                     sx = X0[q] - xi_           # x_j - x_i = -r_ij
                     sy = X1[q] - yi_
                     r2 = sx * sx + sy * sy
                     e = exp_neg(min(r2 * inv_h2, 10.0))
-                    v = VV[q] if r2 <= T else 0.0
+                    v = VV[q] if (r2 <= T and q < qb) else 0.0
                     w = (e - C0) * v
                     d = RH[q] - rhoi
                     wd = w * d
@@ -366,12 +369,12 @@ def _grad_pass(X0, X1, RH, VV, FL, G0, G1, BAD, WIN, S, cell_start, origin, ncx,
                     r1 += wd * sx
                     r2s += wd * sy
             else:
-                for q in range(qa, qb):
+                for q in range(qa, qe):
                     sx = X0[q] - xi_
                     sy = X1[q] - yi_
                     r2 = sx * sx + sy * sy
                     e = exp_neg(min(r2 * inv_h2, 10.0))
-                    fv = e * (VV[q] if r2 <= T else 0.0)
+                    fv = e * (VV[q] if (r2 <= T and q < qb) else 0.0)
                     d = RH[q] - rhoi
                     g0 += fv * d * sx
                     g1 += fv * d * sy

@@ -11,8 +11,10 @@
 How it is fast: one cell list over the sources [fluid; boundary] per call (cells of
 3h/NSUB, x-sorted rows, one set of x-windows per target shared by the density-gradient
 pass and the main pass); sources copied into cell order; every term of eq. 5 fused in one
-branch-free pair loop that shares one polynomial exp(-r^2/h^2) (sph_fast.kernel.exp_neg)
-among W, grad W and F_ij (its 8th power); a zero coefficient zeroes its term;
+branch-free pair loop that shares one polynomial exp(-r^2/h^2) among W, grad W and F_ij
+(its 8th power): sph_fast.kernel.exp_m32, the shorter of the two (about 1e-12 relative,
+far inside the 1e-10 parity; its argument clamped so that a far candidate, cut anyway,
+stays finite); a zero coefficient zeroes its term;
 error_model="numpy" drops the zero-divisor check of the guarded 1/|r|^2, which would
 block vectorisation. ``prange``
 over targets with private accumulators (a gather, no atomics): bitwise the same result
@@ -28,18 +30,20 @@ from sph_ref.scheme import GUARD, Physics, eos  # noqa: F401  (Physics re-export
 from sph_ref.state import sources
 
 from . import cells
-from .kernel import FASTMATH, exp_neg, norm
+from .kernel import FASTMATH, exp_m32, norm
 from .operators import NSUB, _grad_pass, _moments_pass, _windows, grad_kind_code
 
 
 @njit(cache=True, parallel=True, fastmath=FASTMATH, error_model="numpy")
-def _main_pass(X0, X1, U0, U1, RH, P, VV, G0, G1, DM, PLO, FL, order, WIN, n, h, c0, rho0, alpha,
-               xi, chi, eps, L, fx, fy):
+def _main_pass(X0, X1, U0, U1, RH, P, VV, G0, G1, DM, PLO, FL, order, WIN, lim, n, h, c0, rho0,
+               alpha, xi, chi, eps, L, fx, fy):
     """Every term of eq. 5 for the fluid targets, one fused pair loop (see module docstring).
 
     Outputs are written at the original index order[k] of each fluid target.
     PLO[q]: lower bound of p_i + p_q (0 for a boundary source when walls may not pull,
-    -inf otherwise; sph_ref.scheme "Walls that do not pull").
+    -inf otherwise; sph_ref.scheme "Walls that do not pull"). lim: the number of finite
+    sources (each window runs to a whole number of vector iterations up to at most lim,
+    sph_fast.cells.padded_end).
     """
     ns = X0.shape[0]
     T = cells.r2_cut(h)
@@ -74,14 +78,15 @@ def _main_pass(X0, X1, U0, U1, RH, P, VV, G0, G1, DM, PLO, FL, order, WIN, n, h,
         for rw in range(WIN.shape[1]):
             qa = np.uint64(WIN[k, rw, 0])
             qb = np.uint64(WIN[k, rw, 1])
-            # branch-free: a source outside the support gets V = 0 (exact cut r2 <= T);
-            # the self pair (r = 0, u_j = u_i) adds exact zeros to every sum
-            for q in range(qa, qb):
+            qe = cells.padded_end(qa, qb, np.uint64(lim))
+            # branch-free: a source outside the support (or past the window, q >= qb) gets
+            # V = 0 (exact cut r2 <= T); the self pair (r = 0, u_j = u_i) adds exact zeros
+            for q in range(qa, qe):
                 rx = xi_ - X0[q]
                 ry = yi_ - X1[q]
                 r2 = rx * rx + ry * ry
-                e = exp_neg(min(r2 * inv_h2, 10.0))
-                v = VV[q] if r2 <= T else 0.0
+                e = exp_m32(min(r2 * inv_h2, 10.0) * (1.0 / 32.0))
+                v = VV[q] if (r2 <= T and q < qb) else 0.0
                 fv = e * v                               # grad W V_j = cg fv r_ij
                 dux = U0[q] - uxi
                 duy = U1[q] - uyi
@@ -170,8 +175,9 @@ def _rhs_core(xs, us, rs, ps, Vs, gb, n, h, c0, rho0, alpha, xi, chi, eps, L, fx
             _moments_pass(X0, X1, VV, FL, WIN, S, h, kind, order, MM, GS)
     else:
         WIN = _windows(X0, X1, FL, cell_start, origin, ncx, ncy, inv_cell, h, nsub)
-    drho, du, dx = _main_pass(X0, X1, U0, U1, RH, P, VV, G0, G1, DM, PLO, FL, order, WIN, n, h, c0,
-                              rho0, alpha, xi, chi, eps, L, fx, fy)
+    lim = cell_start[cell_start.shape[0] - 2]   # the finite sources come first in cell order
+    drho, du, dx = _main_pass(X0, X1, U0, U1, RH, P, VV, G0, G1, DM, PLO, FL, order, WIN, lim, n,
+                              h, c0, rho0, alpha, xi, chi, eps, L, fx, fy)
     nbad = 0
     for k in range(ns):
         nbad += BAD[k]
