@@ -20,7 +20,7 @@ from sph_ref.operators import DET_M_MIN, DET_MLS_MIN
 from sph_ref.state import sources
 
 from . import cells
-from .kernel import C0, FASTMATH, SUPPORT, exp_neg, norm, wf
+from .kernel import C0, FASTMATH, SUPPORT, exp_m32, exp_neg, norm, wf
 
 KIND_MLS = 0
 KIND_RENORM = 1
@@ -306,8 +306,10 @@ def _grad_pass(X0, X1, RH, VV, FL, G0, G1, BAD, WIN, S, cell_start, origin, ncx,
     shares with the gradient, for :func:`_moments_pass`: kind 0 sum (e - C0) V s and
     sum (e - C0) V s (x) s (xx, xy, yy), kind 1 sum e V s (x) s in S[k, 2:5]
     (s = x_j - x_i). Each window is run to a whole number of vector iterations
-    (sph_fast.cells.padded_end). Always stored, whether or not the moments are wanted: the
-    loops are then one piece of code, and the derivatives bitwise the same either way.
+    (sph_fast.cells.padded_end); exp(-r^2/h^2) is sph_fast.kernel.exp_m32 (about 1e-12
+    relative; argument clamped so that a far candidate, cut anyway, stays finite). The
+    sums are always stored, whether or not the moments are wanted: the loops are then one
+    piece of code, and the derivatives bitwise the same either way.
 
     Twin of sph_ref.operators.density_gradient over [fluid; boundary], self included.
     kind 0: linear MLS (fallback eq. 3 where the h-scaled det <= DET_MLS_MIN);
@@ -354,7 +356,7 @@ def _grad_pass(X0, X1, RH, VV, FL, G0, G1, BAD, WIN, S, cell_start, origin, ncx,
                     sx = X0[q] - xi_           # x_j - x_i = -r_ij
                     sy = X1[q] - yi_
                     r2 = sx * sx + sy * sy
-                    e = exp_neg(min(r2 * inv_h2, 10.0))
+                    e = exp_m32(min(r2 * inv_h2, 10.0) * (1.0 / 32.0))
                     v = VV[q] if (r2 <= T and q < qb) else 0.0
                     w = (e - C0) * v
                     d = RH[q] - rhoi
@@ -373,7 +375,7 @@ def _grad_pass(X0, X1, RH, VV, FL, G0, G1, BAD, WIN, S, cell_start, origin, ncx,
                     sx = X0[q] - xi_
                     sy = X1[q] - yi_
                     r2 = sx * sx + sy * sy
-                    e = exp_neg(min(r2 * inv_h2, 10.0))
+                    e = exp_m32(min(r2 * inv_h2, 10.0) * (1.0 / 32.0))
                     fv = e * (VV[q] if (r2 <= T and q < qb) else 0.0)
                     d = RH[q] - rhoi
                     g0 += fv * d * sx
