@@ -1,8 +1,9 @@
 """sph_fast against sph_ref (docs/layout.md): every twin agrees to 1e-10 relative.
 
 "Relative" is relative to the natural scale of each sum: a sum of terms t_j
-computed in another order (and here with exp evaluated by a polynomial good to
-1e-14) differs by at most ~ n eps sum_j |t_j|, so each output is compared with
+computed in another order (and here with exp evaluated by polynomials good to
+1e-14, exp_neg, or 1e-12, exp_m32 in the rhs passes) differs by at most
+~ (n eps + 1e-12) sum_j |t_j|, so each output is compared with
 |fast - ref| <= 1e-10 (|ref| + sum_j |t_j|). Comparing with |ref| alone would be
 wrong for sums that cancel (the pressure force in a uniform lattice is ~0 while
 its terms are ~p/h). The scales S below are those sums of absolute terms,

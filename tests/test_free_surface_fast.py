@@ -248,7 +248,10 @@ def test_driver_detects_from_k1_moments_and_resumes_bitwise(tmp_path, monkeypatc
     last is detected from the moments of the next step's k1 (the rhs at the output state);
     the snapshots' flags equal a plain detection of the snapshot state (normals to 1e-10);
     an interrupted and resumed run is bitwise the uninterrupted one (same snapshots)."""
+    import dataclasses
+
     from sph2d import run, scene
+    from sph_fast.backend import BACKEND
 
     calls = []
     real = ffs.detect
@@ -257,11 +260,12 @@ def test_driver_detects_from_k1_moments_and_resumes_bitwise(tmp_path, monkeypatc
         calls.append(moments is not None)
         return real(x, V, h, boundary, moments)
 
-    monkeypatch.setattr(ffs, "detect", spy)
+    # the driver calls only its Backend object: the spy goes into a copy of the fast one
+    spied = dataclasses.replace(BACKEND, detect=spy)
     sc = scene.load("elliptic-drop", H_dx=8, overrides={
         "output.every": 0.0004, "output.vtu": False, "output.figures": False,
-        "output.free_surface": True})
-    full = run.simulate(sc, backend="fast", t_end=0.0016, out=tmp_path / "full")
+        "output.free_surface": True, "output.frames": 0})
+    full = run.simulate(sc, backend=spied, t_end=0.0016, out=tmp_path / "full")
     assert calls == [True] * 4 + [False]         # outputs at t = 0, 0.4, ..., 1.6 ms
     run.simulate(sc, backend="fast", t_end=0.0008, out=tmp_path / "part")
     res = run.simulate(sc, backend="fast", t_end=0.0016, resume=tmp_path / "part")
