@@ -199,3 +199,44 @@ def write_frame_vtu(out: Path, k: int, t: float, pvd: list, x, point_data: dict)
     write_vtu(Path(out) / name, x, point_data)
     pvd.append((t, name))
     return write_pvd(Path(out) / "particles.pvd", pvd)
+
+
+# ---------------------------------------------------------------------------
+# loads on bodies and the energy budget (sph2d.run, at the probe instants)
+# ---------------------------------------------------------------------------
+
+LOAD_COMPONENTS = ("Fx", "Fy", "M")
+ENERGY_COLUMNS = ("kinetic", "potential", "elastic", "mechanical", "W_walls_u", "W_walls",
+                  "dissipated")
+
+
+def _write_table(path: Path, header: list[str], body) -> Path:
+    body = np.asarray(body, float).reshape(-1, len(header))
+    lines = [",".join(header)] + [",".join(f"{v:.12g}" for v in row) for row in body]
+    return write_text(path, "\n".join(lines) + "\n")
+
+
+def write_loads_csv(path: Path, bodies: list[str], t, t_ref: float, loads) -> Path:
+    """loads.csv: header ``t,t_nd,<body>_Fx,<body>_Fy,<body>_M,...``: force (N/m) and moment
+    (N m/m, counter-clockwise positive) of the fluid on each body; ``loads`` (K, bodies, 3)."""
+    t = np.asarray(t, float)
+    L = np.asarray(loads, float).reshape(len(t), len(bodies) * 3)
+    header = ["t", "t_nd"] + [f"{b}_{c}" for b in bodies for c in LOAD_COMPONENTS]
+    return _write_table(path, header, np.column_stack([t, t / t_ref, L]) if len(t) else [])
+
+
+def write_energy_csv(path: Path, t, t_ref: float, energy) -> Path:
+    """energy.csv: header ``t,t_nd`` and :data:`ENERGY_COLUMNS` (J/m); ``energy`` (K, 7)."""
+    t = np.asarray(t, float)
+    E = np.asarray(energy, float).reshape(len(t), len(ENERGY_COLUMNS))
+    return _write_table(path, ["t", "t_nd", *ENERGY_COLUMNS],
+                        np.column_stack([t, t / t_ref, E]) if len(t) else [])
+
+
+def read_csv_columns(path: Path) -> dict[str, np.ndarray]:
+    """A csv written by this module (one header line, numbers) as {column: array}."""
+    lines = Path(path).read_text().splitlines()
+    head = lines[0].split(",")
+    data = np.array([[float(v) for v in ln.split(",")] for ln in lines[1:] if ln], float)
+    data = data.reshape(-1, len(head))
+    return {h: data[:, k] for k, h in enumerate(head)}

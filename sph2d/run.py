@@ -22,6 +22,15 @@ Interrupts (:mod:`sph2d.interrupt`): SIGINT/SIGTERM only set a request while the
 it is looked at after set-up, after the first rhs (numba's compile or cache load), after
 every step and output, and around the figures. The run then writes probes.csv and run.json
 ("interrupted") and raises :class:`Interrupted`; ``resume`` goes on from the last checkpoint.
+
+Loads and energy (book chapter 08): at the probe instants (every step, or every ``[output]
+probe_every``, whether or not the scene has probes) the driver records, with bodies, each
+body's force and moment from the fluid (``Backend.boundary_forces`` on the state's mirrored
+boundary; loads.csv) and always the energy budget (:meth:`Run.energy_row`; energy.csv).
+The walls' work is integrated with the RK4 weights of the step: its power at each of the
+four stages (``Backend.wall_terms``) enters W += dt/6 (P1 + 2 P2 + 2 P3 + P4), as if W were
+a fifth evolved variable, so that E_mech - W is conserved to RK4's truncation error when
+nothing dissipates.
 """
 from __future__ import annotations
 
@@ -90,6 +99,8 @@ class Result:
     out: Path | None = None
     stages: dict = field(default_factory=dict)
     wall_s: float = 0.0
+    loads: dict = field(default_factory=dict)   # "t" and "<body>_Fx", "_Fy", "_M" arrays
+    energy: dict = field(default_factory=dict)  # "t" and output.ENERGY_COLUMNS arrays
 
 
 def get_backend(backend) -> Backend:
@@ -144,6 +155,11 @@ class Run:
         parts = scene.particles()
         self.fluid, self.bnd = parts.fluid, parts.boundary
         self.has_bodies = self.bnd.n > 0
+        self.body = scene.boundary_body()
+        self.body_names = scene.body_names() if self.has_bodies else []
+        self.moment_pts = scene.moment_points() if self.has_bodies else np.zeros((0, 2))
+        self._mirror_of = self._mirror_b = None   # the mirrored boundary of the last recorded state
+        self._stage_P = []                        # the walls' power at this step's RK4 stages
         self.t_end = self.cfg.time.t_end if t_end is None else float(t_end)
         self.max_steps = int(self.cfg.time.max_steps if max_steps is None else max_steps)
         self.timer = _Timer()
@@ -170,6 +186,12 @@ class Run:
         self.dt_min, self.dt_max = math.inf, 0.0
         self.counts0 = [0, 0, 0]    # grad_fallback, splash resets, wall reflections
         self.wall_prev, self.segments = 0.0, 1   # a resumed run adds its segments' wall times
+        self.loads_t, self.loads, self.energy_t, self.energy = [], [], [], []
+        self.W_walls = np.zeros(2)                     # (work of u.F, total work) of the walls
+        g = np.asarray(self.phys.g, float)
+        y0 = self.fluid.x @ g       # g.x; its largest value (lowest particle): the potential's zero
+        self.pe_ref = float(y0.max()) if len(y0) else 0.0
+        self.e_mech0 = None
         if self.resumed:
             self._load_checkpoint()
         elif self.out is not None:
@@ -186,6 +208,14 @@ class Run:
         self.pvd = [(float(a), str(b)) for a, b in zip(ck["pvd_t"], ck["pvd_name"])]
         self.dt_min, self.dt_max = float(ck["dt_min"]), float(ck["dt_max"])
         self.counts0 = [int(c) for c in ck["counts"]] if "counts" in ck else [0, 0, 0]
+        if "energy_t" in ck:    # loads and energy histories (older checkpoints: start afresh)
+            self.energy_t = list(ck["energy_t"])
+            self.energy = list(ck["energy"].reshape(len(self.energy_t), -1))
+            self.loads_t = list(ck["loads_t"])
+            self.loads = list(ck["loads"].reshape(len(self.loads_t), -1, 3))
+            self.W_walls = np.asarray(ck["W_walls"], float)
+            self.pe_ref, self.e_mech0 = float(ck["pe_ref"]), float(ck["e_mech0"])
+            self.e_mech0 = None if math.isnan(self.e_mech0) else self.e_mech0
         # wall time of the segments before this one (NaN: a checkpoint that did not say)
         self.wall_prev = float(ck["wall_total"]) if "wall_total" in ck else math.nan
         self.segments = int(ck["segments"]) + 1 if int(ck.get("segments", 0)) > 0 else 0  # 0: unknown
@@ -210,9 +240,13 @@ class Run:
         """Mirroring (section 4) and eq. 4-5 at f; returns ((drho, du, dx), info)."""
         b = None
         if self.has_bodies:
+            b = self._mirror(f)
             t0 = time.perf_counter()
-            b = self.B.mirror(self.bnd, f.x, f.u, f.rho, f.m, self.phys)
-            self.timer.add("boundary", t0)
+            F, D = self.B.wall_terms(f.x, f.u, f.rho, f.m, self.phys, b)
+            p = eos(f.rho, self.phys.c0, self.phys.rho0)
+            pu = float(np.sum(f.u * F))
+            self._stage_P.append((pu, pu + float(np.sum(f.m * p / f.rho**2 * D))))
+            self.timer.add("energy", t0)
         t0 = time.perf_counter()
         if not moments:
             drho, du, dx, info = self.B.rhs(f.x, f.u, f.rho, f.m, self.phys, b)
@@ -229,6 +263,15 @@ class Run:
             self.timer.s["free_surface"] = self.timer.s.get("free_surface", 0.0) + extra
         self.grad_fallback += int(info.get("grad_fallback", 0))
         return (drho, du, dx), info
+
+    def _mirror(self, f: Fluid):
+        """Section 4's mirrored boundary at f (the one of the last recorded state if f is it)."""
+        if self._mirror_of is f:
+            return self._mirror_b
+        t0 = time.perf_counter()
+        b = self.B.mirror(self.bnd, f.x, f.u, f.rho, f.m, self.phys)
+        self.timer.add("boundary", t0)
+        return b
 
     def deriv(self, f: Fluid, tt: float):
         """The right-hand side of eq. 5 for sph_ref.integrate.rk4_step."""
@@ -258,6 +301,7 @@ class Run:
     def advance(self):
         """One step: RK4 (with mirroring at every sub-stage), the optional stages, the checks,
         then probes and the outputs due."""
+        self._stage_P = []
         k1 = self._k1()
         t0 = time.perf_counter()
         dt = time_step(self.phys.h, self.phys.c0, self.fluid.u, k1[1], self.cfg.time.cfl)
@@ -266,6 +310,9 @@ class Run:
             dt = target - self.t
         self.timer.add("integrate", t0)
         new = self._rk4(self.fluid, dt, k1)
+        if len(self._stage_P) == 4:   # the walls' work, RK4 weights (module docstring)
+            P = np.asarray(self._stage_P)
+            self.W_walls = self.W_walls + dt / 6.0 * (P[0] + 2 * P[1] + 2 * P[2] + P[3])
         if self.splash is not None:
             t0 = time.perf_counter()
             new = self.splash(new)
@@ -285,6 +332,7 @@ class Run:
         pe = self.cfg.output.probe_every
         if pe <= 0 or self.t - self.last_probe >= pe * (1 - 1e-9):
             self.record_probes(self.fluid, self.t)
+            self.record_budget(self.fluid, self.t)
             self.last_probe = self.t
         self.write_frame(self.fluid, self.t)
         if self.next_k < len(self.times) and self.t >= self.times[self.next_k] * (1 - 1e-12):
@@ -307,6 +355,60 @@ class Run:
         self.probe_p.append(np.asarray(self.B.probe(self.cfg.probe_points, f.x, f.rho, f.m,
                                                     self.phys), float))
         self.timer.add("probes", t0)
+
+    def energy_row(self, f: Fluid) -> np.ndarray:
+        """The energy budget at f (J/m), the columns of output.ENERGY_COLUMNS:
+
+        kinetic sum 1/2 m |u|^2; potential sum m |g| (y - y0) with y0 the initial state's
+        lowest particle (-g.x in general); elastic sum m e(rho) with e = c0^2 (ln(rho/rho0)
+        + rho0/rho - 1) (:func:`sph_ref.scheme.elastic_energy`, the form for which eq. 4-5
+        conserve energy); mechanical, their sum; W_walls_u, the walls' work on the momentum
+        (int sum_i u_i.F_i dt, F_i the fluid-boundary pair forces of eq. 5: pressure,
+        viscosity, anti-clumping); W_walls, that plus their work on the elastic energy (int
+        sum_i m_i p_i/rho_i^2 Drho_i^walls dt, the boundary pairs of the continuity equation;
+        for a fixed wall the two nearly cancel, as p u.n = 0 at a wall); dissipated =
+        E_mech(0) + W_walls - E_mech(t), what the viscous and delta terms, XSPH and the
+        non-paper stages took (>= 0 up to time-integration error).
+        """
+        from sph_ref.scheme import elastic_energy
+        ph = self.phys
+        ke = 0.5 * float(np.sum(f.m * np.einsum("nk,nk->n", f.u, f.u)))
+        pe = float(np.sum(f.m * (self.pe_ref - f.x @ np.asarray(ph.g, float))))
+        el = elastic_energy(f.rho, f.m, ph.c0, ph.rho0)
+        em = ke + pe + el
+        if self.e_mech0 is None:
+            self.e_mech0 = em
+        wu, w = (float(v) for v in self.W_walls)
+        return np.array([ke, pe, el, em, wu, w, self.e_mech0 + w - em])
+
+    def body_loads(self, f: Fluid) -> np.ndarray:
+        """(bodies, 3): force (Fx, Fy) and moment M (counter-clockwise) of the fluid on each
+        body at f, from its mirrored boundary (Backend.boundary_forces); the moment about the
+        scene's point (Scene.moment_points), with the pair forces applied at x_b (they lie
+        along r_ib, so any point of that line gives the same moment)."""
+        b = self._mirror(f)
+        self._mirror_of, self._mirror_b = f, b      # the next step's k1 mirrors this state too
+        Fb = np.asarray(self.B.boundary_forces(f.x, f.u, f.rho, f.m, self.phys, b), float)
+        nb = len(self.body_names)
+        out = np.zeros((nb, 3))
+        for k in range(nb):
+            sel = self.body == k
+            r = self.bnd.x[sel] - self.moment_pts[k]
+            F = Fb[sel]
+            out[k] = F[:, 0].sum(), F[:, 1].sum(), float(np.sum(r[:, 0] * F[:, 1] - r[:, 1] * F[:, 0]))
+        return out
+
+    def record_budget(self, f: Fluid, tt: float):
+        """Loads on bodies (with bodies) and the energy budget at a probe instant."""
+        t0 = time.perf_counter()
+        self.energy_t.append(tt)
+        self.energy.append(self.energy_row(f))
+        self.timer.add("energy", t0)
+        if self.has_bodies:
+            t0 = time.perf_counter()
+            self.loads_t.append(tt)
+            self.loads.append(self.body_loads(f))
+            self.timer.add("loads", t0)
 
     def write_frame(self, f: Fluid, tt: float):
         """An animation frame (x, p, free surface) when the next frame instant is reached."""
@@ -360,6 +462,10 @@ class Run:
             pvd_t=np.asarray([a for a, _ in self.pvd], float),
             pvd_name=np.asarray([b for _, b in self.pvd], dtype="U64"),
             dt_min=self.dt_min, dt_max=self.dt_max, counts=np.array([gf, *self._counts()]),
+            energy_t=np.asarray(self.energy_t, float), energy=np.asarray(self.energy, float).reshape(-1),
+            loads_t=np.asarray(self.loads_t, float), loads=np.asarray(self.loads, float).reshape(-1),
+            W_walls=np.asarray(self.W_walls, float), pe_ref=self.pe_ref,
+            e_mech0=np.nan if self.e_mech0 is None else self.e_mech0,
             wall_total=self.wall_prev + time.perf_counter() - self.wall0, segments=self.segments)
 
     def _counts(self) -> tuple[int, int]:
@@ -371,6 +477,13 @@ class Run:
         return np.asarray(self.probe_p, float).reshape(-1, len(self.cfg.probe_names))
 
     def write_probes(self):
+        """probes.csv, and loads.csv (with bodies) and energy.csv."""
+        if self.out is not None:
+            if self.has_bodies:
+                output.write_loads_csv(self.out / "loads.csv", self.body_names, self.loads_t,
+                                       self.cfg.t_ref, np.asarray(self.loads, float))
+            output.write_energy_csv(self.out / "energy.csv", self.energy_t, self.cfg.t_ref,
+                                    np.asarray(self.energy, float))
         if self.cfg.probe_names and self.out is not None:
             output.write_probes_csv(self.out / "probes.csv", list(self.cfg.probe_names), self.probe_t,
                                     self.cfg.t_ref, self._probe_array(), self.cfg.p_ref)
@@ -459,6 +572,7 @@ class Run:
             self.poll()     # after set-up: particles built
             if not self.resumed:
                 self.record_probes(self.fluid, 0.0)
+                self.record_budget(self.fluid, 0.0)
                 self.write_frame(self.fluid, 0.0)
                 self._output_due()
             self.last_probe = self.t
@@ -501,8 +615,17 @@ class Run:
             probes = {n: (t, P[:, k]) for k, n in enumerate(self.cfg.probe_names)}
         f = self.fluid
         state = State(f.x, f.u, f.rho, eos(f.rho, self.phys.c0, self.phys.rho0), f.m)
+        from .output import ENERGY_COLUMNS, LOAD_COMPONENTS
+        loads, energy = {}, {}
+        if self.has_bodies:
+            L = np.asarray(self.loads, float).reshape(-1, len(self.body_names), 3)
+            loads = {"t": np.asarray(self.loads_t, float)}
+            loads.update({f"{b}_{c}": L[:, k, j] for k, b in enumerate(self.body_names)
+                          for j, c in enumerate(LOAD_COMPONENTS)})
+        E = np.asarray(self.energy, float).reshape(-1, len(ENERGY_COLUMNS))
+        energy = {"t": np.asarray(self.energy_t, float), **{c: E[:, k] for k, c in enumerate(ENERGY_COLUMNS)}}
         return Result(state, self.t, self.step, probes, self.out, dict(self.timer.s),
-                      time.perf_counter() - self.wall0)
+                      time.perf_counter() - self.wall0, loads, energy)
 
     def _open_bar(self):
         if not self.progress:

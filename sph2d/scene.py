@@ -31,7 +31,8 @@ Sections and keys (see the commented built-in scenes in ``sph2d/scenes/``):
                t sqrt(g/H)), probe_every (s, 0 = every step), animation (bool),
                velocity_window ([x0, x1, y0, y1], units of H) with velocity_t_nd
                (a figure of the velocity field there at that instant)
-``[[bodies]]`` body profiles (format: :mod:`sph_ref.geometry`)
+``[[bodies]]`` body profiles (format: :mod:`sph_ref.geometry`), and moment_about = [x, y]
+               (units of H) for the moment in loads.csv (default: the body's centroid)
 ``[[probes]]`` name, at = [x, y] (units of H): a point on a wall
 """
 from __future__ import annotations
@@ -50,6 +51,9 @@ from sph_ref.state import Boundary, Fluid, Particles
 
 
 BODY_KEYS = ("name", "slip", "u_wall", "closed", "start", "path")   # sph_ref.geometry's format
+#: keys of a [[bodies]] table that are not geometry: moment_about = [x, y] (units of H), the
+#: point about which loads.csv gives the body's moment (default: its centroid, Scene.moment_points)
+BODY_EXTRA_KEYS = ("moment_about",)
 
 
 class SceneError(ValueError):
@@ -161,6 +165,7 @@ class Scene:
     def __post_init__(self):
         self.name = self.data["scene"]["name"]
         self._boundary = None  # boundary particles depend only on geometry and dx: built once
+        self._body = None      # their body index (boundary_body)
 
     # -- sizes ------------------------------------------------------------
     @property
@@ -226,7 +231,41 @@ class Scene:
         if not self.bodies:
             return []
         from sph_ref import geometry
-        return [geometry.profile_from_spec(b, self.H) for b in self.bodies]
+        return [geometry.profile_from_spec(_geometry_spec(b), self.H) for b in self.bodies]
+
+    def body_names(self) -> list[str]:
+        """Names of the [[bodies]] (``body``, ``body2``... where a name repeats or is missing)."""
+        names = []
+        for k, b in enumerate(self.bodies):
+            n = str(b.get("name", "body"))
+            names.append(n if n not in names else f"{n}{k + 1}")
+        return names
+
+    def boundary_body(self) -> np.ndarray:
+        """Body index (into :attr:`bodies`) of each boundary particle of :meth:`particles`."""
+        self.particles()
+        return self._body.copy()
+
+    def moment_points(self) -> np.ndarray:
+        """(K,2) points in m about which each body's moment is taken: ``moment_about`` when
+        given; otherwise the centroid of the area a closed profile encloses (shoelace formula
+        on its samples every dx/10), and for an open chain (a tank wall) the centroid of its
+        boundary particles."""
+        xb = self.particles().boundary.x
+        body = self.boundary_body()
+        out = np.zeros((len(self.bodies), 2))
+        for k, (spec, prof) in enumerate(zip(self.bodies, self.profiles())):
+            if "moment_about" in spec:
+                out[k] = np.asarray(spec["moment_about"], float) * self.H
+            elif prof.closed:
+                q = prof.sample(0.1 * self.dx)[0]
+                a, b = q, np.roll(q, -1, axis=0)
+                cr = a[:, 0] * b[:, 1] - b[:, 0] * a[:, 1]
+                A = 0.5 * cr.sum()
+                out[k] = ((a + b) * cr[:, None]).sum(0) / (6.0 * A) if abs(A) > 0 else q.mean(0)
+            elif np.any(body == k):
+                out[k] = xb[body == k].mean(0)
+        return out
 
     def particles(self) -> Particles:
         """Initial fluid particles on a square lattice of spacing dx, and boundary particles.
@@ -246,9 +285,11 @@ class Scene:
                         f"{self.path}: [[fluid]]: {int(solid.sum())} particles lie inside a body, "
                         f"the first at ({fluid.x[k, 0] / self.H:.4g}, {fluid.x[k, 1] / self.H:.4g}) H; "
                         f"fluid blocks must lie in the fluid region")
-                self._boundary = boundary.build(profiles, self.dx)
+                self._boundary, info = boundary.build(profiles, self.dx, return_info=True)
+                self._body = info["body"]
             else:
                 self._boundary = Boundary()
+                self._body = np.zeros(0, dtype=np.int64)
         return Particles(fluid, copy.deepcopy(self._boundary))
 
     def to_toml(self) -> str:
@@ -548,17 +589,27 @@ def _validate_bodies_and_probes(data: dict, path) -> None:
     from sph_ref import geometry
     for n, body in enumerate(bodies):
         where = f"{path}: [[bodies]] #{n + 1}"
-        bad = sorted(set(body) - set(BODY_KEYS))
+        bad = sorted(set(body) - set(BODY_KEYS) - set(BODY_EXTRA_KEYS))
         if bad:
-            raise SceneError(f"{where} {bad[0]}: unknown key; allowed: {', '.join(BODY_KEYS)}")
+            raise SceneError(f"{where} {bad[0]}: unknown key; allowed: "
+                             f"{', '.join(BODY_KEYS + BODY_EXTRA_KEYS)}")
+        ma = body.get("moment_about")
+        if ma is not None and not (isinstance(ma, list) and len(ma) == 2 and all(
+                isinstance(a, _NUM) and not isinstance(a, bool) and math.isfinite(a) for a in ma)):
+            raise SceneError(f"{where} moment_about = {ma!r}: must be [x, y] (units of H)")
         try:                                # the profile is built again, in metres, by particles()
-            geometry.profile_from_spec(body, 1.0)
+            geometry.profile_from_spec(_geometry_spec(body), 1.0)
         except ValueError as e:
             raise SceneError(f"{where} {e}") from None
     for n, pr in enumerate(data.get("probes", [])):
         at = pr.get("at")
         if "name" not in pr or not (isinstance(at, list) and len(at) == 2):
             raise SceneError(f"{path}: [[probes]] #{n + 1}: needs name and at = [x, y] (units of H)")
+
+
+def _geometry_spec(body: dict) -> dict:
+    """The keys of a [[bodies]] table that sph_ref.geometry reads."""
+    return {k: v for k, v in body.items() if k not in BODY_EXTRA_KEYS}
 
 
 def _check_figure_keys(data: dict, path) -> None:

@@ -220,3 +220,127 @@ def rhs(x, u, rho, m, phys: Physics, boundary=None, moments: bool = False):
     if moments:
         info["moments"] = (MM, GS) if phys.xi != 0.0 else None
     return drho, du, dx, info
+
+
+# ---------------------------------------------------------------------------
+# loads on bodies and the walls' share of the energy budget: twins of
+# sph_ref.scheme.boundary_forces / wall_terms (separate loops; rhs is untouched)
+# ---------------------------------------------------------------------------
+
+@njit(cache=True, inline="always")
+def _wall_pair(dx, dy, r2, Vi, Vb, pp, dux, duy, rhoi, h, c0, rho0, alpha, chi, L):
+    """One fluid-boundary pair of sph_ref.scheme._wall_pairs: (f_ib x, f_ib y, c_ib) for
+    r_ib = (dx, dy) inside the support, pp = p_i + p_b (clipped by the caller),
+    (dux, duy) = u_b - u_i."""
+    h2 = h * h
+    gw = -2.0 * np.exp(-r2 / h2) / h2 * norm(h)        # grad_i W_ib = gw r_ib (eq. 1)
+    ir2 = 1.0 / (r2 + GUARD * h2)
+    s = -pp
+    if alpha != 0.0:
+        s -= alpha * h * c0 * rho0 * (dux * dx + duy * dy) * ir2     # pi_ib = (u_b-u_i).r_bi/r^2
+    if chi != 0.0:
+        s -= chi * h * rho0 * c0 * c0 / L * h2 * ir2 * np.exp(-8.0 * r2 / h2)
+    a = Vi * Vb * s * gw
+    c = -rhoi * Vb * gw * (dux * dx + duy * dy)
+    return a * dx, a * dy, c
+
+
+@njit(cache=True, parallel=True)
+def _boundary_forces(x, u, rho, V, p, xb, ub, Vb, pb, h, c0, rho0, alpha, chi, L, suction):
+    """F_b (M,2) = -sum_i f_ib: prange over boundary particles, fluid neighbours from a
+    cell list over the fluid (each F_b summed by one thread: thread-count independent)."""
+    order, cell_start, origin, ncx, ncy, inv_cell = cells.build(x, h)
+    R, R2lo, R2hi = cells.support_bounds(h)
+    M = xb.shape[0]
+    F = np.zeros((M, 2))
+    for b in prange(M):
+        px = xb[b, 0]
+        py = xb[b, 1]
+        cy0, cy1, cx0, cx1 = cells.row_ranges(px, py, cell_start, origin, ncx, ncy, inv_cell)
+        fx = 0.0
+        fy = 0.0
+        for cy in range(cy0, cy1 + 1):
+            row = cy * ncx
+            for k in range(cell_start[row + cx0], cell_start[row + cx1 + 1]):
+                i = order[k]
+                dx = x[i, 0] - px
+                dy = x[i, 1] - py
+                r2 = dx * dx + dy * dy
+                if not cells.in_support(r2, R, R2lo, R2hi):
+                    continue
+                pp = p[i] + pb[b]
+                if not suction:
+                    pp = max(pp, 0.0)
+                ax, ay, _ = _wall_pair(dx, dy, r2, V[i], Vb[b], pp, ub[b, 0] - u[i, 0],
+                                       ub[b, 1] - u[i, 1], rho[i], h, c0, rho0, alpha, chi, L)
+                fx -= ax
+                fy -= ay
+        F[b, 0] = fx
+        F[b, 1] = fy
+    return F
+
+
+@njit(cache=True, parallel=True)
+def _wall_terms(x, u, rho, V, p, xb, ub, Vb, pb, h, c0, rho0, alpha, chi, L, suction):
+    """(F_i (N,2), drho_i (N,)) = sums over b of (f_ib, c_ib): prange over fluid particles,
+    boundary neighbours from a cell list over the boundary particles."""
+    order, cell_start, origin, ncx, ncy, inv_cell = cells.build(xb, h)
+    R, R2lo, R2hi = cells.support_bounds(h)
+    n = x.shape[0]
+    F = np.zeros((n, 2))
+    D = np.zeros(n)
+    for i in prange(n):
+        px = x[i, 0]
+        py = x[i, 1]
+        cy0, cy1, cx0, cx1 = cells.row_ranges(px, py, cell_start, origin, ncx, ncy, inv_cell)
+        fx = 0.0
+        fy = 0.0
+        d = 0.0
+        for cy in range(cy0, cy1 + 1):
+            row = cy * ncx
+            for k in range(cell_start[row + cx0], cell_start[row + cx1 + 1]):
+                b = order[k]
+                dx = px - xb[b, 0]
+                dy = py - xb[b, 1]
+                r2 = dx * dx + dy * dy
+                if not cells.in_support(r2, R, R2lo, R2hi):
+                    continue
+                pp = p[i] + pb[b]
+                if not suction:
+                    pp = max(pp, 0.0)
+                ax, ay, c = _wall_pair(dx, dy, r2, V[i], Vb[b], pp, ub[b, 0] - u[i, 0],
+                                       ub[b, 1] - u[i, 1], rho[i], h, c0, rho0, alpha, chi, L)
+                fx += ax
+                fy += ay
+                d += c
+        F[i, 0] = fx
+        F[i, 1] = fy
+        D[i] = d
+    return F, D
+
+
+def _wall_args(x, u, rho, m, phys: Physics, boundary):
+    x, u = _c2(x), _c2(u)
+    rho = np.ascontiguousarray(rho, dtype=np.float64).reshape(-1)
+    m = np.ascontiguousarray(m, dtype=np.float64).reshape(-1)
+    return (x, u, rho, m / rho, eos(rho, phys.c0, phys.rho0), _c2(boundary.x), _c2(boundary.u),
+            np.ascontiguousarray(boundary.V, dtype=np.float64), np.ascontiguousarray(boundary.p, dtype=np.float64),
+            float(phys.h), float(phys.c0), float(phys.rho0), float(phys.alpha), float(phys.chi),
+            float(phys.L), bool(phys.wall_suction))
+
+
+def boundary_forces(x, u, rho, m, phys: Physics, boundary):
+    """Twin of :func:`sph_ref.scheme.boundary_forces`: the force (M,2) of the fluid on each
+    boundary particle from the fluid-boundary pair terms of eq. 5."""
+    if boundary is None or boundary.n == 0 or len(m) == 0:
+        return np.zeros((0 if boundary is None else boundary.n, 2))
+    return _boundary_forces(*_wall_args(x, u, rho, m, phys, boundary))
+
+
+def wall_terms(x, u, rho, m, phys: Physics, boundary):
+    """Twin of :func:`sph_ref.scheme.wall_terms`: (F (N,2), drho (N,)), the boundary pairs'
+    force on each fluid particle and their part of its continuity equation."""
+    n = len(m)
+    if boundary is None or boundary.n == 0 or n == 0:
+        return np.zeros((n, 2)), np.zeros(n)
+    return _wall_terms(*_wall_args(x, u, rho, m, phys, boundary))

@@ -217,3 +217,86 @@ def fluid_pairs(x, h: float, xb=None) -> Pairs:
     j = cat(Pff.j, Pfb.j + n)
     order = np.lexsort((j, i))
     return Pairs(i[order], j[order], cat(Pff.rij, Pfb.rij)[order], cat(Pff.r, Pfb.r)[order])
+
+
+# ---------------------------------------------------------------------------
+# loads on bodies and the walls' share of the energy budget (book chapter 08)
+# ---------------------------------------------------------------------------
+
+def _wall_pairs(x, u, rho, m, phys: Physics, boundary):
+    """The fluid-boundary pairs of eq. 5 and, per pair, the force f_ib on fluid i from
+    boundary particle b and the continuity term c_ib (this pair's part of Drho_i/Dt).
+
+    f_ib = m_i x (b's part of Du_i/Dt) = V_i V_b [-(p_i + p_b) + alpha h c0 rho0 pi_ib
+    - chi h rho0 c0^2 / L F_ib] grad_i W_ib (pressure, artificial viscosity, anti-clumping;
+    ``wall_suction = False`` clips p_i + p_b at 0 as rhs does); c_ib = -rho_i (u_b - u_i).
+    grad_i W_ib V_b. Every term is along r_ib. Returns (P, f (pairs,2), c (pairs,)) with
+    P.i the fluid index and P.j the boundary index (0..M-1).
+    """
+    x, u, rho, m = (np.asarray(a, float) for a in (x, u, rho, m))
+    h, c0, rho0 = phys.h, phys.c0, phys.rho0
+    P = pairs(x, h, y=boundary.x)
+    i, b = P.i, P.j
+    V = m / rho
+    p = eos(rho, c0, rho0)
+    gw = grad_W(P.rij, h)                                   # grad_i W_ib
+    pp = p[i] + boundary.p[b]
+    if not phys.wall_suction:
+        pp = np.maximum(pp, 0.0)
+    s = -pp
+    if phys.alpha != 0.0:
+        s = s + phys.alpha * h * c0 * rho0 * pi_visc(u[i], boundary.u[b], P.rij, P.r, h)
+    if phys.chi != 0.0:
+        s = s - phys.chi * h * rho0 * c0 * c0 / phys.L * F_clump(P.r, h)
+    f = (V[i] * boundary.V[b] * s)[:, None] * gw
+    c = -rho[i] * boundary.V[b] * np.einsum("pk,pk->p", boundary.u[b] - u[i], gw)
+    return P, f, c
+
+
+def boundary_forces(x, u, rho, m, phys: Physics, boundary):
+    """Force (M,2) of the fluid on each boundary particle, from the fluid-boundary pair
+    terms of eq. 5 (pressure, artificial viscosity, anti-clumping):
+
+        F_b = - sum_i m_i (b's part of Du_i/Dt)
+
+    (Newton's third law on the pair; the pair terms are antisymmetric, so sum_i m_i Du_i =
+    M g + sum over fluid pairs (zero) - sum_b F_b). ``boundary``: mirrored, as for rhs.
+    The load of a body is the sum over its boundary particles; every pair force lies along
+    r_ib, so its moment does not depend on where along that line it is applied (x_b is used).
+    """
+    M = boundary.n
+    if M == 0 or len(m) == 0:
+        return np.zeros((M, 2))
+    P, f, _ = _wall_pairs(x, u, rho, m, phys, boundary)
+    return -np.stack([np.bincount(P.j, f[:, k], minlength=M) for k in (0, 1)], axis=1)
+
+
+def wall_terms(x, u, rho, m, phys: Physics, boundary):
+    """The walls' share of eq. 5 for each fluid particle: (F (N,2), drho (N,)).
+
+    F_i = sum_b f_ib, the force on fluid particle i from the boundary particles (minus
+    what :func:`boundary_forces` gives them, summed per fluid particle); drho_i = sum_b c_ib,
+    the boundary pairs' part of the continuity equation (eq. 5 first line, without the
+    delta term). The power of the walls on the fluid's mechanical energy (sph2d.run, the
+    energy budget) is sum_i u_i.F_i + sum_i m_i p_i / rho_i^2 drho_i.
+    """
+    n = len(m)
+    if boundary is None or boundary.n == 0 or n == 0:
+        return np.zeros((n, 2)), np.zeros(n)
+    P, f, c = _wall_pairs(x, u, rho, m, phys, boundary)
+    F = np.stack([np.bincount(P.i, f[:, k], minlength=n) for k in (0, 1)], axis=1)
+    return F, np.bincount(P.i, c, minlength=n)
+
+
+def elastic_energy(rho, m, c0: float, rho0: float):
+    """Elastic energy of the weakly-compressible fluid, sum_i m_i e(rho_i), with
+
+        e(rho) = int_rho0^rho p / rho'^2 drho' = c0^2 (ln(rho/rho0) + rho0/rho - 1)
+
+    for the EOS of eq. 4, p = c0^2 (rho - rho0): de/dt = (p/rho^2) Drho/Dt, so that with
+    the pair terms of eq. 5 (alpha = xi = chi = eps = 0, no walls) kinetic + elastic energy
+    is conserved by the semi-discrete scheme. e >= 0, ~ c0^2 (rho - rho0)^2 / (2 rho0^2).
+    """
+    rho = np.asarray(rho, float)
+    q = rho0 / rho
+    return float(np.sum(np.asarray(m, float) * c0 * c0 * (-np.log(q) + q - 1.0)))

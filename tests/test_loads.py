@@ -1,0 +1,172 @@
+"""Loads on bodies (sph_ref.scheme.boundary_forces and its sph_fast twin, sph2d.run loads.csv).
+
+* still water: the floor carries the water's weight, the side walls' thrusts cancel;
+* momentum balance at every RK4 stage of a dam break: sum_i m_i Du_i = M g - sum_b F_b,
+  because the fluid-fluid pair terms of eq. 5 are antisymmetric and the fluid-boundary
+  ones are exactly what boundary_forces returns (Newton's third law on each pair);
+* ref and fast agree to round-off, relative to the sum of the absolute pair terms.
+"""
+import dataclasses
+
+import numba
+import numpy as np
+import pytest
+
+import sph_fast.scheme as fs
+import sph_ref.scheme as rs
+from sph2d import output, run, scene
+from sph_fast.backend import BACKEND as FAST
+from sph_ref.boundary import mirror
+from sph_ref.kernel import grad_W
+from sph_ref.scheme import F_clump, eos, fluid_pairs, pi_visc
+from sph_ref.state import sources
+
+EPS = np.finfo(float).eps
+
+
+def pair_scale(x, u, rho, m, phys, b):
+    """Per fluid particle, sum_j m_i |pair term of Du_i| (triangle inequality on the
+    pressure, viscosity and anti-clumping parts) over [fluid; boundary], and the longest
+    neighbour list: what the round-off of the momentum sums is measured against."""
+    n = len(m)
+    V = m / rho
+    p = eos(rho, phys.c0, phys.rho0)
+    xs, us, rhos, ps, Vs = sources((x, u, rho, p, V), (b.x, b.u, b.rho, b.p, b.V))
+    P = fluid_pairs(x, phys.h, b.x)
+    g = np.hypot(*grad_W(P.rij, phys.h).T) * V[P.i] * Vs[P.j]
+    h, c0, rho0 = phys.h, phys.c0, phys.rho0
+    t = (np.abs(ps[P.i] + ps[P.j]) + phys.alpha * h * c0 * rho0 * np.abs(
+        pi_visc(us[P.i], us[P.j], P.rij, P.r, h)) + phys.chi * h * rho0 * c0**2 / phys.L
+        * F_clump(P.r, h)) * g
+    return np.bincount(P.i, t, minlength=n), int(np.bincount(P.i, minlength=n).max())
+
+
+def test_still_water_floor_carries_the_weight_and_walls_cancel():
+    sc = scene.load("hydrostatic", H_dx=20)
+    parts, ph = sc.particles(), sc.physics()
+    f, b = parts.fluid, parts.boundary
+    bm = mirror(b, f.x, f.u, f.rho, f.m, ph)
+    F = rs.boundary_forces(f.x, f.u, f.rho, f.m, ph, bm)
+    weight = f.m.sum() * sc.g
+    floor = b.x[:, 1] < 0.0                      # below the floor line y = 0 (corner fills too)
+    assert F[floor, 1].sum() == pytest.approx(-weight, rel=0.01)
+    left, right = b.x[:, 0] < 0.0, b.x[:, 0] > 2.0 * sc.H
+    thrust = 0.5 * ph.rho0 * sc.g * sc.H**2          # rho0 g H^2 / 2 per unit width
+    fl, fr = F[left & ~floor, 0].sum(), F[right & ~floor, 0].sum()
+    assert fl < -0.9 * thrust and fr > 0.9 * thrust   # each wall is pushed outwards
+    # the scene is mirror-symmetric: the two thrusts cancel to the round-off of their sums
+    S, _ = pair_scale(f.x, f.u, f.rho, f.m, ph, bm)
+    assert abs(fl + fr) <= 1e3 * EPS * S.sum()
+
+
+def test_loads_csv_of_still_water():
+    """The driver's loads: the tank (one body) carries the weight within 1 % during a short
+    run, the moment about its centroid (symmetric scene) is ~0, and loads.csv holds them."""
+    sc = scene.load("hydrostatic", H_dx=20)
+    res = run.simulate(sc, backend="fast", max_steps=10, threads=1)
+    weight = float(res.state.m.sum()) * sc.g
+    assert len(res.loads["t"]) == 11
+    np.testing.assert_allclose(res.loads["tank_Fy"], -weight, rtol=0.01)
+    assert np.all(np.abs(res.loads["tank_Fx"]) < 1e-6 * weight)
+    assert np.all(np.abs(res.loads["tank_M"]) < 1e-6 * weight * sc.H)
+
+
+def test_loads_csv_written(tmp_path):
+    sc = scene.load("hydrostatic", H_dx=10, overrides={"output.figures": False})
+    run.simulate(sc, backend="fast", max_steps=3, out=tmp_path / "o", threads=1)
+    d = output.read_csv_columns(tmp_path / "o" / "loads.csv")
+    assert list(d) == ["t", "t_nd", "tank_Fx", "tank_Fy", "tank_M"]
+    assert len(d["t"]) == 4 and np.all(d["tank_Fy"] < 0)
+
+
+def test_moment_about_point():
+    """moment_about = [x, y] moves the moment's point: M' = M - (c' - c) x F."""
+    sc = scene.load("hydrostatic", H_dx=10)
+    c = sc.moment_points()[0]
+    np.testing.assert_allclose(c, [1.0, 0.5], atol=0.4)   # centroid of the tank's particles
+    sc2 = scene.load("hydrostatic", H_dx=10, overrides={"output.figures": False})
+    sc2.data["bodies"][0]["moment_about"] = [0.0, 0.0]
+    np.testing.assert_allclose(sc2.moment_points()[0], [0.0, 0.0])
+    r1 = run.simulate(sc, backend="fast", max_steps=1, threads=1)
+    r2 = run.simulate(sc2, backend="fast", max_steps=1, threads=1)
+    Fx, Fy = r1.loads["tank_Fx"], r1.loads["tank_Fy"]
+    np.testing.assert_allclose(r2.loads["tank_M"], r1.loads["tank_M"] - ((0 - c[0]) * Fy - (0 - c[1]) * Fx),
+                               rtol=1e-9, atol=1e-9 * np.abs(Fy).max())
+
+
+def test_bad_moment_about_is_one_line(tmp_path):
+    text = (scene.builtin_dir() / "hydrostatic.toml").read_text().replace(
+        'name = "tank"', 'name = "tank"\nmoment_about = [1.0]')
+    p = tmp_path / "s.toml"
+    p.write_text(text)
+    with pytest.raises(scene.SceneError, match=r"moment_about = \[1.0\]: must be \[x, y\]"):
+        scene.load(p)
+
+
+@pytest.mark.parametrize("backend", ["ref", "fast"])
+def test_momentum_balance_at_every_stage_of_a_dam_break(backend):
+    """sum_i m_i Du_i (rhs) = M g - sum_b F_b (boundary_forces) at every RK4 stage.
+
+    Round-off: each Du_i is a sum over <= K neighbours and the total a sum over N
+    particles; recursive summation errs by <= (K + N) eps sum |terms| (Higham), the
+    terms being m_i times the pair terms (pair_scale)."""
+    B = run.get_backend(backend)
+    seen = []
+
+    def rhs(x, u, rho, m, phys, boundary=None, moments=False):
+        out = B.rhs(x, u, rho, m, phys, boundary, moments=moments)
+        Fb = B.boundary_forces(x, u, rho, m, phys, boundary)
+        lhs = (m[:, None] * out[1]).sum(0)
+        want = m.sum() * np.asarray(phys.g) - Fb.sum(0)
+        S, K = pair_scale(x, u, rho, m, phys, boundary)
+        tol = (K + len(m)) * EPS * (S.sum() + abs(m.sum() * phys.g[1]) + np.abs(Fb).sum())
+        seen.append((np.abs(lhs - want).max(), tol))
+        return out
+
+    sc = scene.load("dam-break", H_dx=8)
+    run.simulate(sc, backend=dataclasses.replace(B, rhs=rhs), max_steps=12, threads=1)
+    err = np.array(seen)
+    assert len(err) >= 48
+    assert np.all(err[:, 0] <= err[:, 1]), err[err[:, 0] > err[:, 1]][:3]
+
+
+@pytest.mark.parametrize("suction", [True, False])
+def test_fast_equals_ref(suction):
+    """boundary_forces and wall_terms: sph_fast against sph_ref within 1e-10 of the sum of
+    absolute pair terms, on a dam-break state with the flow under way (speeds, wall pairs
+    at negative pressure where the surge thins)."""
+    sc = scene.load("dam-break", H_dx=8, overrides={"physics.wall_suction": suction})
+    res = run.simulate(sc, backend="fast", t_end=0.5 * sc.t_ref, threads=1)
+    ph = sc.physics()
+    st, b = res.state, sc.particles().boundary
+    bm = mirror(b, st.x, st.u, st.rho, st.m, ph)
+    S, _ = pair_scale(st.x, st.u, st.rho, st.m, ph, bm)
+    Fr = rs.boundary_forces(st.x, st.u, st.rho, st.m, ph, bm)
+    Ff = fs.boundary_forces(st.x, st.u, st.rho, st.m, ph, bm)
+    assert np.abs(Fr).sum() > 0
+    assert np.abs(Ff - Fr).max() <= 1e-10 * S.sum()
+    (Gr, Dr), (Gf, Df) = (mod.wall_terms(st.x, st.u, st.rho, st.m, ph, bm) for mod in (rs, fs))
+    assert np.all(np.abs(Gf - Gr) <= 1e-10 * (S + np.abs(Gr).sum(1))[:, None])
+    assert np.abs(Df - Dr).max() <= 1e-10 * (np.abs(Dr).max() + 1.0)
+    # Newton's third law between the two functions: what the fluid gets, the walls lose
+    np.testing.assert_allclose(Gr.sum(0), -Fr.sum(0), atol=1e-12 * S.sum())
+
+
+def test_fast_thread_count_independent():
+    sc = scene.load("dam-break", H_dx=8)
+    parts, ph = sc.particles(), sc.physics()
+    f, b = parts.fluid, parts.boundary
+    rng = np.random.default_rng(1)
+    u = rng.normal(0, 1, f.u.shape)
+    bm = mirror(b, f.x, u, f.rho, f.m, ph)
+    n0 = FAST.threads()
+    if numba.config.NUMBA_NUM_THREADS < 2:
+        pytest.skip("needs NUMBA_NUM_THREADS >= 2")
+    try:
+        FAST.set_threads(1)
+        a = fs.boundary_forces(f.x, u, f.rho, f.m, ph, bm), fs.wall_terms(f.x, u, f.rho, f.m, ph, bm)
+        FAST.set_threads(numba.config.NUMBA_NUM_THREADS)
+        c = fs.boundary_forces(f.x, u, f.rho, f.m, ph, bm), fs.wall_terms(f.x, u, f.rho, f.m, ph, bm)
+    finally:
+        FAST.set_threads(n0)
+    assert np.array_equal(a[0], c[0]) and np.array_equal(a[1][0], c[1][0]) and np.array_equal(a[1][1], c[1][1])
