@@ -368,7 +368,9 @@ class Run:
         sum_i m_i p_i/rho_i^2 Drho_i^walls dt, the boundary pairs of the continuity equation;
         for a fixed wall the two nearly cancel, as p u.n = 0 at a wall); dissipated =
         E_mech(0) + W_walls - E_mech(t), what the viscous and delta terms, XSPH and the
-        non-paper stages took (>= 0 up to time-integration error).
+        non-paper stages took, plus RK4's error (tests/test_energy.py: >= 0 without
+        anti-clumping; that term is a repulsive pair force whose stored energy E_mech does
+        not count, so with chi > 0 it may dip slightly below 0).
         """
         from sph_ref.scheme import elastic_energy
         ph = self.phys
