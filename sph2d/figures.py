@@ -1,5 +1,5 @@
 """Figures of a run (matplotlib, Agg): snapshots coloured by pressure, probe signals,
-an animation and the velocity field near a feature.
+loads on bodies, the energy budget, an animation and the velocity field near a feature.
 
 Every figure is in the scene's units: lengths x/H, times t sqrt(g/H) (seconds without
 gravity), pressures p/(rho0 g H) (Pa without gravity). The builders (``*_figure``) return
@@ -509,7 +509,8 @@ def velocity_figure(out: Path, scene, t_nd: float, window, path: Path | None = N
 # ---------------------------------------------------------------------------
 
 def run_figures(out: Path, scene) -> list[Path]:
-    """Write snapshots.png, probes.png (with probes), velocity.png (with a velocity window)
+    """Write snapshots.png, probes.png (with probes), loads.png (with bodies), energy.png,
+    velocity.png (with a velocity window)
     and animation.gif (+ .mp4 with ffmpeg; with frames/ or more than two snapshots)."""
     out = Path(out)
     written = []
@@ -526,6 +527,10 @@ def run_figures(out: Path, scene) -> list[Path]:
     fig = probes_figure(out, scene)
     if fig is not None:
         written.append(_save(fig, out / "probes.png"))
+    for name, builder in (("loads.png", loads_figure), ("energy.png", energy_figure)):
+        fig = builder(out, scene)
+        if fig is not None:
+            written.append(_save(fig, out / name))
     return written
 
 
@@ -533,3 +538,79 @@ def _save(fig, path: Path) -> Path:
     output.atomic_write(path, lambda f: fig.savefig(f, format="png", dpi=fig.dpi))
     plt.close(fig)
     return path
+
+
+# ---------------------------------------------------------------------------
+# loads on bodies and the energy budget
+# ---------------------------------------------------------------------------
+
+def _scales(scene):
+    """(force, moment, energy) units per unit width: rho0 g H^2, rho0 g H^3, rho0 g H^3
+    (with gravity), else N/m, N, J/m."""
+    if scene.g > 0:
+        f = scene.data["physics"]["rho0"] * scene.g * scene.H ** 2
+        return f, f * scene.H, f * scene.H
+    return 1.0, 1.0, 1.0
+
+
+def loads_figure(out: Path, scene):
+    """Three panels (Fx, Fy, moment about each body's point), one line per body, each
+    signal thin with its running mean over 0.1 t_ref thick. Returns the Figure, or None
+    without loads.csv."""
+    path = Path(out) / "loads.csv"
+    if not path.exists():
+        return None
+    d = output.read_csv_columns(path)
+    bodies = [k[:-3] for k in d if k.endswith("_Fx")]
+    if not bodies or len(d["t"]) == 0:
+        return None
+    sf, sm, _ = _scales(scene)
+    w = _mean_window(scene)
+    tt = d["t_nd"]
+    colors = plt.rcParams["axes.prop_cycle"].by_key()["color"]
+    g = scene.g > 0
+    labels = {"Fx": (r"$F_x\,/\,(\rho_0 g H^2)$" if g else "Fx (N/m)", sf),
+              "Fy": (r"$F_y\,/\,(\rho_0 g H^2)$" if g else "Fy (N/m)", sf),
+              "M": (r"$M\,/\,(\rho_0 g H^3)$" if g else "M (N)", sm)}
+    fig, axes = plt.subplots(3, 1, figsize=(9, 7.5), sharex=True, layout="constrained", dpi=DPI)
+    for ax, (comp, (lab, sc_)) in zip(axes, labels.items()):
+        for k, b in enumerate(bodies):
+            c = colors[k % len(colors)]
+            y = d[f"{b}_{comp}"] / sc_
+            ax.plot(tt, y, lw=0.5, color=c, alpha=0.45)
+            ax.plot(tt, running_mean(tt, y, w), lw=2.0, color=c, label=b)
+        ax.set_ylabel(lab)
+        ax.grid(alpha=0.3)
+    axes[0].legend(fontsize=7, loc="upper left", framealpha=0.8, title="thin: raw, thick: running mean",
+                   title_fontsize=7)
+    axes[-1].set_xlabel(_t_label(scene))
+    pts = ", ".join(f"{b} ({p[0]:.3g}, {p[1]:.3g})" for b, p in zip(bodies, scene.moment_points() / scene.H))
+    fig.suptitle(f"{scene.name}: force and moment of the fluid on each body (moments about x/H, "
+                 f"y/H: {pts}; counter-clockwise > 0)", fontsize=9)
+    return fig
+
+
+def energy_figure(out: Path, scene):
+    """The energy budget of energy.csv as changes since t = 0: kinetic, potential, elastic,
+    the walls' work and what was dissipated (E_mech(0) + W_walls - E_mech). Returns the
+    Figure, or None without energy.csv."""
+    path = Path(out) / "energy.csv"
+    if not path.exists():
+        return None
+    d = output.read_csv_columns(path)
+    if len(d["t"]) == 0:
+        return None
+    _, _, se = _scales(scene)
+    tt = d["t_nd"]
+    fig, ax = plt.subplots(1, 1, figsize=(9, 4.2), layout="constrained", dpi=DPI)
+    for col, lab in (("kinetic", "kinetic"), ("potential", "potential"), ("elastic", "elastic"),
+                     ("W_walls", "work of the walls"), ("dissipated", "dissipated")):
+        ax.plot(tt, (d[col] - d[col][0]) / se, lw=1.5, label=lab)
+    ax.axhline(0.0, color="0.5", lw=0.6)
+    ax.set_xlabel(_t_label(scene))
+    ax.set_ylabel(r"change since $t = 0$, $/\,(\rho_0 g H^3)$" if scene.g > 0 else "change since t = 0 (J/m)")
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=8, loc="best", framealpha=0.8)
+    fig.suptitle(f"{scene.name}: energy budget per unit width (dissipated = E_mech(0) + W_walls - E_mech)",
+                 fontsize=10)
+    return fig

@@ -14,7 +14,7 @@ import pytest
 
 import sph_fast.scheme as fs
 import sph_ref.scheme as rs
-from sph2d import output, run, scene
+from sph2d import figures, output, run, scene
 from sph_fast.backend import BACKEND as FAST
 from sph_ref.boundary import mirror
 from sph_ref.kernel import grad_W
@@ -77,6 +77,10 @@ def test_loads_csv_written(tmp_path):
     d = output.read_csv_columns(tmp_path / "o" / "loads.csv")
     assert list(d) == ["t", "t_nd", "tank_Fx", "tank_Fy", "tank_M"]
     assert len(d["t"]) == 4 and np.all(d["tank_Fy"] < 0)
+    fig = figures.loads_figure(tmp_path / "o", sc)          # Fx, Fy, M panels
+    assert len(fig.axes) == 3 and len(fig.axes[1].lines) == 2
+    fig = figures.energy_figure(tmp_path / "o", sc)
+    assert len(fig.axes) == 1 and len(fig.axes[0].lines) == 6   # five changes + the zero line
 
 
 def test_moment_about_point():
