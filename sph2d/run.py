@@ -28,7 +28,7 @@ probe_every``, whether or not the scene has probes) the driver records, with bod
 body's force and moment from the fluid (``Backend.boundary_forces`` on the state's mirrored
 boundary; loads.csv) and always the energy budget (:meth:`Run.energy_row`; energy.csv).
 The walls' work is integrated with the RK4 weights of the step: its power at each of the
-four stages (``Backend.wall_terms``) enters W += dt/6 (P1 + 2 P2 + 2 P3 + P4), as if W were
+four stages (``Backend.wall_power``) enters W += dt/6 (P1 + 2 P2 + 2 P3 + P4), as if W were
 a fifth evolved variable, so that E_mech - W is conserved to RK4's truncation error when
 nothing dissipates.
 """
@@ -242,10 +242,8 @@ class Run:
         if self.has_bodies:
             b = self._mirror(f)
             t0 = time.perf_counter()
-            F, D = self.B.wall_terms(f.x, f.u, f.rho, f.m, self.phys, b)
-            p = eos(f.rho, self.phys.c0, self.phys.rho0)
-            pu = float(np.sum(f.u * F))
-            self._stage_P.append((pu, pu + float(np.sum(f.m * p / f.rho**2 * D))))
+            pu, pr = self.B.wall_power(f.x, f.u, f.rho, f.m, self.phys, b)
+            self._stage_P.append((pu, pu + pr))
             self.timer.add("energy", t0)
         t0 = time.perf_counter()
         if not moments:
@@ -271,6 +269,7 @@ class Run:
         t0 = time.perf_counter()
         b = self.B.mirror(self.bnd, f.x, f.u, f.rho, f.m, self.phys)
         self.timer.add("boundary", t0)
+        self._mirror_of, self._mirror_b = f, b
         return b
 
     def deriv(self, f: Fluid, tt: float):
@@ -389,7 +388,6 @@ class Run:
         scene's point (Scene.moment_points), with the pair forces applied at x_b (they lie
         along r_ib, so any point of that line gives the same moment)."""
         b = self._mirror(f)
-        self._mirror_of, self._mirror_b = f, b      # the next step's k1 mirrors this state too
         Fb = np.asarray(self.B.boundary_forces(f.x, f.u, f.rho, f.m, self.phys, b), float)
         nb = len(self.body_names)
         out = np.zeros((nb, 3))
@@ -407,6 +405,7 @@ class Run:
         self.energy.append(self.energy_row(f))
         self.timer.add("energy", t0)
         if self.has_bodies:
+            self._mirror(f)                       # timed as "boundary"; kept for the next k1
             t0 = time.perf_counter()
             self.loads_t.append(tt)
             self.loads.append(self.body_loads(f))

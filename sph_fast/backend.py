@@ -2,7 +2,7 @@
 
 rhs (eq. 4-5, with the eq. 6-7 moments on request), mirror and probe (section 4), detect
 (eq. 6-7; from the rhs's moments, only step 2 runs), matrix_M (eq. 6), boundary_forces and
-wall_terms (the fluid-boundary pairs of eq. 5: loads, energy budget) are sph_fast's;
+wall_power (the fluid-boundary pairs of eq. 5: loads, energy budget) are sph_fast's;
 sph_fast accelerates nothing else the driver calls.
 """
 from __future__ import annotations
@@ -23,5 +23,5 @@ BACKEND = Backend(
     set_threads=lambda n: numba.set_num_threads(int(n)),
     threads=lambda: int(numba.get_num_threads()),
     boundary_forces=scheme.boundary_forces,
-    wall_terms=scheme.wall_terms,
+    wall_power=scheme.wall_power,
 )

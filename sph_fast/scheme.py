@@ -224,7 +224,7 @@ def rhs(x, u, rho, m, phys: Physics, boundary=None, moments: bool = False):
 
 # ---------------------------------------------------------------------------
 # loads on bodies and the walls' share of the energy budget: twins of
-# sph_ref.scheme.boundary_forces / wall_terms (separate loops; rhs is untouched)
+# sph_ref.scheme.boundary_forces / wall_power (a separate loop; rhs is untouched)
 # ---------------------------------------------------------------------------
 
 @njit(cache=True, inline="always")
@@ -246,19 +246,24 @@ def _wall_pair(dx, dy, r2, Vi, Vb, pp, dux, duy, rhoi, h, c0, rho0, alpha, chi, 
 
 
 @njit(cache=True, parallel=True)
-def _boundary_forces(x, u, rho, V, p, xb, ub, Vb, pb, h, c0, rho0, alpha, chi, L, suction):
-    """F_b (M,2) = -sum_i f_ib: prange over boundary particles, fluid neighbours from a
-    cell list over the fluid (each F_b summed by one thread: thread-count independent)."""
+def _wall_sums(x, u, rho, V, p, xb, ub, Vb, pb, h, c0, rho0, alpha, chi, L, suction):
+    """Per boundary particle b: (F_b x, F_b y, sum_i u_i.f_ib, sum_i V_i p_i/rho_i c_ib), the
+    force of the fluid on b and b's share of the walls' power on the fluid's kinetic and
+    elastic energy (sph_ref.scheme.wall_power). prange over boundary particles, fluid
+    neighbours from a cell list over the fluid; each row summed by one thread, so the
+    result does not depend on the thread count."""
     order, cell_start, origin, ncx, ncy, inv_cell = cells.build(x, h)
     R, R2lo, R2hi = cells.support_bounds(h)
     M = xb.shape[0]
-    F = np.zeros((M, 2))
+    out = np.zeros((M, 4))
     for b in prange(M):
         px = xb[b, 0]
         py = xb[b, 1]
         cy0, cy1, cx0, cx1 = cells.row_ranges(px, py, cell_start, origin, ncx, ncy, inv_cell)
         fx = 0.0
         fy = 0.0
+        pu = 0.0
+        pr = 0.0
         for cy in range(cy0, cy1 + 1):
             row = cy * ncx
             for k in range(cell_start[row + cx0], cell_start[row + cx1 + 1]):
@@ -271,52 +276,17 @@ def _boundary_forces(x, u, rho, V, p, xb, ub, Vb, pb, h, c0, rho0, alpha, chi, L
                 pp = p[i] + pb[b]
                 if not suction:
                     pp = max(pp, 0.0)
-                ax, ay, _ = _wall_pair(dx, dy, r2, V[i], Vb[b], pp, ub[b, 0] - u[i, 0],
+                ax, ay, c = _wall_pair(dx, dy, r2, V[i], Vb[b], pp, ub[b, 0] - u[i, 0],
                                        ub[b, 1] - u[i, 1], rho[i], h, c0, rho0, alpha, chi, L)
                 fx -= ax
                 fy -= ay
-        F[b, 0] = fx
-        F[b, 1] = fy
-    return F
-
-
-@njit(cache=True, parallel=True)
-def _wall_terms(x, u, rho, V, p, xb, ub, Vb, pb, h, c0, rho0, alpha, chi, L, suction):
-    """(F_i (N,2), drho_i (N,)) = sums over b of (f_ib, c_ib): prange over fluid particles,
-    boundary neighbours from a cell list over the boundary particles."""
-    order, cell_start, origin, ncx, ncy, inv_cell = cells.build(xb, h)
-    R, R2lo, R2hi = cells.support_bounds(h)
-    n = x.shape[0]
-    F = np.zeros((n, 2))
-    D = np.zeros(n)
-    for i in prange(n):
-        px = x[i, 0]
-        py = x[i, 1]
-        cy0, cy1, cx0, cx1 = cells.row_ranges(px, py, cell_start, origin, ncx, ncy, inv_cell)
-        fx = 0.0
-        fy = 0.0
-        d = 0.0
-        for cy in range(cy0, cy1 + 1):
-            row = cy * ncx
-            for k in range(cell_start[row + cx0], cell_start[row + cx1 + 1]):
-                b = order[k]
-                dx = px - xb[b, 0]
-                dy = py - xb[b, 1]
-                r2 = dx * dx + dy * dy
-                if not cells.in_support(r2, R, R2lo, R2hi):
-                    continue
-                pp = p[i] + pb[b]
-                if not suction:
-                    pp = max(pp, 0.0)
-                ax, ay, c = _wall_pair(dx, dy, r2, V[i], Vb[b], pp, ub[b, 0] - u[i, 0],
-                                       ub[b, 1] - u[i, 1], rho[i], h, c0, rho0, alpha, chi, L)
-                fx += ax
-                fy += ay
-                d += c
-        F[i, 0] = fx
-        F[i, 1] = fy
-        D[i] = d
-    return F, D
+                pu += u[i, 0] * ax + u[i, 1] * ay
+                pr += V[i] * p[i] / rho[i] * c
+        out[b, 0] = fx
+        out[b, 1] = fy
+        out[b, 2] = pu
+        out[b, 3] = pr
+    return out
 
 
 def _wall_args(x, u, rho, m, phys: Physics, boundary):
@@ -334,13 +304,13 @@ def boundary_forces(x, u, rho, m, phys: Physics, boundary):
     boundary particle from the fluid-boundary pair terms of eq. 5."""
     if boundary is None or boundary.n == 0 or len(m) == 0:
         return np.zeros((0 if boundary is None else boundary.n, 2))
-    return _boundary_forces(*_wall_args(x, u, rho, m, phys, boundary))
+    return _wall_sums(*_wall_args(x, u, rho, m, phys, boundary))[:, :2].copy()
 
 
-def wall_terms(x, u, rho, m, phys: Physics, boundary):
-    """Twin of :func:`sph_ref.scheme.wall_terms`: (F (N,2), drho (N,)), the boundary pairs'
-    force on each fluid particle and their part of its continuity equation."""
-    n = len(m)
-    if boundary is None or boundary.n == 0 or n == 0:
-        return np.zeros((n, 2)), np.zeros(n)
-    return _wall_terms(*_wall_args(x, u, rho, m, phys, boundary))
+def wall_power(x, u, rho, m, phys: Physics, boundary):
+    """Twin of :func:`sph_ref.scheme.wall_power`: (P_u, P_rho), the walls' power on the
+    fluid's kinetic and elastic energy (summed per boundary particle, then in order)."""
+    if boundary is None or boundary.n == 0 or len(m) == 0:
+        return 0.0, 0.0
+    S = _wall_sums(*_wall_args(x, u, rho, m, phys, boundary))
+    return float(np.sum(S[:, 2])), float(np.sum(S[:, 3]))

@@ -8,8 +8,8 @@ for what sph_fast does not accelerate.
 Per RK4 stage the driver calls ``mirror`` (section 4: fluid fields onto the boundary
 particles, only with bodies) and ``rhs`` (eq. 4-5); at output times ``detect`` (eq. 6-7);
 with probes ``probe``; the splash stage ``matrix_M`` (eq. 6); at probe instants
-``boundary_forces`` (loads on bodies) and, per RK4 stage with bodies, ``wall_terms`` (the
-walls' power in the energy budget).
+``boundary_forces`` (loads on bodies) and, per RK4 stage with bodies, ``wall_power`` (the
+walls' work in the energy budget).
 """
 from __future__ import annotations
 
@@ -35,8 +35,8 @@ class Backend:
     set_threads(n), threads() -> int: the thread count of its parallel loops;
     boundary_forces(x, u, rho, m, phys, boundary) -> (M,2): the fluid's force on each
         boundary particle from the fluid-boundary pair terms of eq. 5 (loads on bodies);
-    wall_terms(x, u, rho, m, phys, boundary) -> (F (N,2), drho (N,)): the same pairs' force
-        on each fluid particle and continuity part (the walls' power, energy budget).
+    wall_power(x, u, rho, m, phys, boundary) -> (P_u, P_rho): the same pairs' power on the
+        fluid's kinetic and elastic energy (the walls' work in the energy budget).
     """
 
     name: str
@@ -48,7 +48,7 @@ class Backend:
     set_threads: Callable[[int], None]
     threads: Callable[[], int]
     boundary_forces: Callable = scheme.boundary_forces   # default: the reference's
-    wall_terms: Callable = scheme.wall_terms
+    wall_power: Callable = scheme.wall_power
 
 
 def detect(x, V, h: float, boundary=None, moments=None):
@@ -70,5 +70,5 @@ BACKEND = Backend(
     set_threads=lambda n: None,     # NumPy: one thread
     threads=lambda: 1,
     boundary_forces=scheme.boundary_forces,
-    wall_terms=scheme.wall_terms,
+    wall_power=scheme.wall_power,
 )

@@ -277,8 +277,7 @@ def wall_terms(x, u, rho, m, phys: Physics, boundary):
     F_i = sum_b f_ib, the force on fluid particle i from the boundary particles (minus
     what :func:`boundary_forces` gives them, summed per fluid particle); drho_i = sum_b c_ib,
     the boundary pairs' part of the continuity equation (eq. 5 first line, without the
-    delta term). The power of the walls on the fluid's mechanical energy (sph2d.run, the
-    energy budget) is sum_i u_i.F_i + sum_i m_i p_i / rho_i^2 drho_i.
+    delta term). :func:`wall_power` sums them into the walls' power.
     """
     n = len(m)
     if boundary is None or boundary.n == 0 or n == 0:
@@ -300,3 +299,20 @@ def elastic_energy(rho, m, c0: float, rho0: float):
     rho = np.asarray(rho, float)
     q = rho0 / rho
     return float(np.sum(np.asarray(m, float) * c0 * c0 * (-np.log(q) + q - 1.0)))
+
+
+def wall_power(x, u, rho, m, phys: Physics, boundary):
+    """The walls' power on the fluid's mechanical energy (sph2d.run, the energy budget):
+
+        P_u   = sum_i u_i . F_i                    (on the kinetic energy)
+        P_rho = sum_i m_i p_i / rho_i^2 drho_i     (on the elastic energy, e' = p/rho^2)
+
+    with (F, drho) of :func:`wall_terms`. Returns (P_u, P_rho). For a fixed wall the two
+    nearly cancel (p u.n = 0 at the wall); P_u alone is not the work done on the fluid.
+    """
+    F, D = wall_terms(x, u, rho, m, phys, boundary)
+    if len(D) == 0:
+        return 0.0, 0.0
+    rho = np.asarray(rho, float)
+    p = eos(rho, phys.c0, phys.rho0)
+    return float(np.sum(np.asarray(u, float) * F)), float(np.sum(np.asarray(m, float) * p / rho**2 * D))

@@ -136,7 +136,7 @@ def test_momentum_balance_at_every_stage_of_a_dam_break(backend):
 
 @pytest.mark.parametrize("suction", [True, False])
 def test_fast_equals_ref(suction):
-    """boundary_forces and wall_terms: sph_fast against sph_ref within 1e-10 of the sum of
+    """boundary_forces and wall_power: sph_fast against sph_ref within 1e-10 of the sum of
     absolute pair terms, on a dam-break state with the flow under way (speeds, wall pairs
     at negative pressure where the surge thins)."""
     sc = scene.load("dam-break", H_dx=8, overrides={"physics.wall_suction": suction})
@@ -149,11 +149,15 @@ def test_fast_equals_ref(suction):
     Ff = fs.boundary_forces(st.x, st.u, st.rho, st.m, ph, bm)
     assert np.abs(Fr).sum() > 0
     assert np.abs(Ff - Fr).max() <= 1e-10 * S.sum()
-    (Gr, Dr), (Gf, Df) = (mod.wall_terms(st.x, st.u, st.rho, st.m, ph, bm) for mod in (rs, fs))
-    assert np.all(np.abs(Gf - Gr) <= 1e-10 * (S + np.abs(Gr).sum(1))[:, None])
-    assert np.abs(Df - Dr).max() <= 1e-10 * (np.abs(Dr).max() + 1.0)
-    # Newton's third law between the two functions: what the fluid gets, the walls lose
-    np.testing.assert_allclose(Gr.sum(0), -Fr.sum(0), atol=1e-12 * S.sum())
+    # the walls' power: its scale, sum_b |F_b| max|u| (the u.f part) and the same for p/rho e'
+    pr, pf = rs.wall_power(st.x, st.u, st.rho, st.m, ph, bm), fs.wall_power(st.x, st.u, st.rho, st.m, ph, bm)
+    umax = np.abs(st.u).max()
+    assert abs(pf[0] - pr[0]) <= 1e-10 * S.sum() * umax
+    assert abs(pf[1] - pr[1]) <= 1e-10 * (S.sum() * umax + abs(pr[1]))
+    # Newton's third law between the two: what the fluid gets, the walls lose
+    G, _ = rs.wall_terms(st.x, st.u, st.rho, st.m, ph, bm)
+    np.testing.assert_allclose(G.sum(0), -Fr.sum(0), atol=1e-12 * S.sum())
+    assert pr[0] == pytest.approx(float(np.sum(st.u * G)), rel=1e-12)
 
 
 def test_fast_thread_count_independent():
@@ -168,9 +172,9 @@ def test_fast_thread_count_independent():
         pytest.skip("needs NUMBA_NUM_THREADS >= 2")
     try:
         FAST.set_threads(1)
-        a = fs.boundary_forces(f.x, u, f.rho, f.m, ph, bm), fs.wall_terms(f.x, u, f.rho, f.m, ph, bm)
+        a = fs.boundary_forces(f.x, u, f.rho, f.m, ph, bm), fs.wall_power(f.x, u, f.rho, f.m, ph, bm)
         FAST.set_threads(numba.config.NUMBA_NUM_THREADS)
-        c = fs.boundary_forces(f.x, u, f.rho, f.m, ph, bm), fs.wall_terms(f.x, u, f.rho, f.m, ph, bm)
+        c = fs.boundary_forces(f.x, u, f.rho, f.m, ph, bm), fs.wall_power(f.x, u, f.rho, f.m, ph, bm)
     finally:
         FAST.set_threads(n0)
-    assert np.array_equal(a[0], c[0]) and np.array_equal(a[1][0], c[1][0]) and np.array_equal(a[1][1], c[1][1])
+    assert np.array_equal(a[0], c[0]) and a[1] == c[1]
