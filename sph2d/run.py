@@ -210,9 +210,9 @@ class Run:
         self.counts0 = [int(c) for c in ck["counts"]] if "counts" in ck else [0, 0, 0]
         if "energy_t" in ck:    # loads and energy histories (older checkpoints: start afresh)
             self.energy_t = list(ck["energy_t"])
-            self.energy = list(ck["energy"].reshape(len(self.energy_t), -1))
+            self.energy = list(ck["energy"].reshape(len(self.energy_t), len(output.ENERGY_COLUMNS)))
             self.loads_t = list(ck["loads_t"])
-            self.loads = list(ck["loads"].reshape(len(self.loads_t), -1, 3))
+            self.loads = list(ck["loads"].reshape(len(self.loads_t), len(self.body_names), 3))
             self.W_walls = np.asarray(ck["W_walls"], float)
             self.pe_ref, self.e_mech0 = float(ck["pe_ref"]), float(ck["e_mech0"])
             self.e_mech0 = None if math.isnan(self.e_mech0) else self.e_mech0
@@ -478,8 +478,8 @@ class Run:
         return np.asarray(self.probe_p, float).reshape(-1, len(self.cfg.probe_names))
 
     def write_probes(self):
-        """probes.csv, and loads.csv (with bodies) and energy.csv."""
-        if self.out is not None:
+        """probes.csv, and loads.csv (with bodies) and energy.csv (once there is a row)."""
+        if self.out is not None and self.energy_t:
             if self.has_bodies:
                 output.write_loads_csv(self.out / "loads.csv", self.body_names, self.loads_t,
                                        self.cfg.t_ref, np.asarray(self.loads, float))

@@ -86,3 +86,19 @@ def test_energy_csv(tmp_path):
     # the potential's zero: the initial state's lowest particle, so the column starts at
     # M g (mean height above it) > 0
     assert d["potential"][0] > 0
+
+
+def test_resumed_run_continues_the_budget(tmp_path):
+    """A run resumed from its checkpoint writes the same loads and energy as one that was
+    not stopped (the histories, the walls' work and E_mech(0) travel in the checkpoint)."""
+    sc = scene.load("dam-break", H_dx=8, overrides={"output.figures": False, "output.every": 0.02})
+    T = 0.04
+    run.simulate(sc, backend="fast", t_end=T, out=tmp_path / "full", threads=1)
+    run.simulate(sc, backend="fast", t_end=T / 2, out=tmp_path / "part", threads=1)
+    run.simulate(sc, backend="fast", t_end=T, resume=tmp_path / "part", threads=1)
+    for name in ("energy.csv", "loads.csv"):
+        a = output.read_csv_columns(tmp_path / "full" / name)
+        b = output.read_csv_columns(tmp_path / "part" / name)
+        assert list(a) == list(b) and len(a["t"]) == len(b["t"]) > 10
+        for k in a:
+            np.testing.assert_allclose(b[k], a[k], rtol=1e-9, atol=1e-9 * np.abs(a[k]).max())
