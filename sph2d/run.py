@@ -30,7 +30,8 @@ boundary; loads.csv) and always the energy budget (:meth:`Run.energy_row`; energ
 The walls' work is integrated with the RK4 weights of the step: its power at each of the
 four stages (``Backend.wall_power``) enters W += dt/6 (P1 + 2 P2 + 2 P3 + P4), as if W were
 a fifth evolved variable, so that E_mech - W is conserved to RK4's truncation error when
-nothing dissipates.
+nothing dissipates. ``[output] budget = false`` turns both off (the walls' power costs one
+pass over the fluid-boundary pairs per stage, ~10 % of a step with bodies).
 """
 from __future__ import annotations
 
@@ -241,6 +242,7 @@ class Run:
         b = None
         if self.has_bodies:
             b = self._mirror(f)
+        if b is not None and self.cfg.output.budget:
             t0 = time.perf_counter()
             pu, pr = self.B.wall_power(f.x, f.u, f.rho, f.m, self.phys, b)
             self._stage_P.append((pu, pu + pr))
@@ -399,7 +401,10 @@ class Run:
         return out
 
     def record_budget(self, f: Fluid, tt: float):
-        """Loads on bodies (with bodies) and the energy budget at a probe instant."""
+        """Loads on bodies (with bodies) and the energy budget at a probe instant (unless
+        ``[output] budget = false``)."""
+        if not self.cfg.output.budget:
+            return
         t0 = time.perf_counter()
         self.energy_t.append(tt)
         self.energy.append(self.energy_row(f))

@@ -30,7 +30,8 @@ Sections and keys (see the commented built-in scenes in ``sph2d/scenes/``):
                figures (bool), vtu (bool), times_nd (extra snapshot times in
                t sqrt(g/H)), probe_every (s, 0 = every step), animation (bool),
                velocity_window ([x0, x1, y0, y1], units of H) with velocity_t_nd
-               (a figure of the velocity field there at that instant)
+               (a figure of the velocity field there at that instant), budget (bool:
+               loads.csv and energy.csv)
 ``[[bodies]]`` body profiles (format: :mod:`sph_ref.geometry`), and moment_about = [x, y]
                (units of H) for the moment in loads.csv (default: the body's centroid)
 ``[[probes]]`` name, at = [x, y] (units of H): a point on a wall
@@ -130,6 +131,9 @@ SCHEMA: dict[str, dict[str, tuple]] = {
         "window": (list, None, None, [], "[x0, x1, y0, y1] in units of H framing the snapshots and "
                    "animation, or [] (the water's extent)"),
         "frames": (int, 0, 100000, 60, "animation frames evenly spaced over the run (0: none)"),
+        # loads.csv and energy.csv at the probe instants (sph2d.run); with bodies the walls'
+        # work costs one pass over the fluid-boundary pairs per RK4 stage
+        "budget": (bool, None, None, True, "true (loads.csv, energy.csv) or false (neither)"),
     },
 }
 FLUID_SHAPES = ("rectangle", "disc")
@@ -312,7 +316,8 @@ class Scene:
                 every=float(o["every"]), free_surface=bool(o["free_surface"]),
                 snapshots=bool(o["snapshots"]), figures=bool(o["figures"]), vtu=bool(o["vtu"]),
                 times_nd=tuple(float(v) for v in o["times_nd"]),
-                probe_every=float(o["probe_every"]), frames=int(o["frames"])),
+                probe_every=float(o["probe_every"]), frames=int(o["frames"]),
+                budget=bool(o["budget"])),
             stages=StageSettings(splash_reset=bool(ph["splash_reset"]),
                                  wall_contact=bool(ph["wall_contact"]) and bool(self.bodies)),
         )
@@ -342,6 +347,7 @@ class OutputSettings:
     times_nd: tuple
     probe_every: float
     frames: int = 0
+    budget: bool = True
 
 
 @dataclass(frozen=True)

@@ -102,3 +102,10 @@ def test_resumed_run_continues_the_budget(tmp_path):
         assert list(a) == list(b) and len(a["t"]) == len(b["t"]) > 10
         for k in a:
             np.testing.assert_allclose(b[k], a[k], rtol=1e-9, atol=1e-9 * np.abs(a[k]).max())
+
+
+def test_budget_off_writes_neither(tmp_path):
+    sc = scene.load("dam-break", H_dx=8, overrides={"output.figures": False, "output.budget": False})
+    res = run.simulate(sc, backend="fast", max_steps=2, out=tmp_path / "o", threads=1)
+    assert not (tmp_path / "o" / "energy.csv").exists() and not (tmp_path / "o" / "loads.csv").exists()
+    assert "energy" not in res.stages and "loads" not in res.stages and len(res.energy["t"]) == 0
