@@ -1,7 +1,8 @@
 """The fast backend object: sph_fast's numba twins in a :class:`sph_ref.backend.Backend`.
 
 rhs (eq. 4-5, with the eq. 6-7 moments on request), mirror and probe (section 4), detect
-(eq. 6-7; from the rhs's moments, only step 2 runs) and matrix_M (eq. 6) are sph_fast's;
+(eq. 6-7; from the rhs's moments, only step 2 runs), matrix_M (eq. 6) and shepard (eq. 1,
+normalised) are sph_fast's;
 sph_fast accelerates nothing else the driver calls.
 """
 from __future__ import annotations
@@ -19,6 +20,7 @@ BACKEND = Backend(
     probe=boundary.probe,
     detect=free_surface.detect,
     matrix_M=operators.matrix_M,
+    shepard=operators.shepard,
     set_threads=lambda n: numba.set_num_threads(int(n)),
     threads=lambda: int(numba.get_num_threads()),
 )

@@ -7,7 +7,8 @@ for what sph_fast does not accelerate.
 
 Per RK4 stage the driver calls ``mirror`` (section 4: fluid fields onto the boundary
 particles, only with bodies) and ``rhs`` (eq. 4-5); at output times ``detect`` (eq. 6-7);
-with probes ``probe``; the splash stage ``matrix_M`` (eq. 6).
+with probes ``probe``; the splash stage ``matrix_M`` (eq. 6); the noise figure at output
+times ``shepard`` (eq. 1, normalised).
 """
 from __future__ import annotations
 
@@ -30,6 +31,8 @@ class Backend:
     detect(x, V, h, boundary=None, moments=None) -> Detection: eq. 6-7 and the scan region;
         ``moments``: what rhs(..., moments=True) returned, or None;
     matrix_M(x, V, h, boundary=None) -> M (N,2,2): eq. 6 (the splash stage);
+    shepard(x_targets, x_src, f_src, V_src, h) -> (n,): eq. 1 normalised by sum_j W_ij V_j
+        (the noise figure at output times, sph2d.noise);
     set_threads(n), threads() -> int: the thread count of its parallel loops.
     """
 
@@ -39,6 +42,7 @@ class Backend:
     probe: Callable
     detect: Callable
     matrix_M: Callable
+    shepard: Callable
     set_threads: Callable[[int], None]
     threads: Callable[[], int]
 
@@ -59,6 +63,7 @@ BACKEND = Backend(
     probe=boundary.probe,
     detect=detect,
     matrix_M=operators.matrix_M,
+    shepard=operators.shepard,
     set_threads=lambda n: None,     # NumPy: one thread
     threads=lambda: 1,
 )

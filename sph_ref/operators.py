@@ -195,3 +195,17 @@ def mls_interpolate(points, x, f, V, h: float):
     """
     points = np.asarray(points, float).reshape(-1, 2)
     return mls_fit(pairs(points, h, y=x), f, np.asarray(V, float), h, len(points))
+
+
+def shepard(x_targets, x_src, f_src, V_src, h: float):
+    """Shepard-normalised eq. 1: S f(x_i) = sum_j f_j W_ij V_j / sum_j W_ij V_j over the
+    sources j (two-set mode: a source at the target itself counts, with W(0) V_i). Exact
+    for constants; 0 where no source is in the support. ``f_src`` (Ns,)."""
+    xt = np.asarray(x_targets, float).reshape(-1, 2)
+    P = pairs(xt, h, y=np.asarray(x_src, float).reshape(-1, 2))
+    V = np.asarray(V_src, float)
+    if len(P) == 0:
+        return np.zeros(len(xt))
+    num = interpolate(P, np.asarray(f_src, float), V, h, len(xt))
+    den = interpolate(P, np.ones(len(V)), V, h, len(xt))
+    return np.where(den > 0, num / np.where(den > 0, den, 1.0), 0.0)
