@@ -112,14 +112,20 @@ def write_pvd(path: Path, entries: list[tuple[float, str]]) -> Path:
     return write_text(path, text)
 
 
-def write_probes_csv(path: Path, names: list[str], t, t_ref: float, p, p_ref: float) -> Path:
-    """probes.csv: header ``t,t_nd,P1,P1_nd,...``; t_nd = t/t_ref, P_nd = p/p_ref."""
+def write_probes_csv(path: Path, names: list[str], t, t_ref: float, p, p_ref: float,
+                     extra: dict | None = None) -> Path:
+    """probes.csv: header ``t,t_nd,P1,P1_nd,...``; t_nd = t/t_ref, P_nd = p/p_ref. ``extra``
+    (column name -> values, e.g. ``P1_face``) adds ``name, name_nd`` pairs after those."""
     t = np.asarray(t, float)
     p = np.asarray(p, float).reshape(len(t), len(names))
     cols = [t, t / t_ref]
     header = ["t", "t_nd"]
     for k, n in enumerate(names):
         cols += [p[:, k], p[:, k] / p_ref]
+        header += [n, f"{n}_nd"]
+    for n, v in (extra or {}).items():
+        v = np.asarray(v, float).reshape(len(t))
+        cols += [v, v / p_ref]
         header += [n, f"{n}_nd"]
     body = np.column_stack(cols) if len(t) else np.zeros((0, len(header)))
     lines = [",".join(header)] + [",".join(f"{v:.10g}" for v in row) for row in body]

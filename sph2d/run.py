@@ -6,8 +6,10 @@ boundary particles (section 4, only with bodies) and evaluates eq. 4-5. Then, on
 the scene turns them on, the stages that are not in the paper (:mod:`sph2d.stages`:
 ``splash`` after each step, ``wall_contact`` with bodies), and the checks (NaN, density
 range, domain, bodies), which stop the run with a reason. Probes after each step (or
-every ``[output] probe_every``), and at the output times free-surface detection (eq. 6-7,
-when the scene asks for it), snapshots and a checkpoint. ``run.json`` lists the seconds
+every ``[output] probe_every``; a probe with a sensor face also records the mean over the
+face, :func:`face_points`), and at the output times free-surface detection (eq. 6-7, when
+the scene asks for it), the bulk noise figure (:mod:`sph2d.noise`), snapshots and a
+checkpoint. ``run.json`` lists the seconds
 spent in each stage that ran, and only those, and under ``model`` every non-paper stage
 or option that ran, with its counts ({} for the paper's scheme).
 
@@ -39,7 +41,7 @@ from sph_ref.integrate import rk4_step, time_step
 from sph_ref.scheme import eos
 from sph_ref.state import Fluid
 
-from . import interrupt, output
+from . import interrupt, noise, output
 from .stages import Checks, SplashReset, WallContact, WallDepth
 
 STORAGE = ("float64", "float32")
@@ -120,6 +122,26 @@ class _Timer:
         self.s[name] = self.s.get(name, 0.0) + (time.perf_counter() - t0)
 
 
+def face_points(center, size: float, dx: float, profiles) -> np.ndarray:
+    """K points spread uniformly over a sensor face of length ``size`` centred at ``center``
+    (the midpoints of K equal parts, K = max(3, 2 ceil(size/dx) + 1), odd so the centre is
+    one), along the tangent of the nearest arc of the nearest body profile (for a probe in
+    a corner, the first arc at that distance). Returns (K, 2)."""
+    c = np.asarray(center, float).reshape(1, 2)
+    best = None
+    for prof in profiles:
+        ia, s, _, d = prof._nearest(c)
+        if best is None or d[0] < best[0]:
+            best = (d[0], prof.arcs[int(ia[0])].tangent(s)[0])
+    if best is None:
+        raise ValueError("a probe with a sensor face needs a body to lie on ([[bodies]] is empty)")
+    tan = np.asarray(best[1], float)
+    tan = tan / np.hypot(*tan)
+    k = max(3, 2 * int(math.ceil(size / dx - 1e-9)) + 1)
+    u = ((np.arange(k) + 0.5) / k - 0.5) * size
+    return c + u[:, None] * tan[None, :]
+
+
 def _versions() -> dict:
     import numba
     import scipy
@@ -150,6 +172,7 @@ class Run:
         self.plain_rhs_s, self.plain_rhs_n = 0.0, 0   # for the free_surface stage time
         self.out = Path(resume) if resume is not None else (None if out is None else Path(out))
         self.resumed = resume is not None
+        self._set_up_faces()
         self._set_up_state()
         self._set_up_stages()
         self.times = self.cfg.output_times(self.t_end)
@@ -163,10 +186,29 @@ class Run:
         self.next_f = int(np.searchsorted(self.frame_t, self.t, side="right")) if self.resumed else 0
 
     # -- set-up ------------------------------------------------------------
+    def _set_up_faces(self):
+        """Sensor faces of the probes with a size: the points averaged (:func:`face_points`),
+        appended after the probe points in one probe call."""
+        cfg = self.cfg
+        sizes = cfg.probe_sizes or (0.0,) * len(cfg.probe_names)
+        self.face_names, pts, self.face_slices = [], [np.asarray(cfg.probe_points, float)], []
+        k0 = len(cfg.probe_names)
+        profiles = self.scene.profiles() if any(v > 0 for v in sizes) else []
+        for name, at, size in zip(cfg.probe_names, cfg.probe_points, sizes):
+            if size > 0:
+                fp = face_points(at, size, cfg.dx, profiles)
+                self.face_names.append(name)
+                self.face_slices.append(slice(k0, k0 + len(fp)))
+                pts.append(fp)
+                k0 += len(fp)
+        self.all_probe_points = np.vstack(pts) if pts else np.zeros((0, 2))
+
     def _set_up_state(self):
         """Time, counters and histories: zero, or those of the checkpoint resumed."""
         self.t, self.step, self.snap_k = 0.0, 0, 0
         self.probe_t, self.probe_p, self.pvd = [], [], []
+        self.probe_face = []    # per probe row: the face averages (probes with a size)
+        self.noise_snaps = []   # (t, bulk noise figure) at each output
         self.dt_min, self.dt_max = math.inf, 0.0
         self.counts0 = [0, 0, 0]    # grad_fallback, splash resets, wall reflections
         self.wall_prev, self.segments = 0.0, 1   # a resumed run adds its segments' wall times
@@ -184,6 +226,13 @@ class Run:
         self.probe_t = list(ck["probe_t"])
         self.probe_p = list(ck["probe_p"].reshape(len(self.probe_t), len(self.cfg.probe_names)))
         self.pvd = [(float(a), str(b)) for a, b in zip(ck["pvd_t"], ck["pvd_name"])]
+        nf = len(self.face_names)
+        if "probe_face" in ck and ck["probe_face"].size == len(self.probe_t) * nf:
+            self.probe_face = list(ck["probe_face"].reshape(len(self.probe_t), nf))
+        else:   # a checkpoint without faces (or another face set): NaN before this segment
+            self.probe_face = [np.full(nf, np.nan) for _ in self.probe_t]
+        if "noise_t" in ck:
+            self.noise_snaps = [(float(a), float(b)) for a, b in zip(ck["noise_t"], ck["noise_rms"])]
         self.dt_min, self.dt_max = float(ck["dt_min"]), float(ck["dt_max"])
         self.counts0 = [int(c) for c in ck["counts"]] if "counts" in ck else [0, 0, 0]
         # wall time of the segments before this one (NaN: a checkpoint that did not say)
@@ -304,8 +353,9 @@ class Run:
             return
         t0 = time.perf_counter()
         self.probe_t.append(tt)
-        self.probe_p.append(np.asarray(self.B.probe(self.cfg.probe_points, f.x, f.rho, f.m,
-                                                    self.phys), float))
+        p = np.asarray(self.B.probe(self.all_probe_points, f.x, f.rho, f.m, self.phys), float)
+        self.probe_p.append(p[:len(self.cfg.probe_names)])
+        self.probe_face.append(np.array([p[sl].mean() for sl in self.face_slices]))
         self.timer.add("probes", t0)
 
     def write_frame(self, f: Fluid, tt: float):
@@ -337,12 +387,13 @@ class Run:
         at f, or None (plain detection); ``gf``: the grad_fallback total to checkpoint (the
         one before that rhs, which a resumed run computes again)."""
         extra = self._detect(f, moments)
+        p = eos(f.rho, self.phys.c0, self.phys.rho0)
+        bulk = self._noise(f, p, tt, extra.get("is_surface"))
         t0 = time.perf_counter()
         o, out = self.cfg.output, self.out
         if out is not None and o.snapshots:
-            p = eos(f.rho, self.phys.c0, self.phys.rho0)
             output.write_snapshot(out, self.snap_k, t=tt, t_nd=tt / self.cfg.t_ref, x=f.x, u=f.u,
-                                  rho=f.rho, p=p, m=f.m, **extra)
+                                  rho=f.rho, p=p, m=f.m, noise_bulk_rms=bulk, **extra)
             if o.vtu:
                 output.write_frame_vtu(out, self.snap_k, tt, self.pvd, f.x,
                                        {"u": f.u, "rho": f.rho, "p": p, **extra})
@@ -353,10 +404,40 @@ class Run:
         self.timer.add("output", t0)
         self.poll()
 
+    def _noise(self, f: Fluid, p, tt: float, is_surface) -> float:
+        """The bulk noise figure of this output (:mod:`sph2d.noise`), kept for run.json."""
+        t0 = time.perf_counter()
+        b = (self.bnd.x, self.bnd.V) if self.has_bodies else None
+        v = noise.snapshot_noise(self.B, f.x, p, f.V, self.phys.h, self.cfg.p_ref, b, is_surface)
+        self.noise_snaps.append((tt, v))
+        self.timer.add("noise", t0)
+        return v
+
+    def noise_json(self) -> dict:
+        """run.json's "noise": the bulk figure at each output and each probe's (and face's)
+        rms about its running mean, in units of p_ref (:mod:`sph2d.noise`)."""
+        cfg = self.cfg
+        snaps = [{"t": a, "t_nd": a / cfg.t_ref, "bulk_rms": None if math.isnan(b) else b}
+                 for a, b in self.noise_snaps]
+        probes = {}
+        if cfg.probe_names:
+            t = np.asarray(self.probe_t, float)
+            P, F = self._probe_array(), self._face_array()
+            cols = [(n, P[:, k]) for k, n in enumerate(cfg.probe_names)]
+            cols += [(f"{n}_face", F[:, k]) for k, n in enumerate(self.face_names)]
+            for n, y in cols:
+                v = noise.probe_rms(t, y, cfg.t_ref, cfg.p_ref)
+                probes[n] = None if math.isnan(v) else v
+        return {"p_ref": cfg.p_ref, "probe_window_nd": noise.PROBE_WINDOW,
+                "snapshots": snaps, "probes": probes}
+
     def _checkpoint(self, f: Fluid, tt: float, gf: int):
         output.save_checkpoint(
             self.out, x=f.x, u=f.u, rho=f.rho, m=f.m, t=tt, step=self.step, snap_k=self.snap_k,
             probe_t=np.asarray(self.probe_t, float), probe_p=np.asarray(self.probe_p, float).reshape(-1),
+            probe_face=self._face_array().reshape(-1),
+            noise_t=np.asarray([a for a, _ in self.noise_snaps], float),
+            noise_rms=np.asarray([b for _, b in self.noise_snaps], float),
             pvd_t=np.asarray([a for a, _ in self.pvd], float),
             pvd_name=np.asarray([b for _, b in self.pvd], dtype="U64"),
             dt_min=self.dt_min, dt_max=self.dt_max, counts=np.array([gf, *self._counts()]),
@@ -370,10 +451,17 @@ class Run:
     def _probe_array(self) -> np.ndarray:
         return np.asarray(self.probe_p, float).reshape(-1, len(self.cfg.probe_names))
 
+    def _face_array(self) -> np.ndarray:
+        if not self.face_names:
+            return np.zeros((len(self.probe_face), 0))
+        return np.asarray(self.probe_face, float).reshape(-1, len(self.face_names))
+
     def write_probes(self):
         if self.cfg.probe_names and self.out is not None:
+            F = self._face_array()
+            faces = {f"{n}_face": F[:, k] for k, n in enumerate(self.face_names)}
             output.write_probes_csv(self.out / "probes.csv", list(self.cfg.probe_names), self.probe_t,
-                                    self.cfg.t_ref, self._probe_array(), self.cfg.p_ref)
+                                    self.cfg.t_ref, self._probe_array(), self.cfg.p_ref, extra=faces)
 
     def model(self) -> dict:
         """Every stage or option not in the paper that this run used, with its counts."""
@@ -408,6 +496,7 @@ class Run:
             "grad_fallback": self.grad_fallback, "snapshots": self.snap_k,
             "splash_resets": resets if self.splash else None,
             "wall_reflections": reflections if self.contact else None,
+            "noise": self.noise_json(),
             "model": self.model(), "storage": self.storage, "options": self.options,
             "threads": self.B.threads(), "versions": _versions(),
         }

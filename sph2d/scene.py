@@ -32,7 +32,9 @@ Sections and keys (see the commented built-in scenes in ``sph2d/scenes/``):
                velocity_window ([x0, x1, y0, y1], units of H) with velocity_t_nd
                (a figure of the velocity field there at that instant)
 ``[[bodies]]`` body profiles (format: :mod:`sph_ref.geometry`)
-``[[probes]]`` name, at = [x, y] (units of H): a point on a wall
+``[[probes]]`` name, at = [x, y] (units of H): a point on a wall; size (units of H,
+               default 0): the length of a sensor face along the wall, whose average
+               pressure probes.csv adds as ``<name>_face`` (0: a point sensor only)
 """
 from __future__ import annotations
 
@@ -199,6 +201,10 @@ class Scene:
         pts = np.array([p["at"] for p in self.probes], float).reshape(-1, 2) * self.H
         return names, pts
 
+    def probe_sizes(self) -> np.ndarray:
+        """Sensor face lengths of the probes in m (0: a point)."""
+        return np.array([float(p.get("size", 0.0)) for p in self.probes], float) * self.H
+
     def physics(self) -> Physics:
         """The coefficients of eq. 4-5 for this scene (lengths in m)."""
         ph = self.data["physics"]
@@ -261,6 +267,7 @@ class Scene:
             name=self.name, H=self.H, H_dx=self.H_dx, dx=self.dx, g=self.g, t_ref=self.t_ref,
             rho0=float(ph["rho0"]), c0=float(ph["c0"]), domain=self.domain(),
             probe_names=tuple(names), probe_points=pts,
+            probe_sizes=tuple(float(v) for v in self.probe_sizes()),
             time=TimeSettings(cfl=float(tm["cfl"]), t_end=float(tm["t_end"]),
                               rho_min=float(tm["rho_min"]), rho_max=float(tm["rho_max"]),
                               max_steps=int(tm["max_steps"])),
@@ -327,6 +334,7 @@ class Settings:
     time: TimeSettings
     output: OutputSettings
     stages: StageSettings
+    probe_sizes: tuple = ()     # sensor face lengths in m (0: a point), one per probe
 
     @property
     def p_ref(self) -> float:
@@ -553,6 +561,13 @@ def _validate_bodies_and_probes(data: dict, path) -> None:
         at = pr.get("at")
         if "name" not in pr or not (isinstance(at, list) and len(at) == 2):
             raise SceneError(f"{path}: [[probes]] #{n + 1}: needs name and at = [x, y] (units of H)")
+        bad = sorted(set(pr) - {"name", "at", "size"})
+        if bad:
+            raise SceneError(f"{path}: [[probes]] #{n + 1} {bad[0]}: unknown key; allowed: name, at, size")
+        size = pr.get("size", 0.0)
+        if isinstance(size, bool) or not isinstance(size, _NUM) or not (0.0 <= size <= 1.0):
+            raise SceneError(f"{path}: [[probes]] #{n + 1} {pr['name']} size = {size!r}: must be a "
+                             "number in [0, 1] (sensor face length, units of H; 0: a point)")
 
 
 def _check_figure_keys(data: dict, path) -> None:

@@ -1,0 +1,65 @@
+"""Acoustic noise figures: how much of the pressure is particle-scale noise.
+
+**Bulk noise of a snapshot.** For every fluid particle i the Shepard-smoothed pressure
+(eq. 1 normalised by the kernel's discrete unity, over the fluid particles j, i included)
+
+    S p_i = sum_j p_j W_ij V_j / sum_j W_ij V_j,      V_j = m_j / rho_j,
+
+is subtracted from p_i; the figure is the root mean square of p_i - S p_i over the *bulk*
+particles, those not on the free surface (eq. 6-7 detection when the snapshot has it,
+otherwise lambda_i > 0.75 with lambda_i the smallest eigenvalue of eq. 6's M_i), divided by
+p_ref = rho0 g H (rho0 c0^2 without gravity). Independent noise of rms s on a smooth field
+gives s sqrt(1 - 2 w_ii + sum_j w_ij^2) (w_ij the Shepard weights: the smoothing keeps a
+part of the noise); a smooth field gives the smoothing's own bias, second order in h in
+the bulk of a regular lattice, first order (the kernel centroid moves off the particle)
+within a kernel radius of a wall, since only fluid particles are summed.
+
+**Probe noise.** For each probe, the rms over the record of the signal minus its centred
+running mean over 0.1 t_ref (t_ref = sqrt(H/g); :func:`sph2d.figures.running_mean`, the
+mean the probe figures draw), in units of p_ref. Sharp physical rises (an impact) count
+too: the running mean rounds them off.
+"""
+from __future__ import annotations
+
+import numpy as np
+
+from sph_ref.free_surface import LAM_INTERIOR, min_eigenvalue
+
+#: window of the probes' running mean, in t_ref = sqrt(H/g)
+PROBE_WINDOW = 0.1
+
+
+def bulk_mask(B, x, V, h: float, boundary=None, is_surface=None) -> np.ndarray:
+    """Bulk particles: not on the free surface (``is_surface`` from eq. 6-7), or, when no
+    detection ran, lambda > 0.75 (eq. 6's M_i over fluid and ``boundary`` (xb, Vb))."""
+    if is_surface is not None:
+        return ~np.asarray(is_surface, bool)
+    return min_eigenvalue(np.asarray(B.matrix_M(x, V, h, boundary))) > LAM_INTERIOR
+
+
+def bulk_rms(B, x, p, V, h: float, mask, p_ref: float) -> float:
+    """rms over ``mask`` of p_i - S p_i (Shepard over all fluid particles, eq. 1), / p_ref.
+    NaN when the mask is empty."""
+    mask = np.asarray(mask, bool)
+    if not mask.any():
+        return float("nan")
+    x = np.asarray(x, float)
+    s = np.asarray(B.shepard(x[mask], x, p, V, h))
+    d = np.asarray(p, float)[mask] - s
+    return float(np.sqrt(np.mean(d * d)) / p_ref)
+
+
+def snapshot_noise(B, x, p, V, h: float, p_ref: float, boundary=None, is_surface=None) -> float:
+    """The bulk noise figure of one state (module docstring)."""
+    return bulk_rms(B, x, p, V, h, bulk_mask(B, x, V, h, boundary, is_surface), p_ref)
+
+
+def probe_rms(t, p, t_ref: float, p_ref: float) -> float:
+    """rms of p(t) minus its running mean over PROBE_WINDOW t_ref, / p_ref (NaN: < 2 samples)."""
+    from .figures import running_mean
+
+    t, p = np.asarray(t, float), np.asarray(p, float)
+    if len(t) < 2:
+        return float("nan")
+    d = p - running_mean(t, p, PROBE_WINDOW * t_ref)
+    return float(np.sqrt(np.mean(d * d)) / p_ref)
