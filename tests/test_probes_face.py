@@ -100,9 +100,9 @@ def test_quadratic_field_face_mean(B):
 
 def test_run_appends_face_columns(tmp_path):
     """A probe with a size: probes.csv keeps t,t_nd,P1,P1_nd,P2,P2_nd first and appends
-    P2_face,P2_face_nd; in still water the face mean at half depth is the point value within
-    the face's own spread of rho0 g y about its centre (zero for a linear field: a few
-    percent of the point value, the lattice's MLS error near the surface)."""
+    P2_face,P2_face_nd; in still water, p linear in y but for the start-up's small acoustic
+    transient, the face mean at half depth is the point value within 1e-3 (measured 4e-5 in
+    these 0.01 s; where the points lie is test_face_points_along_the_wall's business)."""
     sc = scene.load("hydrostatic", H_dx=10, overrides={"output.every": 0.0, "output.figures": False})
     sc.data["probes"][1]["size"] = 0.2
     out = tmp_path / "o"
@@ -110,7 +110,7 @@ def test_run_appends_face_columns(tmp_path):
     header = (out / "probes.csv").read_text().splitlines()[0].split(",")
     assert header == ["t", "t_nd", "P1", "P1_nd", "P2", "P2_nd", "P2_face", "P2_face_nd"]
     d = output.read_probes_csv(out / "probes.csv")
-    assert np.allclose(d["P2_face"], d["P2"], rtol=0.05)
+    assert np.allclose(d["P2_face"], d["P2"], rtol=1e-3)
     assert np.allclose(d["P2_face_nd"], d["P2_face"] / (1000.0 * 9.81 * 1.0))
     info = json.loads((out / "run.json").read_text())
     assert set(info["noise"]["probes"]) == {"P1", "P2", "P2_face"}
