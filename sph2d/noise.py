@@ -12,7 +12,9 @@ p_ref = rho0 g H (rho0 c0^2 without gravity). Independent noise of rms s on a sm
 gives s sqrt(1 - 2 w_ii + sum_j w_ij^2) (w_ij the Shepard weights: the smoothing keeps a
 part of the noise); a smooth field gives the smoothing's own bias, second order in h in
 the bulk of a regular lattice, first order (the kernel centroid moves off the particle)
-within a kernel radius of a wall, since only fluid particles are summed.
+within a kernel radius of a wall, since only fluid particles are summed. The rms weighs the
+largest residuals most: at an impact a few particles where the pressure changes within a
+kernel radius can set it, so the median of |p_i - S p_i| / p_ref is given beside it.
 
 **Probe noise.** For each probe, the rms over the record of the signal minus its centred
 running mean over 0.1 t_ref (t_ref = sqrt(H/g); :func:`sph2d.figures.running_mean`, the
@@ -37,21 +39,29 @@ def bulk_mask(B, x, V, h: float, boundary=None, is_surface=None) -> np.ndarray:
     return min_eigenvalue(np.asarray(B.matrix_M(x, V, h, boundary))) > LAM_INTERIOR
 
 
-def bulk_rms(B, x, p, V, h: float, mask, p_ref: float) -> float:
-    """rms over ``mask`` of p_i - S p_i (Shepard over all fluid particles, eq. 1), / p_ref.
-    NaN when the mask is empty."""
+def bulk_residual(B, x, p, V, h: float, mask) -> np.ndarray:
+    """p_i - S p_i over ``mask`` (Shepard over all fluid particles, eq. 1)."""
     mask = np.asarray(mask, bool)
-    if not mask.any():
-        return float("nan")
     x = np.asarray(x, float)
-    s = np.asarray(B.shepard(x[mask], x, p, V, h))
-    d = np.asarray(p, float)[mask] - s
-    return float(np.sqrt(np.mean(d * d)) / p_ref)
+    if not mask.any():
+        return np.zeros(0)
+    return np.asarray(p, float)[mask] - np.asarray(B.shepard(x[mask], x, p, V, h))
 
 
-def snapshot_noise(B, x, p, V, h: float, p_ref: float, boundary=None, is_surface=None) -> float:
-    """The bulk noise figure of one state (module docstring)."""
-    return bulk_rms(B, x, p, V, h, bulk_mask(B, x, V, h, boundary, is_surface), p_ref)
+def bulk_rms(B, x, p, V, h: float, mask, p_ref: float) -> float:
+    """rms over ``mask`` of p_i - S p_i, / p_ref (the figure). NaN when the mask is empty."""
+    d = bulk_residual(B, x, p, V, h, mask)
+    return float(np.sqrt(np.mean(d * d)) / p_ref) if len(d) else float("nan")
+
+
+def snapshot_noise(B, x, p, V, h: float, p_ref: float, boundary=None, is_surface=None):
+    """The bulk noise figure of one state (module docstring) and, as a companion that a few
+    particles at an impact do not dominate, the median of |p_i - S p_i| / p_ref (for
+    Gaussian noise 0.674 times the rms). Returns (rms, median); NaN for no bulk."""
+    d = bulk_residual(B, x, p, V, h, bulk_mask(B, x, V, h, boundary, is_surface))
+    if not len(d):
+        return float("nan"), float("nan")
+    return float(np.sqrt(np.mean(d * d)) / p_ref), float(np.median(np.abs(d)) / p_ref)
 
 
 def probe_rms(t, p, t_ref: float, p_ref: float) -> float:

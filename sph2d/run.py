@@ -208,7 +208,7 @@ class Run:
         self.t, self.step, self.snap_k = 0.0, 0, 0
         self.probe_t, self.probe_p, self.pvd = [], [], []
         self.probe_face = []    # per probe row: the face averages (probes with a size)
-        self.noise_snaps = []   # (t, bulk noise figure) at each output
+        self.noise_snaps = []   # (t, bulk rms, bulk median) at each output (sph2d.noise)
         self.dt_min, self.dt_max = math.inf, 0.0
         self.counts0 = [0, 0, 0]    # grad_fallback, splash resets, wall reflections
         self.wall_prev, self.segments = 0.0, 1   # a resumed run adds its segments' wall times
@@ -232,7 +232,8 @@ class Run:
         else:   # a checkpoint without faces (or another face set): NaN before this segment
             self.probe_face = [np.full(nf, np.nan) for _ in self.probe_t]
         if "noise_t" in ck:
-            self.noise_snaps = [(float(a), float(b)) for a, b in zip(ck["noise_t"], ck["noise_rms"])]
+            self.noise_snaps = [(float(a), float(b), float(c)) for a, b, c
+                                in zip(ck["noise_t"], ck["noise_rms"], ck["noise_median"])]
         self.dt_min, self.dt_max = float(ck["dt_min"]), float(ck["dt_max"])
         self.counts0 = [int(c) for c in ck["counts"]] if "counts" in ck else [0, 0, 0]
         # wall time of the segments before this one (NaN: a checkpoint that did not say)
@@ -408,17 +409,18 @@ class Run:
         """The bulk noise figure of this output (:mod:`sph2d.noise`), kept for run.json."""
         t0 = time.perf_counter()
         b = (self.bnd.x, self.bnd.V) if self.has_bodies else None
-        v = noise.snapshot_noise(self.B, f.x, p, f.V, self.phys.h, self.cfg.p_ref, b, is_surface)
-        self.noise_snaps.append((tt, v))
+        v, med = noise.snapshot_noise(self.B, f.x, p, f.V, self.phys.h, self.cfg.p_ref, b, is_surface)
+        self.noise_snaps.append((tt, v, med))
         self.timer.add("noise", t0)
         return v
 
     def noise_json(self) -> dict:
-        """run.json's "noise": the bulk figure at each output and each probe's (and face's)
-        rms about its running mean, in units of p_ref (:mod:`sph2d.noise`)."""
+        """run.json's "noise": the bulk figure (and median) at each output and each probe's
+        (and face's) rms about its running mean, in units of p_ref (:mod:`sph2d.noise`)."""
         cfg = self.cfg
-        snaps = [{"t": a, "t_nd": a / cfg.t_ref, "bulk_rms": None if math.isnan(b) else b}
-                 for a, b in self.noise_snaps]
+        nan = lambda v: None if math.isnan(v) else v
+        snaps = [{"t": a, "t_nd": a / cfg.t_ref, "bulk_rms": nan(b), "bulk_median": nan(c)}
+                 for a, b, c in self.noise_snaps]
         probes = {}
         if cfg.probe_names:
             t = np.asarray(self.probe_t, float)
@@ -436,8 +438,9 @@ class Run:
             self.out, x=f.x, u=f.u, rho=f.rho, m=f.m, t=tt, step=self.step, snap_k=self.snap_k,
             probe_t=np.asarray(self.probe_t, float), probe_p=np.asarray(self.probe_p, float).reshape(-1),
             probe_face=self._face_array().reshape(-1),
-            noise_t=np.asarray([a for a, _ in self.noise_snaps], float),
-            noise_rms=np.asarray([b for _, b in self.noise_snaps], float),
+            noise_t=np.asarray([a for a, _, _ in self.noise_snaps], float),
+            noise_rms=np.asarray([b for _, b, _ in self.noise_snaps], float),
+            noise_median=np.asarray([c for _, _, c in self.noise_snaps], float),
             pvd_t=np.asarray([a for a, _ in self.pvd], float),
             pvd_name=np.asarray([b for _, b in self.pvd], dtype="U64"),
             dt_min=self.dt_min, dt_max=self.dt_max, counts=np.array([gf, *self._counts()]),

@@ -80,6 +80,13 @@ def test_bulk_figure_recovers_known_noise(B):
     assert noise.bulk_rms(B, x, p - n, V, H, m, p_ref) * p_ref == pytest.approx(
         np.sqrt(beta @ beta / N), rel=1e-9, abs=1e-9 * abs(a))
     assert noise.bulk_rms(B, x, np.full(len(x), a), V, H, m, p_ref) <= 1e-13 * a / p_ref
+    # the median companion, over the whole block's bulk (lambda > 0.75): for Gaussian
+    # residuals median |d| = 0.674 rms; the sample median's scatter is 1/(2 f sqrt(N)) with
+    # f = 2 phi(0.674)/sigma the density of |d| there, 4 % of it at N ~ 1400: 5 of those
+    rms, med = noise.snapshot_noise(B, x, p - (a + b * x[:, 1]), V, H, p_ref)
+    mb = noise.bulk_mask(B, x, V, H)
+    assert rms == noise.bulk_rms(B, x, p - (a + b * x[:, 1]), V, H, mb, p_ref)
+    assert med / rms == pytest.approx(0.6745, rel=0.2)
 
 
 def test_bulk_mask_without_detection_is_lambda():
@@ -128,6 +135,7 @@ def test_run_writes_noise(tmp_path):
     for rec, f in zip(nz["snapshots"], snaps):
         d = np.load(f)
         assert rec["bulk_rms"] == pytest.approx(float(d["noise_bulk_rms"]), rel=1e-15)
+        assert 0 <= rec["bulk_median"] <= rec["bulk_rms"]
         assert rec["t_nd"] == pytest.approx(float(d["t_nd"]))
     assert set(nz["probes"]) == {"P1", "P2"} and all(v >= 0 for v in nz["probes"].values())
     # t = 0: an exact hydrostatic field on a lattice; the bias is at most the first-order
