@@ -10,9 +10,10 @@ particles, those not on the free surface (eq. 6-7 detection when the snapshot ha
 otherwise lambda_i > 0.75 with lambda_i the smallest eigenvalue of eq. 6's M_i), divided by
 p_ref = rho0 g H (rho0 c0^2 without gravity). Independent noise of rms s on a smooth field
 gives s sqrt(1 - 2 w_ii + sum_j w_ij^2) (w_ij the Shepard weights: the smoothing keeps a
-part of the noise); a smooth field gives the smoothing's own bias, second order in h in
-the bulk of a regular lattice, first order (the kernel centroid moves off the particle)
-within a kernel radius of a wall, since only fluid particles are summed. The rms weighs the
+part of the noise); a smooth field gives the smoothing's own bias: none for a linear field
+inside a regular lattice (h^2 times the curvature otherwise), and the gradient times the
+shift of the weights' centroid off the particle where the particles are disordered or
+within a kernel radius of a wall (only fluid particles are summed). The rms weighs the
 largest residuals most: at an impact a few particles where the pressure changes within a
 kernel radius can set it, so the median of |p_i - S p_i| / p_ref is given beside it.
 
