@@ -9,7 +9,8 @@ Per RK4 stage the driver calls ``mirror`` (section 4: fluid fields onto the boun
 particles, only with bodies) and ``rhs`` (eq. 4-5); at output times ``detect`` (eq. 6-7);
 with probes ``probe``; the splash stage ``matrix_M`` (eq. 6); at probe instants
 ``boundary_forces`` (loads on bodies) and, per RK4 stage with bodies, ``wall_power`` (the
-walls' work in the energy budget).
+walls' work in the energy budget); the noise figure at output times ``shepard`` (eq. 1,
+normalised).
 """
 from __future__ import annotations
 
@@ -36,7 +37,9 @@ class Backend:
     boundary_forces(x, u, rho, m, phys, boundary) -> (M,2): the fluid's force on each
         boundary particle from the fluid-boundary pair terms of eq. 5 (loads on bodies);
     wall_power(x, u, rho, m, phys, boundary) -> (P_u, P_rho): the same pairs' power on the
-        fluid's kinetic and elastic energy (the walls' work in the energy budget).
+        fluid's kinetic and elastic energy (the walls' work in the energy budget);
+    shepard(x_targets, x_src, f_src, V_src, h) -> (n,): eq. 1 normalised by sum_j W_ij V_j
+        (the noise figure at output times, sph2d.noise).
     """
 
     name: str
@@ -45,10 +48,11 @@ class Backend:
     probe: Callable
     detect: Callable
     matrix_M: Callable
+    shepard: Callable
     set_threads: Callable[[int], None]
     threads: Callable[[], int]
-    boundary_forces: Callable = scheme.boundary_forces   # default: the reference's
-    wall_power: Callable = scheme.wall_power
+    boundary_forces: Callable
+    wall_power: Callable
 
 
 def detect(x, V, h: float, boundary=None, moments=None):
@@ -67,6 +71,7 @@ BACKEND = Backend(
     probe=boundary.probe,
     detect=detect,
     matrix_M=operators.matrix_M,
+    shepard=operators.shepard,
     set_threads=lambda n: None,     # NumPy: one thread
     threads=lambda: 1,
     boundary_forces=scheme.boundary_forces,
