@@ -543,3 +543,47 @@ assert all(E[h]["dissipated"].min() > -1e-3 * E[h]["mechanical"][0] for h in res
 # * $W$ is small against the work on the momentum alone (the column "W on momentum only"):
 #   the walls hold the fluid back and almost all of that work is stored as compression,
 #   which the elastic energy then gives back.
+
+# %% [markdown]
+# ## How noisy the pressure is
+#
+# Weakly-compressible SPH carries sound waves: some are physics (an impact sends a pressure
+# wave through the water), some are numerics (the start-up from a lattice, reflections at
+# walls, the stages that are not in the paper). Every run measures two noise figures
+# (`sph2d.noise`, written to `run.json` under `noise`):
+#
+# * per snapshot, the rms over the fluid particles *not* on the free surface (eq. 6-7) of
+#   $p_i - S p_i$, where $S p_i = \sum_j p_j W_{ij} V_j / \sum_j W_{ij} V_j$ is eq. 1
+#   normalised over the fluid neighbours (self included), in units of $\rho_0 g H$. Noise of
+#   rms $s$, independent from particle to particle, shows as
+#   $s\sqrt{1 - 2w_{ii} + \sum_j w_{ij}^2} \approx 0.86\,s$; a smooth field adds only the
+#   smoothing's bias (none inside a regular lattice; near walls and where particles are
+#   disordered, the gradient times the shift of the kernel's centroid: the floor at $t = 0$).
+#   At an impact a handful of particles set the rms, so the median of $|p_i - S p_i|$ is
+#   given beside it;
+# * per probe, the rms of the raw signal about its running mean over $0.1\sqrt{H/g}$ (mostly
+#   the impacts themselves on these probes).
+#
+# The table reads the figures of this chapter's runs of the paper's case at the paper's
+# instants (runs made before the figure existed show none).
+
+# %%
+rows = []
+for (hdx, c), d in sorted(runs.items()):
+    _, info, _, _ = load(d)
+    nz = info.get("noise")
+    if not nz or not nz.get("snapshots"):
+        continue
+    snaps = nz["snapshots"]
+    tn = np.array([s["t_nd"] for s in snaps])
+    row = [hdx, f"{c} c0"]
+    for want in (2.02, 5.0, 7.32):
+        k = int(np.argmin(np.abs(tn - want)))
+        row.append(f"{snaps[k]['bulk_rms']:.3g} ({snaps[k]['bulk_median']:.2g}) at {tn[k]:.2f}"
+                   if abs(tn[k] - want) < 0.3 else "-")
+    pr = nz.get("probes", {})
+    row += [f"{pr[p]:.3g}" if p in pr else "-" for p in ("P1", "P3", "P7")]
+    rows.append(row)
+if rows:
+    print("bulk noise rms (median) in rho0 g H at the snapshot nearest each instant; probe rms:")
+    print(table(rows, ["H/dx", "sound speed", "t* = 2.02", "t* = 5", "t* = 7.32", "P1", "P3", "P7"]))
