@@ -16,30 +16,13 @@ CHECKPOINT = "checkpoint.npz"
 _MODE = 0o644  # mkstemp creates 0600 files; outputs are ordinary readable files
 
 
-def atomic_write(path: Path, write) -> Path:
-    """Call ``write(fileobj)`` on a temporary file next to ``path``, then rename it onto ``path``."""
+def atomic_write_path(path: Path, write, suffix: str | None = None) -> Path:
+    """Call ``write(tmp_path)`` on a temporary file next to ``path``, then rename it onto
+    ``path`` (removed again if ``write`` fails or is interrupted)."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    try:
-        with os.fdopen(fd, "wb") as f:
-            write(f)
-            f.flush()
-            os.fsync(f.fileno())
-        os.chmod(tmp, _MODE)
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
-    return path
-
-
-def atomic_write_path(path: Path, write) -> Path:
-    """Like :func:`atomic_write` for writers that want a file name: ``write(tmp_path)``."""
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=path.suffix)
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.",
+                               suffix=path.suffix if suffix is None else suffix)
     os.close(fd)
     try:
         write(tmp)
@@ -50,6 +33,17 @@ def atomic_write_path(path: Path, write) -> Path:
             os.unlink(tmp)
         raise
     return path
+
+
+def atomic_write(path: Path, write) -> Path:
+    """Call ``write(fileobj)`` on a temporary file next to ``path`` (flushed to disk), then
+    rename it onto ``path``."""
+    def to_file(tmp):
+        with open(tmp, "wb") as f:
+            write(f)
+            f.flush()
+            os.fsync(f.fileno())
+    return atomic_write_path(path, to_file, suffix=".tmp")
 
 
 def write_text(path: Path, text: str) -> Path:

@@ -541,44 +541,13 @@ def density_gradient(x, rho, V, h: float, kind: str = "mls", boundary=None):
                              np.ascontiguousarray(Vs), len(x), float(h), code, NSUB)
 
 
-# ---------------------------------------------------------------------------
-# eq. 1: Shepard-normalised interpolation
-# ---------------------------------------------------------------------------
-
-@njit(cache=True, parallel=True)
-def _shepard(points, x, f, V, h):
-    order, cell_start, origin, ncx, ncy, inv_cell = cells.build(x, h)
-    R, R2lo, R2hi = cells.support_bounds(h)
-    nrm = norm(h)
-    inv_h2 = 1.0 / (h * h)
-    nt = points.shape[0]
-    out = np.zeros(nt)
-    for i in prange(nt):
-        px = points[i, 0]
-        py = points[i, 1]
-        cy0, cy1, cx0, cx1 = cells.row_ranges(px, py, cell_start, origin, ncx, ncy, inv_cell)
-        num = 0.0
-        den = 0.0
-        for cy in range(cy0, cy1 + 1):
-            row = cy * ncx
-            for k in range(cell_start[row + cx0], cell_start[row + cx1 + 1]):
-                j = order[k]
-                dx = px - x[j, 0]
-                dy = py - x[j, 1]
-                r2 = dx * dx + dy * dy
-                if not cells.in_support(r2, R, R2lo, R2hi):
-                    continue
-                w, fw, e = wf(r2, inv_h2, nrm)
-                w *= V[j]
-                num += w * f[j]
-                den += w
-        if den > 0.0:
-            out[i] = num / den
-    return out
-
-
 def shepard(x_targets, x_src, f_src, V_src, h: float):
-    """Twin of sph_ref.operators.shepard: sum_j f_j W_ij V_j / sum_j W_ij V_j (eq. 1)."""
+    """Twin of sph_ref.operators.shepard: sum_j f_j W_ij V_j / sum_j W_ij V_j (eq. 1), as two
+    eq. 1 sums of :func:`_sum_W` (the numerator with volumes f_j V_j)."""
+    xt = _f2(x_targets)
     if len(np.asarray(x_src).reshape(-1, 2)) == 0:
-        return np.zeros(len(np.asarray(x_targets).reshape(-1, 2)))
-    return _shepard(_f2(x_targets), _f2(x_src), _f1(f_src), _f1(V_src), float(h))
+        return np.zeros(len(xt))
+    xs, V = _f2(x_src), _f1(V_src)
+    num = _sum_W(xt, xs, np.ascontiguousarray(V * _f1(f_src)), float(h))
+    den = _sum_W(xt, xs, V, float(h))
+    return np.where(den > 0.0, num / np.where(den > 0.0, den, 1.0), 0.0)
