@@ -535,11 +535,9 @@ assert all(E[h]["dissipated"].min() > -1e-3 * E[h]["mechanical"][0] for h in res
 #   energy released is kinetic; the elastic energy stays a fraction of a per cent (the
 #   sound speed is 20 $\sqrt{gH}$, so $\rho - \rho_0$ is small). The impact, the run-up
 #   and the plunging wave that falls back (near 6-7) are where the energy is dissipated.
-# * The dissipation falls with resolution: in the runs made for this section with the
-#   fast backend, $D(t\sqrt{g/H} = 7)$ = 0.186 $\rho_0 g H^3$ (19.5 % of $E_{mech}(0)$) at
-#   $H/dx = 20$ and 0.101 (10.4 %) at 40: about halved by each doubling, as the artificial
-#   viscosity $\alpha h c_0$ is proportional to $h$. The table above gives the numbers of
-#   this chapter's own runs.
+# * The dissipation falls with resolution (the table: $D$ at the last instant, at the two
+#   resolutions; the chapter asserts that the finer run dissipates less), as the artificial
+#   viscosity $\alpha h c_0$ is proportional to $h$.
 # * $W$ is small against the work on the momentum alone (the column "W on momentum only"):
 #   the walls hold the fluid back and almost all of that work is stored as compression,
 #   which the elastic energy then gives back.

@@ -60,6 +60,24 @@ def _probes(sc, rng):
     return t_nd * sc.t_ref, np.array(sig).T
 
 
+def _budget(sc, out, t, rng):
+    """loads.csv (every body: a force rising to the column's weight, with noise) and
+    energy.csv (potential turned into kinetic energy, a part dissipated), in SI units."""
+    bodies = sc.body_names()
+    W = 1000.0 * sc.g * 3.0 * 2.4 * sc.H ** 2                  # the column's weight (N/m)
+    ramp = np.clip(t / sc.t_ref / 3.0, 0, 1)[:, None, None]
+    loads = ramp * W * np.array([0.3, -1.0, 0.5 * sc.H]) * np.ones((1, len(bodies), 1))
+    loads = loads + 0.02 * W * rng.standard_normal(loads.shape)
+    output.write_loads_csv(out / "loads.csv", bodies, t, sc.t_ref, loads)
+    E0 = W * 1.2 * sc.H
+    pot = E0 * (1 - 0.4 * ramp[:, 0, 0])
+    diss = 0.1 * E0 * ramp[:, 0, 0] ** 2
+    kin = E0 - pot - diss
+    zero = np.zeros_like(t)
+    energy = np.column_stack([kin, pot, zero, kin + pot, zero, zero, diss])
+    output.write_energy_csv(out / "energy.csv", t, sc.t_ref, energy)
+
+
 @pytest.fixture(scope="module")
 def run_dir(tmp_path_factory):
     sc = scene_mod.load("dam-break-obstacle", H_dx=H_DX)
@@ -79,6 +97,7 @@ def run_dir(tmp_path_factory):
     names, _ = sc.probe_points()
     p_ref = 1000.0 * sc.g * sc.H
     output.write_probes_csv(out / "probes.csv", names, t, sc.t_ref, P * p_ref, p_ref)
+    _budget(sc, out, t[::10], rng)
     written = figures.run_figures(out, sc)
     return sc, out, written
 
@@ -129,6 +148,20 @@ def test_run_figures_writes_all(run_dir):
                            capture_output=True, text=True, timeout=60)
         assert r.stdout.strip() == str(N_FRAMES), r.stdout + r.stderr
     assert not list(out.glob(".*.tmp")) and not list(out.glob(".*.png")), "a temporary file was left"
+
+
+def test_loads_and_energy_figures(run_dir):
+    """loads.png: three panels (Fx, Fy, moment) with every body's signal; energy.png: one
+    panel with the five budget curves; both read back with colour in every panel."""
+    sc, out, written = run_dir
+    names = {p.name for p in written}
+    assert {"loads.png", "energy.png"} <= names, names
+    fig = figures.loads_figure(out, sc)
+    _check_image(fig, out / "loads.png", 3)
+    assert all(len(ax.lines) == 2 * len(sc.body_names()) for ax in fig.axes)
+    fig = figures.energy_figure(out, sc)
+    _check_image(fig, out / "energy.png", 1)
+    assert len([ln for ln in fig.axes[0].lines if ln.get_label()[:1] != "_"]) == 5
 
 
 def test_probe_panels(run_dir):
