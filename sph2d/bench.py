@@ -413,9 +413,15 @@ class _Parser(argparse.ArgumentParser):
 
 
 def main(argv=None) -> int:
-    """``sph bench [--sizes 5000,20000,...] [--threads 1,2] [--out DIR]``."""
+    """``sph bench [--sizes 5000,20000,...] [--threads 1,2] [--out DIR]``; with --scene or
+    --resume, :func:`scene_main`."""
+    argv = sys.argv[1:] if argv is None else list(argv)
+    if any(x.split("=")[0] in ("--scene", "--resume") for x in argv):
+        return scene_main(argv)
     ap = _Parser(prog="sph bench", description=_HELP.format(minutes=DEFAULT_MINUTES),
-                 formatter_class=argparse.RawDescriptionHelpFormatter)
+                 formatter_class=argparse.RawDescriptionHelpFormatter,
+                 epilog="sph bench --scene NAME [--H-dx N] [--steps K] [--threads T]: K steps "
+                        "of a real scene instead (sph bench --scene x --help).")
     ap.add_argument("--sizes", default=",".join(map(str, DEFAULT_SIZES)), metavar="N,N,...",
                     help="comma-separated fluid particle counts of the block (default %(default)s)")
     ap.add_argument("--threads", default="1,2", metavar="T,T,...",
@@ -461,6 +467,232 @@ def main(argv=None) -> int:
     output.write_text(out / "bench.md", md)
     print(md)
     print(f"wrote {out / 'bench.md'} and {out / 'bench.json'}")
+    return 0
+
+
+# -- sph bench --scene: K steps of a real scene through the driver -------------------------
+
+def scene_pairs(x, xb, h) -> int:
+    """Directed pairs of one rhs evaluation (eq. 4-5): fluid targets with fluid sources
+    (self excluded) and with boundary sources, r <= 3h, counted by the cell list."""
+    from sph_fast import cells
+
+    x = np.ascontiguousarray(x, float)
+    n = int(cells.pair_count(x, x, float(h), True, *cells.build(x, float(h))).sum())
+    if xb is not None and len(xb):
+        xb = np.ascontiguousarray(xb, float)
+        n += int(cells.pair_count(x, xb, float(h), False, *cells.build(xb, float(h))).sum())
+    return n
+
+
+def scene_bench(sc, steps: int = 50, threads: int = 1, resume=None, backend: str = "fast",
+                log=print) -> dict:
+    """Time ``steps`` steps of scene ``sc`` as ``sph run`` takes them (sph2d.run.Run.advance,
+    outputs due written to a temporary folder), after one warm-up step (numba compile or
+    cache load). ``resume``: a run folder whose checkpoint the steps start from (copied
+    first: the folder is left as it was).
+
+    Keys: wall_s and per step (wall_per_step_s, stages_per_step_s: the driver's stage
+    timer), us_per_particle_step (all particles, fluid only), ns_per_pair (rhs stage
+    time / (4 steps x directed pairs, the mean of the counts before and after)),
+    steps_per_s, dt_share (each criterion's share of the steps), and the projection to
+    the scene's t_end: ``projected_wall_s`` = (t_end - t) / mean dt of the timed steps x
+    wall per step; ``projected_wall_acoustic_s`` the same with dt = cfl h / (c0 +
+    sqrt(2 g H)) (the acoustic bound with the dam-break front speed as |u|max).
+    """
+    import math
+    import shutil
+
+    from . import output
+    from . import run as runmod
+
+    with tempfile.TemporaryDirectory(prefix="sph-bench-") as tmp:
+        out = Path(tmp) / "run"
+        if resume is not None:
+            out.mkdir()
+            for f in (output.CHECKPOINT, "scene.toml", "run.json"):
+                if (Path(resume) / f).exists():
+                    shutil.copy2(Path(resume) / f, out / f)
+        r = runmod.Run(sc, backend, out=None if resume is not None else out,
+                       resume=out if resume is not None else None, threads=threads)
+        if not r.resumed:
+            r.record_probes(r.fluid, 0.0)
+            r.write_frame(r.fluid, 0.0)
+            r._output_due()
+        r.last_probe = r.t
+        t0 = time.perf_counter()
+        r.advance()                     # warm-up: compile or load numba's cache
+        warm = time.perf_counter() - t0
+        r.timer.s.clear()
+        r.dt_stats = runmod._DtStats(r.phys.h, r.cfg.dx, r.bnd.x if r.bnd.n else None)
+        xb = r.bnd.x if r.bnd.n else None
+        pairs0 = scene_pairs(r.fluid.x, xb, r.phys.h)
+        t_start, step0 = r.t, r.step
+        t0 = time.perf_counter()
+        while r.step - step0 < steps and r.t < r.t_end * (1 - 1e-12):
+            r.advance()
+        wall = time.perf_counter() - t0
+        pairs1 = scene_pairs(r.fluid.x, xb, r.phys.h)
+        k = r.step - step0
+    if k == 0:
+        raise ValueError(f"the scene is at its end (t = {r.t:g} s >= t_end): nothing to time")
+    nf, nb = int(r.fluid.n), int(r.bnd.n)
+    per = wall / k
+    pairs = 0.5 * (pairs0 + pairs1)
+    crit = r.dt_stats.n
+    share = {c: crit[c] / k for c in ("acoustic", "force", "output")}
+    mean_dt = (r.t - t_start) / k
+    rest = max(r.t_end - r.t, 0.0)
+    g = abs(float(r.cfg.g))
+    dt_ac = r.cfg.time.cfl * r.phys.h / (r.phys.c0 + math.sqrt(2.0 * g * r.cfg.H))
+    stages = {name: v / k for name, v in r.timer.s.items()}
+    return {
+        "scene": r.cfg.name, "H_dx": r.cfg.H_dx, "backend": r.B.name, "threads": r.B.threads(),
+        "resumed_from": None if resume is None else str(resume),
+        "t_start": t_start, "t": r.t, "t_end": r.t_end, "t_ref": r.cfg.t_ref,
+        "steps": k, "warmup_s": warm, "wall_s": wall, "wall_per_step_s": per,
+        "stages_per_step_s": stages,
+        "particles": {"fluid": nf, "boundary": nb},
+        "us_per_particle_step": per / (nf + nb) * 1e6, "us_per_fluid_particle_step": per / nf * 1e6,
+        "pairs_per_rhs": pairs, "pairs_per_fluid_particle": pairs / nf,
+        "ns_per_pair": r.timer.s.get("rhs", 0.0) / (4 * k * pairs) * 1e9,
+        "steps_per_s": k / wall,
+        "dt_mean": mean_dt, "dt_min": float(min(r.dt_stats.dts)), "dt_max": float(max(r.dt_stats.dts)),
+        "dt_criteria": dict(crit), "dt_share": share,
+        "dt_acoustic_flow": dt_ac,
+        "steps_to_end": math.ceil(rest / mean_dt - 1e-9) if mean_dt > 0 else None,
+        "projected_wall_s": rest / mean_dt * per if mean_dt > 0 else None,
+        "projected_wall_acoustic_s": rest / dt_ac * per,
+        "loadavg": list(os.getloadavg()),
+    }
+
+
+def scene_text(res: dict) -> str:
+    """The plain-text report of :func:`scene_bench`."""
+    p = res["particles"]
+    L = [f"{res['scene']} at H/dx = {res['H_dx']:g}: {p['fluid']} fluid + {p['boundary']} boundary "
+         f"particles, backend {res['backend']}, {res['threads']} thread(s), load average "
+         f"{res['loadavg'][0]:.1f}",
+         f"{res['steps']} steps from t = {res['t_start']:.5g} s (t* = {res['t_start'] / res['t_ref']:.3g})"
+         f" to {res['t']:.5g} s, after a warm-up step of {res['warmup_s']:.2f} s",
+         f"wall per step      {res['wall_per_step_s'] * 1e3:10.3f} ms  ({res['steps_per_s']:.1f} steps/s)"]
+    for name, v in sorted(res["stages_per_step_s"].items(), key=lambda kv: -kv[1]):
+        L.append(f"  {name:16s} {v * 1e3:10.3f} ms")
+    L += [f"per particle-step  {res['us_per_particle_step']:10.3f} us (fluid + boundary), "
+          f"{res['us_per_fluid_particle_step']:.3f} us (fluid only)",
+          f"per pair and rhs   {res['ns_per_pair']:10.2f} ns (rhs stage time / (4 x "
+          f"{res['pairs_per_rhs']:.0f} directed pairs, {res['pairs_per_fluid_particle']:.1f} per fluid particle))",
+          f"dt                 mean {res['dt_mean']:.4g} s, min {res['dt_min']:.4g}, max {res['dt_max']:.4g}",
+          "dt set by          " + ", ".join(f"{c} {v:.0%}" for c, v in res["dt_share"].items())
+          + f" (force: {res['dt_criteria']['force_by_isolated']} by isolated particles, "
+          f"{res['dt_criteria']['force_near_wall']} near a wall)",
+          f"to t_end = {res['t_end']:.5g} s: {res['steps_to_end']} steps at the mean dt, "
+          f"{_hms(res['projected_wall_s'])}; at the acoustic bound with |u|max = sqrt(2 g H) "
+          f"(dt = {res['dt_acoustic_flow']:.4g} s): {_hms(res['projected_wall_acoustic_s'])}"]
+    return "\n".join(L) + "\n"
+
+
+def _hms(s) -> str:
+    if s is None:
+        return "n/a"
+    return f"{s:.0f} s" if s < 120 else (f"{s / 60:.1f} min" if s < 7200 else f"{s / 3600:.1f} h")
+
+
+def scene_table(rows) -> str:
+    """A markdown table of :func:`scene_bench` results, one row each."""
+    L = ["| scene | H/dx | from t* | particles (fluid + boundary) | threads | steps | ms/step "
+         "| rhs ms/step | us/particle-step (all / fluid) | ns/pair/rhs | steps/s "
+         "| dt: acoustic / force / output | projected to t_end |",
+         "|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---|---:|"]
+    for r in rows:
+        p, s = r["particles"], r["dt_share"]
+        L.append(f"| {r['scene']} | {r['H_dx']:g} | {r['t_start'] / r['t_ref']:.2f} | "
+                 f"{p['fluid']} + {p['boundary']} | {r['threads']} | {r['steps']} | "
+                 f"{r['wall_per_step_s'] * 1e3:.1f} | {r['stages_per_step_s'].get('rhs', 0.0) * 1e3:.1f} | "
+                 f"{r['us_per_particle_step']:.2f} / {r['us_per_fluid_particle_step']:.2f} | "
+                 f"{r['ns_per_pair']:.1f} | {r['steps_per_s']:.1f} | "
+                 f"{s['acoustic']:.0%} / {s['force']:.0%} / {s['output']:.0%} | "
+                 f"{_hms(r['projected_wall_s'])} |")
+    return "\n".join(L) + "\n"
+
+
+_SCENE_HELP = """Time K steps of a real scene as sph run takes them (the driver's RK4 step with
+mirroring, the scene's optional stages, checks, probes and the outputs due, written to a
+temporary folder), after one warm-up step that compiles or loads numba's cache. Reports
+the wall time per step and per stage (the driver's stage timer), microseconds per
+particle-step (fluid + boundary, and fluid only), nanoseconds per directed pair per rhs
+evaluation (the rhs stage time over 4 evaluations per step times the pairs counted by the
+cell list), steps per second, which criterion set dt (acoustic h/(c0 + |u|max), force
+0.25 sqrt(h/|a|max), or output: shortened to land on an output time), and the projected
+wall time to the scene's t_end (remaining time over the mean dt of the K steps; also with
+the acoustic bound at |u|max = sqrt(2 g H)). The machine is shared: prefer --threads 1.
+"""
+
+
+def scene_main(argv) -> int:
+    """``sph bench --scene NAME [--H-dx N] [--steps K] [--threads T] [--resume DIR] [--json FILE]``."""
+    import numba
+
+    from . import output
+    from . import run as runmod
+    from . import scene as scn
+
+    ap = _Parser(prog="sph bench --scene", description=_SCENE_HELP,
+                 formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--scene", metavar="NAME", help="built-in scene name or TOML file (see sph list); "
+                    "with --resume, the run folder's scene (default: that one)")
+    ap.add_argument("--H-dx", type=float, default=None, metavar="N",
+                    help="resolution H/dx (default: the scene's)")
+    ap.add_argument("--steps", type=int, default=50, metavar="K",
+                    help="steps timed after the warm-up step (default %(default)s)")
+    ap.add_argument("--threads", type=int, default=1, metavar="T",
+                    help="numba threads (default %(default)s)")
+    ap.add_argument("--backend", choices=("fast", "ref"), default="fast",
+                    help="backend (default %(default)s)")
+    ap.add_argument("--resume", metavar="DIR", default=None,
+                    help="start from the checkpoint of the run folder DIR (left unchanged; "
+                         "default: from t = 0)")
+    ap.add_argument("--json", metavar="FILE", default=None,
+                    help="also write the report as JSON to FILE (default: none)")
+    a = ap.parse_args(argv)
+
+    def bad(msg):
+        print(f"sph bench: {msg}", file=sys.stderr)
+        return 2
+
+    if a.steps < 1:
+        return bad(f"--steps {a.steps}: must be >= 1")
+    if not 1 <= a.threads <= numba.config.NUMBA_NUM_THREADS:
+        return bad(f"--threads {a.threads}: allowed 1 <= threads <= {numba.config.NUMBA_NUM_THREADS}")
+    try:
+        if a.resume is not None:
+            d = Path(a.resume)
+            if not (d / output.CHECKPOINT).exists() or not (d / "scene.toml").exists():
+                return bad(f"--resume {d}: not a run folder with a checkpoint "
+                           f"(needs scene.toml and {output.CHECKPOINT})")
+            sc = scn.load(d / "scene.toml")
+            if a.scene is not None:
+                named = scn.load(a.scene, a.H_dx)
+                if named.name != sc.name or (a.H_dx is not None and named.dx != sc.dx):
+                    return bad(f"--resume {d}: that run is {sc.name} at H/dx = {sc.H_dx:g}, "
+                               f"not --scene {a.scene}" + (f" at {a.H_dx:g}" if a.H_dx else ""))
+        elif a.scene is None:
+            return bad("--scene NAME (or --resume DIR) is needed")
+        else:
+            sc = scn.load(a.scene, a.H_dx)
+    except scn.SceneError as e:
+        return bad(str(e))
+    try:
+        res = scene_bench(sc, a.steps, a.threads, a.resume, a.backend)
+    except runmod.Unstable as e:
+        print(f"sph bench: {e}", file=sys.stderr)
+        return 3
+    except ValueError as e:
+        return bad(str(e))
+    print(scene_text(res), end="")
+    if a.json:
+        output.write_text(Path(a.json), json.dumps(res, indent=1))
+        print(f"wrote {a.json}")
     return 0
 
 

@@ -35,7 +35,7 @@ from pathlib import Path
 import numpy as np
 
 from sph_ref.backend import Backend
-from sph_ref.integrate import rk4_step, time_step
+from sph_ref.integrate import rk4_step, time_step_limit
 from sph_ref.scheme import eos
 from sph_ref.state import Fluid
 
@@ -120,6 +120,47 @@ class _Timer:
         self.s[name] = self.s.get(name, 0.0) + (time.perf_counter() - t0)
 
 
+class _DtStats:
+    """What set each step's dt (sph_ref.integrate.time_step_limit, or "output": shortened to
+    land on an output time), and, when the force bound 0.25 sqrt(h/|a|max) set it, the
+    limiting particle: its fluid neighbours within 3h (isolated: fewer than a quarter of a
+    full support, pi (3h/dx)^2, i.e. a splash particle or a lone droplet), whether it is
+    within 2 dx of a boundary particle, and its |a|. Counts cover this run segment only."""
+
+    def __init__(self, h: float, dx: float, xb):
+        self.h, self.dx, self.xb = h, dx, xb
+        self.isolated_below = 0.25 * math.pi * (3.0 * h / dx) ** 2
+        self.n = {"acoustic": 0, "force": 0, "output": 0, "force_by_isolated": 0, "force_near_wall": 0}
+        self.dts, self.nbrs, self.accel = [], [], []
+
+    def add(self, dt: float, which: str, i: int, x, a):
+        """Count one step (a few O(N) NumPy passes for the one limiting particle)."""
+        self.n[which] += 1
+        self.dts.append(dt)
+        if which != "force":
+            return
+        r2 = (3.0 * self.h) ** 2
+        nb = int(np.count_nonzero(np.einsum("nk,nk->n", x - x[i], x - x[i]) <= r2)) - 1
+        self.nbrs.append(nb)
+        self.accel.append(float(np.hypot(*a[i])))
+        self.n["force_by_isolated"] += nb < self.isolated_below
+        if self.xb is not None:
+            d2 = np.einsum("nk,nk->n", self.xb - x[i], self.xb - x[i]).min()
+            self.n["force_near_wall"] += bool(d2 < (2.0 * self.dx) ** 2)
+
+    @staticmethod
+    def _deciles(v) -> list | None:
+        return [float(q) for q in np.quantile(np.asarray(v, float), np.linspace(0, 1, 11))] if len(v) else None
+
+    def json(self) -> dict:
+        """run.json keys: dt_criteria (counts), dt_deciles (s; min, 10 %, ..., max) and
+        dt_force_limiters (the force-limiting particles' neighbour counts and |a|, deciles)."""
+        return {"dt_criteria": dict(self.n), "dt_deciles": self._deciles(self.dts),
+                "dt_force_limiters": {"isolated_below_neighbours": self.isolated_below,
+                                      "neighbours_deciles": self._deciles(self.nbrs),
+                                      "accel_deciles": self._deciles(self.accel)}}
+
+
 def _versions() -> dict:
     import numba
     import scipy
@@ -147,6 +188,7 @@ class Run:
         self.t_end = self.cfg.time.t_end if t_end is None else float(t_end)
         self.max_steps = int(self.cfg.time.max_steps if max_steps is None else max_steps)
         self.timer = _Timer()
+        self.dt_stats = _DtStats(self.phys.h, self.cfg.dx, self.bnd.x if self.bnd.n else None)
         self.plain_rhs_s, self.plain_rhs_n = 0.0, 0   # for the free_surface stage time
         self.out = Path(resume) if resume is not None else (None if out is None else Path(out))
         self.resumed = resume is not None
@@ -260,10 +302,12 @@ class Run:
         then probes and the outputs due."""
         k1 = self._k1()
         t0 = time.perf_counter()
-        dt = time_step(self.phys.h, self.phys.c0, self.fluid.u, k1[1], self.cfg.time.cfl)
+        dt, which, i = time_step_limit(self.phys.h, self.phys.c0, self.fluid.u, k1[1],
+                                       self.cfg.time.cfl)
         target = self.times[self.next_k] if self.next_k < len(self.times) else self.t_end
         if self.t + dt > target:
-            dt = target - self.t
+            dt, which = target - self.t, "output"
+        self.dt_stats.add(dt, which, i, self.fluid.x, k1[1])
         self.timer.add("integrate", t0)
         new = self._rk4(self.fluid, dt, k1)
         if self.splash is not None:
@@ -410,6 +454,7 @@ class Run:
             "wall_reflections": reflections if self.contact else None,
             "model": self.model(), "storage": self.storage, "options": self.options,
             "threads": self.B.threads(), "versions": _versions(),
+            **self.dt_stats.json(),
         }
         output.write_json(self.out / "run.json", info)
 

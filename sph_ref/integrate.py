@@ -54,3 +54,24 @@ def rk4_step(f: Fluid, t: float, dt: float, deriv: Derivative, k1=None) -> Fluid
         out.u += c * k[1]
         out.x += c * k[2]
     return out
+
+
+def time_step_limit(h: float, c0: float, u, a, cfl: float) -> tuple[float, str, int]:
+    """The time-step rule of :func:`time_step` (same dt, bitwise) and what set it.
+
+    dt = CFL min(h/(c0 + |u|max), 0.25 sqrt(h/|a|max)). Returns (dt, criterion, index):
+    criterion "acoustic" (the first bound, index = argmax |u|) or "force" (the second,
+    index = argmax |a|); index -1 when there are no particles. A tie goes to "acoustic".
+    """
+    u2 = np.einsum("nk,nk->n", u, u) if len(u) else None
+    a2 = np.einsum("nk,nk->n", a, a) if len(a) else None
+    iu = int(np.argmax(u2)) if u2 is not None else -1
+    ia = int(np.argmax(a2)) if a2 is not None else -1
+    umax = float(np.sqrt(u2[iu])) if u2 is not None else 0.0
+    amax = float(np.sqrt(a2[ia])) if a2 is not None else 0.0
+    dt, which, idx = h / (c0 + umax), "acoustic", iu
+    if amax > 0.0:
+        df = 0.25 * np.sqrt(h / amax)
+        if df < dt:
+            dt, which, idx = df, "force", ia
+    return cfl * dt, which, idx
