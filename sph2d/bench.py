@@ -524,7 +524,7 @@ def scene_bench(sc, steps: int = 50, threads: int = 1, resume=None, backend: str
         r.advance()                     # warm-up: compile or load numba's cache
         warm = time.perf_counter() - t0
         r.timer.s.clear()
-        r.dt_stats = runmod._DtStats(r.phys.h, r.cfg.dx, r.bnd.x if r.bnd.n else None)
+        r.dt_stats = runmod._DtStats(r.phys.h, r.cfg.dx, r.bnd.x if r.bnd.n else None, r.phys.c0)
         xb = r.bnd.x if r.bnd.n else None
         pairs0 = scene_pairs(r.fluid.x, xb, r.phys.h)
         t_start, step0 = r.t, r.step
@@ -559,6 +559,7 @@ def scene_bench(sc, steps: int = 50, threads: int = 1, resume=None, backend: str
         "steps_per_s": k / wall,
         "dt_mean": mean_dt, "dt_min": float(min(r.dt_stats.dts)), "dt_max": float(max(r.dt_stats.dts)),
         "dt_criteria": dict(crit), "dt_share": share,
+        "force_over_acoustic_min": r.dt_stats.json()["dt_force_limiters"]["force_over_acoustic_min"],
         "dt_acoustic_flow": dt_ac,
         "steps_to_end": math.ceil(rest / mean_dt - 1e-9) if mean_dt > 0 else None,
         "projected_wall_s": rest / mean_dt * per if mean_dt > 0 else None,
@@ -585,7 +586,8 @@ def scene_text(res: dict) -> str:
           f"dt                 mean {res['dt_mean']:.4g} s, min {res['dt_min']:.4g}, max {res['dt_max']:.4g}",
           "dt set by          " + ", ".join(f"{c} {v:.0%}" for c, v in res["dt_share"].items())
           + f" (force: {res['dt_criteria']['force_by_isolated']} by isolated particles, "
-          f"{res['dt_criteria']['force_near_wall']} near a wall)",
+          f"{res['dt_criteria']['force_near_wall']} near a wall; smallest force/acoustic bound "
+          + ("n/a" if res['force_over_acoustic_min'] is None else f"{res['force_over_acoustic_min']:.3g}") + ")",
           f"to t_end = {res['t_end']:.5g} s: {res['steps_to_end']} steps at the mean dt, "
           f"{_hms(res['projected_wall_s'])}; at the acoustic bound with |u|max = sqrt(2 g H) "
           f"(dt = {res['dt_acoustic_flow']:.4g} s): {_hms(res['projected_wall_acoustic_s'])}"]

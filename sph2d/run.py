@@ -127,16 +127,23 @@ class _DtStats:
     full support, pi (3h/dx)^2, i.e. a splash particle or a lone droplet), whether it is
     within 2 dx of a boundary particle, and its |a|. Counts cover this run segment only."""
 
-    def __init__(self, h: float, dx: float, xb):
-        self.h, self.dx, self.xb = h, dx, xb
+    def __init__(self, h: float, dx: float, xb, c0: float):
+        self.h, self.dx, self.xb, self.c0 = h, dx, xb, c0
+        self.ratio_min = math.inf   # smallest (force bound) / (acoustic bound) over the steps
         self.isolated_below = 0.25 * math.pi * (3.0 * h / dx) ** 2
         self.n = {"acoustic": 0, "force": 0, "output": 0, "force_by_isolated": 0, "force_near_wall": 0}
         self.dts, self.nbrs, self.accel = [], [], []
 
-    def add(self, dt: float, which: str, i: int, x, a):
+    def add(self, dt: float, which: str, i: int, x, u, a):
         """Count one step (a few O(N) NumPy passes for the one limiting particle)."""
         self.n[which] += 1
         self.dts.append(dt)
+        if len(u):
+            a2 = float(np.einsum("nk,nk->n", a, a).max())
+            if a2 > 0.0:
+                umax = float(np.sqrt(np.einsum("nk,nk->n", u, u).max()))
+                self.ratio_min = min(self.ratio_min, 0.25 * math.sqrt(self.h / math.sqrt(a2))
+                                     * (self.c0 + umax) / self.h)
         if which != "force":
             return
         r2 = (3.0 * self.h) ** 2
@@ -157,6 +164,8 @@ class _DtStats:
         dt_force_limiters (the force-limiting particles' neighbour counts and |a|, deciles)."""
         return {"dt_criteria": dict(self.n), "dt_deciles": self._deciles(self.dts),
                 "dt_force_limiters": {"isolated_below_neighbours": self.isolated_below,
+                                      "force_over_acoustic_min": (None if math.isinf(self.ratio_min)
+                                                                  else self.ratio_min),
                                       "neighbours_deciles": self._deciles(self.nbrs),
                                       "accel_deciles": self._deciles(self.accel)}}
 
@@ -188,7 +197,8 @@ class Run:
         self.t_end = self.cfg.time.t_end if t_end is None else float(t_end)
         self.max_steps = int(self.cfg.time.max_steps if max_steps is None else max_steps)
         self.timer = _Timer()
-        self.dt_stats = _DtStats(self.phys.h, self.cfg.dx, self.bnd.x if self.bnd.n else None)
+        self.dt_stats = _DtStats(self.phys.h, self.cfg.dx, self.bnd.x if self.bnd.n else None,
+                                 self.phys.c0)
         self.plain_rhs_s, self.plain_rhs_n = 0.0, 0   # for the free_surface stage time
         self.out = Path(resume) if resume is not None else (None if out is None else Path(out))
         self.resumed = resume is not None
@@ -307,7 +317,7 @@ class Run:
         target = self.times[self.next_k] if self.next_k < len(self.times) else self.t_end
         if self.t + dt > target:
             dt, which = target - self.t, "output"
-        self.dt_stats.add(dt, which, i, self.fluid.x, k1[1])
+        self.dt_stats.add(dt, which, i, self.fluid.x, self.fluid.u, k1[1])
         self.timer.add("integrate", t0)
         new = self._rk4(self.fluid, dt, k1)
         if self.splash is not None:

@@ -1,0 +1,95 @@
+"""sph bench --scene and the time-step criterion (sph_ref.integrate.time_step_limit)."""
+import json
+
+import numpy as np
+import pytest
+
+from sph_ref.integrate import time_step, time_step_limit
+from sph2d import bench, scene
+
+
+def test_time_step_limit_acoustic():
+    # |u|max = 2 at particle 1, |a| small: h/(c0+2) = 0.01/12 < 0.25 sqrt(0.01/1) = 0.025
+    u = np.array([[0.0, 1.0], [2.0, 0.0], [0.5, 0.5]])
+    a = np.array([[0.0, -1.0], [0.1, 0.0], [0.0, 0.0]])
+    dt, which, i = time_step_limit(0.01, 10.0, u, a, 0.5)
+    assert (which, i) == ("acoustic", 1)
+    assert dt == pytest.approx(0.5 * 0.01 / 12.0, rel=1e-14)
+    assert dt == time_step(0.01, 10.0, u, a, 0.5)
+
+
+def test_time_step_limit_force():
+    # |a|max = 1e4 at particle 2: 0.25 sqrt(0.01/1e4) = 2.5e-4 < 0.01/10 = 1e-3
+    u = np.zeros((3, 2))
+    a = np.array([[0.0, -9.81], [100.0, 0.0], [6e3, -8e3]])
+    dt, which, i = time_step_limit(0.01, 10.0, u, a, 1.0)
+    assert (which, i) == ("force", 2)
+    assert dt == pytest.approx(2.5e-4, rel=1e-14)
+    assert dt == time_step(0.01, 10.0, u, a, 1.0)
+
+
+def test_time_step_limit_same_dt_as_time_step_bitwise():
+    rng = np.random.default_rng(3)
+    for _ in range(50):
+        n = int(rng.integers(1, 40))
+        u = rng.normal(0, rng.uniform(0.01, 5), (n, 2))
+        a = rng.normal(0, 10 ** rng.uniform(0, 5), (n, 2))
+        h, c0, cfl = rng.uniform(1e-3, 0.05), rng.uniform(5, 50), rng.uniform(0.1, 1.0)
+        assert time_step_limit(h, c0, u, a, cfl)[0] == time_step(h, c0, u, a, cfl)
+    # no acceleration at all: the acoustic bound
+    assert time_step_limit(0.01, 10.0, np.zeros((2, 2)), np.zeros((2, 2)), 1.0)[1] == "acoustic"
+
+
+@pytest.fixture(scope="module")
+def report():
+    sc = scene.load("dam-break", H_dx=6, overrides={"output.vtu": False, "output.figures": False})
+    return bench.scene_bench(sc, steps=3, threads=1)
+
+
+def test_scene_report_consistent(report):
+    r = report
+    assert r["steps"] == 3
+    for k in ("wall_per_step_s", "stages_per_step_s", "us_per_particle_step",
+              "us_per_fluid_particle_step", "ns_per_pair", "steps_per_s", "dt_share",
+              "dt_criteria", "projected_wall_s", "projected_wall_acoustic_s", "steps_to_end"):
+        assert k in r
+    # the stages are timed inside the step loop: they add up to at most its wall time
+    assert 0 < sum(r["stages_per_step_s"].values()) <= r["wall_per_step_s"]
+    assert "rhs" in r["stages_per_step_s"]
+    assert sum(r["dt_share"].values()) == pytest.approx(1.0, abs=1e-12)
+    c = r["dt_criteria"]
+    assert c["acoustic"] + c["force"] + c["output"] == 3
+    assert c["force_by_isolated"] <= c["force"] and c["force_near_wall"] <= c["force"]
+    # the smallest ratio of the force bound to the acoustic bound says whether force ever won
+    ratio = r["force_over_acoustic_min"]
+    assert ratio is not None and (ratio < 1.0) == (c["force"] > 0)
+    p = r["particles"]
+    assert r["us_per_particle_step"] == pytest.approx(r["wall_per_step_s"] / (p["fluid"] + p["boundary"]) * 1e6)
+    assert r["us_per_fluid_particle_step"] == pytest.approx(r["wall_per_step_s"] / p["fluid"] * 1e6)
+    assert r["steps_per_s"] == pytest.approx(1.0 / r["wall_per_step_s"])
+    assert r["pairs_per_rhs"] == pytest.approx(r["pairs_per_fluid_particle"] * p["fluid"])
+    assert r["dt_min"] <= r["dt_mean"] <= r["dt_max"]
+    # the projection: remaining time over the mean dt, times the wall per step
+    rest = r["t_end"] - r["t"]
+    assert r["projected_wall_s"] == pytest.approx(rest / r["dt_mean"] * r["wall_per_step_s"])
+    assert r["projected_wall_acoustic_s"] > 0
+    json.dumps(r)  # the --json report is plain JSON
+    assert bench.scene_table([r]).count("\n") == 3
+
+
+def test_scene_pairs_brute_force():
+    """The cell-list pair count equals a direct count of pairs with r <= 3h."""
+    sc = scene.load("dam-break", H_dx=6)
+    parts, h = sc.particles(), sc.physics().h
+    x, xb = parts.fluid.x, parts.boundary.x
+    d_ff = np.linalg.norm(x[:, None] - x[None], axis=-1)
+    d_fb = np.linalg.norm(x[:, None] - xb[None], axis=-1)
+    want = int((d_ff <= 3 * h).sum() - len(x) + (d_fb <= 3 * h).sum())
+    assert bench.scene_pairs(x, xb, h) == want
+
+
+def test_scene_cli_bad_input(capsys):
+    assert bench.main(["--scene", "dam-break", "--steps", "0"]) == 2
+    assert "--steps" in capsys.readouterr().err
+    assert bench.main(["--scene", "no-such-scene"]) == 2
+    assert bench.main(["--resume", "/nonexistent/run"]) == 2
