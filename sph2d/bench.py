@@ -420,8 +420,8 @@ def main(argv=None) -> int:
         return scene_main(argv)
     ap = _Parser(prog="sph bench", description=_HELP.format(minutes=DEFAULT_MINUTES),
                  formatter_class=argparse.RawDescriptionHelpFormatter,
-                 epilog="sph bench --scene NAME [--H-dx N] [--steps K] [--threads T]: K steps "
-                        "of a real scene instead (sph bench --scene x --help).")
+                 epilog="sph bench --scene NAME [--H-dx N] [--steps K] [--threads T] times K steps\n"
+                        "of a real scene instead (see sph bench --scene NAME --help).")
     ap.add_argument("--sizes", default=",".join(map(str, DEFAULT_SIZES)), metavar="N,N,...",
                     help="comma-separated fluid particle counts of the block (default %(default)s)")
     ap.add_argument("--threads", default="1,2", metavar="T,T,...",
@@ -492,8 +492,8 @@ def scene_bench(sc, steps: int = 50, threads: int = 1, resume=None, backend: str
     cache load). ``resume``: a run folder whose checkpoint the steps start from (copied
     first: the folder is left as it was).
 
-    Keys: wall_s and per step (wall_per_step_s, stages_per_step_s: the driver's stage
-    timer), us_per_particle_step (all particles, fluid only), ns_per_pair (rhs stage
+    Keys: wall_s and per step (wall_per_step_s, cpu_per_step_s: process CPU time,
+    stages_per_step_s: the driver's stage timer), us_per_particle_step (all particles, fluid only), ns_per_pair (rhs stage
     time / (4 steps x directed pairs, the mean of the counts before and after)),
     steps_per_s, dt_share (each criterion's share of the steps), and the projection to
     the scene's t_end: ``projected_wall_s`` = (t_end - t) / mean dt of the timed steps x
@@ -528,10 +528,10 @@ def scene_bench(sc, steps: int = 50, threads: int = 1, resume=None, backend: str
         xb = r.bnd.x if r.bnd.n else None
         pairs0 = scene_pairs(r.fluid.x, xb, r.phys.h)
         t_start, step0 = r.t, r.step
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.process_time()
         while r.step - step0 < steps and r.t < r.t_end * (1 - 1e-12):
             r.advance()
-        wall = time.perf_counter() - t0
+        wall, cpu = time.perf_counter() - t0, time.process_time() - c0
         pairs1 = scene_pairs(r.fluid.x, xb, r.phys.h)
         k = r.step - step0
     if k == 0:
@@ -551,6 +551,7 @@ def scene_bench(sc, steps: int = 50, threads: int = 1, resume=None, backend: str
         "resumed_from": None if resume is None else str(resume),
         "t_start": t_start, "t": r.t, "t_end": r.t_end, "t_ref": r.cfg.t_ref,
         "steps": k, "warmup_s": warm, "wall_s": wall, "wall_per_step_s": per,
+        "cpu_per_step_s": cpu / k,
         "stages_per_step_s": stages,
         "particles": {"fluid": nf, "boundary": nb},
         "us_per_particle_step": per / (nf + nb) * 1e6, "us_per_fluid_particle_step": per / nf * 1e6,
@@ -576,7 +577,8 @@ def scene_text(res: dict) -> str:
          f"{res['loadavg'][0]:.1f}",
          f"{res['steps']} steps from t = {res['t_start']:.5g} s (t* = {res['t_start'] / res['t_ref']:.3g})"
          f" to {res['t']:.5g} s, after a warm-up step of {res['warmup_s']:.2f} s",
-         f"wall per step      {res['wall_per_step_s'] * 1e3:10.3f} ms  ({res['steps_per_s']:.1f} steps/s)"]
+         f"wall per step      {res['wall_per_step_s'] * 1e3:10.3f} ms  ({res['steps_per_s']:.1f} steps/s; "
+         f"CPU time {res['cpu_per_step_s'] * 1e3:.3f} ms: the machine may be shared)"]
     for name, v in sorted(res["stages_per_step_s"].items(), key=lambda kv: -kv[1]):
         L.append(f"  {name:16s} {v * 1e3:10.3f} ms")
     L += [f"per particle-step  {res['us_per_particle_step']:10.3f} us (fluid + boundary), "
@@ -602,7 +604,7 @@ def _hms(s) -> str:
 
 def scene_table(rows) -> str:
     """A markdown table of :func:`scene_bench` results, one row each."""
-    L = ["| scene | H/dx | from t* | particles (fluid + boundary) | threads | steps | ms/step "
+    L = ["| scene | H/dx | from t* | particles (fluid + boundary) | threads | steps | ms/step (CPU) "
          "| rhs ms/step | us/particle-step (all / fluid) | ns/pair/rhs | steps/s "
          "| dt: acoustic / force / output | projected to t_end |",
          "|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---|---:|"]
@@ -610,7 +612,7 @@ def scene_table(rows) -> str:
         p, s = r["particles"], r["dt_share"]
         L.append(f"| {r['scene']} | {r['H_dx']:g} | {r['t_start'] / r['t_ref']:.2f} | "
                  f"{p['fluid']} + {p['boundary']} | {r['threads']} | {r['steps']} | "
-                 f"{r['wall_per_step_s'] * 1e3:.1f} | {r['stages_per_step_s'].get('rhs', 0.0) * 1e3:.1f} | "
+                 f"{r['wall_per_step_s'] * 1e3:.1f} ({r['cpu_per_step_s'] * 1e3:.1f}) | {r['stages_per_step_s'].get('rhs', 0.0) * 1e3:.1f} | "
                  f"{r['us_per_particle_step']:.2f} / {r['us_per_fluid_particle_step']:.2f} | "
                  f"{r['ns_per_pair']:.1f} | {r['steps_per_s']:.1f} | "
                  f"{s['acoustic']:.0%} / {s['force']:.0%} / {s['output']:.0%} | "

@@ -67,6 +67,7 @@ def test_scene_report_consistent(report):
     assert r["us_per_particle_step"] == pytest.approx(r["wall_per_step_s"] / (p["fluid"] + p["boundary"]) * 1e6)
     assert r["us_per_fluid_particle_step"] == pytest.approx(r["wall_per_step_s"] / p["fluid"] * 1e6)
     assert r["steps_per_s"] == pytest.approx(1.0 / r["wall_per_step_s"])
+    assert r["cpu_per_step_s"] > 0
     assert r["pairs_per_rhs"] == pytest.approx(r["pairs_per_fluid_particle"] * p["fluid"])
     assert r["dt_min"] <= r["dt_mean"] <= r["dt_max"]
     # the projection: remaining time over the mean dt, times the wall per step
