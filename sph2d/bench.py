@@ -17,6 +17,10 @@ Free-surface detection (eq. 6-7 and the scan region, paper section 3) is timed
 against one rhs on the same particles (free_surface_cost below).
 
 Writes bench.md and bench.json into --out (default results/bench).
+
+``sph bench --scene NAME`` (:func:`scene_bench`) instead times K steps of a real scene
+through the driver (walls, optional stages, checks, outputs), and says which criterion of
+sph_ref.integrate.time_step_limit set each step's dt.
 """
 from __future__ import annotations
 
