@@ -565,6 +565,7 @@ def scene_bench(sc, steps: int = 50, threads: int = 1, resume=None, backend: str
         "dt_mean": mean_dt, "dt_min": float(min(r.dt_stats.dts)), "dt_max": float(max(r.dt_stats.dts)),
         "dt_criteria": dict(crit), "dt_share": share,
         "force_over_acoustic_min": r.dt_stats.json()["dt_force_limiters"]["force_over_acoustic_min"],
+        "closest_to_force": r.dt_stats.closest,
         "dt_acoustic_flow": dt_ac,
         "steps_to_end": math.ceil(rest / mean_dt - 1e-9) if mean_dt > 0 else None,
         "projected_wall_s": rest / mean_dt * per if mean_dt > 0 else None,
@@ -594,6 +595,9 @@ def scene_text(res: dict) -> str:
           + f" (force: {res['dt_criteria']['force_by_isolated']} by isolated particles, "
           f"{res['dt_criteria']['force_near_wall']} near a wall; smallest force/acoustic bound "
           + ("n/a" if res['force_over_acoustic_min'] is None else f"{res['force_over_acoustic_min']:.3g}") + ")",
+          *([f"closest to force  the particle of largest |a| = {c['accel']:.3g} m/s^2 had {c['neighbours']} "
+             f"fluid neighbours, {'near' if c['near_wall'] else 'away from'} a wall"]
+            if (c := res.get("closest_to_force")) else []),
           f"to t_end = {res['t_end']:.5g} s: {res['steps_to_end']} steps at the mean dt, "
           f"{_hms(res['projected_wall_s'])}; at the acoustic bound with |u|max = sqrt(2 g H) "
           f"(dt = {res['dt_acoustic_flow']:.4g} s): {_hms(res['projected_wall_acoustic_s'])}"]

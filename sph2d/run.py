@@ -125,35 +125,48 @@ class _DtStats:
     land on an output time), and, when the force bound 0.25 sqrt(h/|a|max) set it, the
     limiting particle: its fluid neighbours within 3h (isolated: fewer than a quarter of a
     full support, pi (3h/dx)^2, i.e. a splash particle or a lone droplet), whether it is
-    within 2 dx of a boundary particle, and its |a|. Counts cover this run segment only."""
+    within 2 dx of a boundary particle, and its |a|. Also the smallest ratio of the force
+    bound to the acoustic bound over the steps (< 1: force set dt) and the particle of
+    largest |a| at that step. Counts cover this run segment only."""
 
     def __init__(self, h: float, dx: float, xb, c0: float):
         self.h, self.dx, self.xb, self.c0 = h, dx, xb, c0
-        self.ratio_min = math.inf   # smallest (force bound) / (acoustic bound) over the steps
+        self.ratio_min, self.closest = math.inf, None
         self.isolated_below = 0.25 * math.pi * (3.0 * h / dx) ** 2
         self.n = {"acoustic": 0, "force": 0, "output": 0, "force_by_isolated": 0, "force_near_wall": 0}
         self.dts, self.nbrs, self.accel = [], [], []
 
+    def _particle(self, i: int, x, a) -> tuple[int, bool, float]:
+        """(fluid neighbours within 3h, within 2 dx of a boundary particle, |a|) of particle i."""
+        d = x - x[i]
+        nb = int(np.count_nonzero(np.einsum("nk,nk->n", d, d) <= (3.0 * self.h) ** 2)) - 1
+        near = False
+        if self.xb is not None:
+            db = self.xb - x[i]
+            near = bool(np.einsum("nk,nk->n", db, db).min() < (2.0 * self.dx) ** 2)
+        return nb, near, float(np.hypot(*a[i]))
+
     def add(self, dt: float, which: str, i: int, x, u, a):
-        """Count one step (a few O(N) NumPy passes for the one limiting particle)."""
+        """Count one step (a few O(N) NumPy passes, for the one limiting particle)."""
         self.n[which] += 1
         self.dts.append(dt)
         if len(u):
-            a2 = float(np.einsum("nk,nk->n", a, a).max())
-            if a2 > 0.0:
+            a2 = np.einsum("nk,nk->n", a, a)
+            ia = int(np.argmax(a2))
+            if a2[ia] > 0.0:
                 umax = float(np.sqrt(np.einsum("nk,nk->n", u, u).max()))
-                self.ratio_min = min(self.ratio_min, 0.25 * math.sqrt(self.h / math.sqrt(a2))
-                                     * (self.c0 + umax) / self.h)
+                ratio = 0.25 * math.sqrt(self.h / math.sqrt(a2[ia])) * (self.c0 + umax) / self.h
+                if ratio < self.ratio_min:
+                    self.ratio_min = ratio
+                    nb, near, am = self._particle(ia, x, a)
+                    self.closest = {"ratio": ratio, "neighbours": nb, "near_wall": near, "accel": am}
         if which != "force":
             return
-        r2 = (3.0 * self.h) ** 2
-        nb = int(np.count_nonzero(np.einsum("nk,nk->n", x - x[i], x - x[i]) <= r2)) - 1
+        nb, near, am = self._particle(i, x, a)
         self.nbrs.append(nb)
-        self.accel.append(float(np.hypot(*a[i])))
+        self.accel.append(am)
         self.n["force_by_isolated"] += nb < self.isolated_below
-        if self.xb is not None:
-            d2 = np.einsum("nk,nk->n", self.xb - x[i], self.xb - x[i]).min()
-            self.n["force_near_wall"] += bool(d2 < (2.0 * self.dx) ** 2)
+        self.n["force_near_wall"] += near
 
     @staticmethod
     def _deciles(v) -> list | None:
@@ -161,11 +174,14 @@ class _DtStats:
 
     def json(self) -> dict:
         """run.json keys: dt_criteria (counts), dt_deciles (s; min, 10 %, ..., max) and
-        dt_force_limiters (the force-limiting particles' neighbour counts and |a|, deciles)."""
+        dt_force_limiters: the force-limiting particles' neighbour counts and |a| (m/s^2),
+        deciles; force_over_acoustic_min, the smallest ratio of the two bounds, and
+        closest_to_force, the particle of largest |a| at that step."""
         return {"dt_criteria": dict(self.n), "dt_deciles": self._deciles(self.dts),
                 "dt_force_limiters": {"isolated_below_neighbours": self.isolated_below,
                                       "force_over_acoustic_min": (None if math.isinf(self.ratio_min)
                                                                   else self.ratio_min),
+                                      "closest_to_force": self.closest,
                                       "neighbours_deciles": self._deciles(self.nbrs),
                                       "accel_deciles": self._deciles(self.accel)}}
 

@@ -40,6 +40,28 @@ def test_time_step_limit_same_dt_as_time_step_bitwise():
     assert time_step_limit(0.01, 10.0, np.zeros((2, 2)), np.zeros((2, 2)), 1.0)[1] == "acoustic"
 
 
+def test_dt_stats_force_limiter_lone_droplet_at_a_wall():
+    """The driver's counters: a lone particle next to a wall with a large |a| sets dt by the
+    force bound and counts as isolated and near a wall; a particle in a full block does not."""
+    from sph2d.run import _DtStats
+
+    dx, h, c0 = 0.01, 0.0133, 10.0
+    g = np.stack(np.meshgrid(np.arange(20), np.arange(20)), -1).reshape(-1, 2) * dx
+    x = np.vstack([g, [[1.0, 0.5]]])               # the block and one droplet far from it
+    xb = np.array([[1.0 + 1.5 * dx, 0.5]])          # a boundary particle 1.5 dx from the droplet
+    u = np.zeros_like(x)
+    for lone in (True, False):
+        a = np.zeros_like(x)
+        a[-1 if lone else 210] = (0.0, 1e5)          # 0.25 sqrt(h/1e5) = 9.1e-5 < h/c0 = 1.3e-3
+        s = _DtStats(h, dx, xb, c0)
+        dt, which, i = time_step_limit(h, c0, u, a, 1.0)
+        s.add(dt, which, i, x, u, a)
+        assert which == "force" and s.n["force"] == 1
+        assert s.n["force_by_isolated"] == s.n["force_near_wall"] == int(lone)
+        # in the block: the lattice points with i^2 + j^2 <= (3h/dx)^2 = 15.9, self excluded
+        assert s.closest["ratio"] < 1.0 and s.nbrs[0] == (0 if lone else 44)
+
+
 @pytest.fixture(scope="module")
 def report():
     sc = scene.load("dam-break", H_dx=6, overrides={"output.vtu": False, "output.figures": False})
