@@ -592,7 +592,8 @@ def scene_text(res: dict) -> str:
           f"{res['pairs_per_rhs']:.0f} directed pairs, {res['pairs_per_fluid_particle']:.1f} per fluid particle))",
           f"dt                 mean {res['dt_mean']:.4g} s, min {res['dt_min']:.4g}, max {res['dt_max']:.4g}",
           "dt set by          " + ", ".join(f"{c} {v:.0%}" for c, v in res["dt_share"].items())
-          + f" (force: {res['dt_criteria']['force_by_isolated']} by isolated particles, "
+          + f" (acoustic: {res['dt_criteria']['acoustic_by_isolated']} with an isolated fastest particle;"
+          f" force: {res['dt_criteria']['force_by_isolated']} by isolated particles, "
           f"{res['dt_criteria']['force_near_wall']} near a wall; smallest force/acoustic bound "
           + ("n/a" if res['force_over_acoustic_min'] is None else f"{res['force_over_acoustic_min']:.3g}") + ")",
           *([f"closest to force  the particle of largest |a| = {c['accel']:.3g} m/s^2 had {c['neighbours']} "

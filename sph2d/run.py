@@ -125,7 +125,8 @@ class _DtStats:
     land on an output time), and, when the force bound 0.25 sqrt(h/|a|max) set it, the
     limiting particle: its fluid neighbours within 3h (isolated: fewer than a quarter of a
     full support, pi (3h/dx)^2, i.e. a splash particle or a lone droplet), whether it is
-    within 2 dx of a boundary particle, and its |a|. Also the smallest ratio of the force
+    within 2 dx of a boundary particle, and its |a|; when the acoustic bound set it, whether
+    the fastest particle (argmax |u|) was isolated, and its |u|. Also the smallest ratio of the force
     bound to the acoustic bound over the steps (< 1: force set dt) and the particle of
     largest |a| at that step. Counts cover this run segment only."""
 
@@ -133,8 +134,9 @@ class _DtStats:
         self.h, self.dx, self.xb, self.c0 = h, dx, xb, c0
         self.ratio_min, self.closest = math.inf, None
         self.isolated_below = 0.25 * math.pi * (3.0 * h / dx) ** 2
-        self.n = {"acoustic": 0, "force": 0, "output": 0, "force_by_isolated": 0, "force_near_wall": 0}
-        self.dts, self.nbrs, self.accel = [], [], []
+        self.n = {"acoustic": 0, "force": 0, "output": 0, "force_by_isolated": 0, "force_near_wall": 0,
+                  "acoustic_by_isolated": 0}
+        self.dts, self.nbrs, self.accel, self.umax = [], [], [], []
 
     def _particle(self, i: int, x, a) -> tuple[int, bool, float]:
         """(fluid neighbours within 3h, within 2 dx of a boundary particle, |a|) of particle i."""
@@ -160,6 +162,9 @@ class _DtStats:
                     self.ratio_min = ratio
                     nb, near, am = self._particle(ia, x, a)
                     self.closest = {"ratio": ratio, "neighbours": nb, "near_wall": near, "accel": am}
+        if which == "acoustic" and i >= 0:   # is the fastest particle a splash particle?
+            self.umax.append(float(np.hypot(*u[i])))
+            self.n["acoustic_by_isolated"] += self._particle(i, x, a)[0] < self.isolated_below
         if which != "force":
             return
         nb, near, am = self._particle(i, x, a)
@@ -176,14 +181,16 @@ class _DtStats:
         """run.json keys: dt_criteria (counts), dt_deciles (s; min, 10 %, ..., max) and
         dt_force_limiters: the force-limiting particles' neighbour counts and |a| (m/s^2),
         deciles; force_over_acoustic_min, the smallest ratio of the two bounds, and
-        closest_to_force, the particle of largest |a| at that step."""
+        closest_to_force, the particle of largest |a| at that step; umax_deciles (m/s), the
+        |u|max of the steps the acoustic bound set."""
         return {"dt_criteria": dict(self.n), "dt_deciles": self._deciles(self.dts),
                 "dt_force_limiters": {"isolated_below_neighbours": self.isolated_below,
                                       "force_over_acoustic_min": (None if math.isinf(self.ratio_min)
                                                                   else self.ratio_min),
                                       "closest_to_force": self.closest,
                                       "neighbours_deciles": self._deciles(self.nbrs),
-                                      "accel_deciles": self._deciles(self.accel)}}
+                                      "accel_deciles": self._deciles(self.accel),
+                                      "umax_deciles": self._deciles(self.umax)}}
 
 
 def _versions() -> dict:

@@ -60,6 +60,12 @@ def test_dt_stats_force_limiter_lone_droplet_at_a_wall():
         assert s.n["force_by_isolated"] == s.n["force_near_wall"] == int(lone)
         # in the block: the lattice points with i^2 + j^2 <= (3h/dx)^2 = 15.9, self excluded
         assert s.closest["ratio"] < 1.0 and s.nbrs[0] == (0 if lone else 44)
+    # the fastest particle sets the acoustic bound: the droplet counts as isolated
+    s, u2 = _DtStats(h, dx, xb, c0), u.copy()
+    u2[-1] = (5.0, 0.0)
+    dt, which, i = time_step_limit(h, c0, u2, np.zeros_like(x), 1.0)
+    s.add(dt, which, i, x, u2, np.zeros_like(x))
+    assert (which, i, s.n["acoustic_by_isolated"], s.umax) == ("acoustic", len(x) - 1, 1, [5.0])
 
 
 @pytest.fixture(scope="module")
@@ -82,6 +88,7 @@ def test_scene_report_consistent(report):
     c = r["dt_criteria"]
     assert c["acoustic"] + c["force"] + c["output"] == 3
     assert c["force_by_isolated"] <= c["force"] and c["force_near_wall"] <= c["force"]
+    assert c["acoustic_by_isolated"] <= c["acoustic"]
     # the smallest ratio of the force bound to the acoustic bound says whether force ever won
     ratio = r["force_over_acoustic_min"]
     assert ratio is not None and (ratio < 1.0) == (c["force"] > 0)
