@@ -29,6 +29,7 @@ import json
 import math
 import platform
 import time
+from array import array
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -126,9 +127,9 @@ class _DtStats:
     limiting particle: its fluid neighbours within 3h (isolated: fewer than a quarter of a
     full support, pi (3h/dx)^2, i.e. a splash particle or a lone droplet), whether it is
     within 2 dx of a boundary particle, and its |a|; when the acoustic bound set it, whether
-    the fastest particle (argmax |u|) was isolated, and its |u|. Also the smallest ratio of the force
-    bound to the acoustic bound over the steps (< 1: force set dt) and the particle of
-    largest |a| at that step. Counts cover this run segment only."""
+    the fastest particle (argmax |u|) was isolated, and its |u|. Also the smallest ratio of
+    the force bound to the acoustic bound over the steps (< 1: force set dt) and the
+    particle of largest |a| at that step. Counts cover this run segment only."""
 
     def __init__(self, h: float, dx: float, xb, c0: float):
         self.h, self.dx, self.xb, self.c0 = h, dx, xb, c0
@@ -136,7 +137,8 @@ class _DtStats:
         self.isolated_below = 0.25 * math.pi * (3.0 * h / dx) ** 2
         self.n = {"acoustic": 0, "force": 0, "output": 0, "force_by_isolated": 0, "force_near_wall": 0,
                   "acoustic_by_isolated": 0}
-        self.dts, self.nbrs, self.accel, self.umax = [], [], [], []
+        self.dts, self.umax = array("d"), array("d")   # one entry a step: compact
+        self.nbrs, self.accel = [], []
 
     def _particle(self, i: int, x, a) -> tuple[int, bool, float]:
         """(fluid neighbours within 3h, within 2 dx of a boundary particle, |a|) of particle i."""

@@ -65,7 +65,7 @@ def test_dt_stats_force_limiter_lone_droplet_at_a_wall():
     u2[-1] = (5.0, 0.0)
     dt, which, i = time_step_limit(h, c0, u2, np.zeros_like(x), 1.0)
     s.add(dt, which, i, x, u2, np.zeros_like(x))
-    assert (which, i, s.n["acoustic_by_isolated"], s.umax) == ("acoustic", len(x) - 1, 1, [5.0])
+    assert (which, i, s.n["acoustic_by_isolated"], list(s.umax)) == ("acoustic", len(x) - 1, 1, [5.0])
 
 
 @pytest.fixture(scope="module")
