@@ -41,13 +41,14 @@ import json
 import math
 import platform
 import time
+from array import array
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 
 from sph_ref.backend import Backend
-from sph_ref.integrate import rk4_step, time_step
+from sph_ref.integrate import rk4_step, time_step_limit
 from sph_ref.scheme import eos
 from sph_ref.state import Fluid
 
@@ -154,6 +155,80 @@ def face_points(center, size: float, dx: float, profiles) -> np.ndarray:
     return c + u[:, None] * tan[None, :]
 
 
+class _DtStats:
+    """What set each step's dt (sph_ref.integrate.time_step_limit, or "output": shortened to
+    land on an output time), and, when the force bound 0.25 sqrt(h/|a|max) set it, the
+    limiting particle: its fluid neighbours within 3h (isolated: fewer than a quarter of a
+    full support, pi (3h/dx)^2, i.e. a splash particle or a lone droplet), whether it is
+    within 2 dx of a boundary particle, and its |a|; when the acoustic bound set it, whether
+    the fastest particle (argmax |u|) was isolated, and its |u|. Also the smallest ratio of
+    the force bound to the acoustic bound over the steps (< 1: force set dt) and the
+    particle of largest |a| at that step. Counts cover this run segment only."""
+
+    def __init__(self, h: float, dx: float, xb, c0: float):
+        self.h, self.dx, self.xb, self.c0 = h, dx, xb, c0
+        self.ratio_min, self.closest = math.inf, None
+        self.isolated_below = 0.25 * math.pi * (3.0 * h / dx) ** 2
+        self.n = {"acoustic": 0, "force": 0, "output": 0, "force_by_isolated": 0, "force_near_wall": 0,
+                  "acoustic_by_isolated": 0}
+        self.dts, self.umax = array("d"), array("d")   # one entry a step: compact
+        self.nbrs, self.accel = [], []
+
+    def _particle(self, i: int, x, a) -> tuple[int, bool, float]:
+        """(fluid neighbours within 3h, within 2 dx of a boundary particle, |a|) of particle i."""
+        d = x - x[i]
+        nb = int(np.count_nonzero(np.einsum("nk,nk->n", d, d) <= (3.0 * self.h) ** 2)) - 1
+        near = False
+        if self.xb is not None:
+            db = self.xb - x[i]
+            near = bool(np.einsum("nk,nk->n", db, db).min() < (2.0 * self.dx) ** 2)
+        return nb, near, float(np.hypot(*a[i]))
+
+    def add(self, dt: float, which: str, i: int, x, u, a):
+        """Count one step (a few O(N) NumPy passes, for the one limiting particle)."""
+        self.n[which] += 1
+        self.dts.append(dt)
+        if len(u):
+            a2 = np.einsum("nk,nk->n", a, a)
+            ia = int(np.argmax(a2))
+            if a2[ia] > 0.0:
+                umax = float(np.sqrt(np.einsum("nk,nk->n", u, u).max()))
+                ratio = 0.25 * math.sqrt(self.h / math.sqrt(a2[ia])) * (self.c0 + umax) / self.h
+                if ratio < self.ratio_min:
+                    self.ratio_min = ratio
+                    nb, near, am = self._particle(ia, x, a)
+                    self.closest = {"ratio": ratio, "neighbours": nb, "near_wall": near, "accel": am}
+        if which == "acoustic" and i >= 0:   # is the fastest particle a splash particle?
+            self.umax.append(float(np.hypot(*u[i])))
+            self.n["acoustic_by_isolated"] += self._particle(i, x, a)[0] < self.isolated_below
+        if which != "force":
+            return
+        nb, near, am = self._particle(i, x, a)
+        self.nbrs.append(nb)
+        self.accel.append(am)
+        self.n["force_by_isolated"] += nb < self.isolated_below
+        self.n["force_near_wall"] += near
+
+    @staticmethod
+    def _deciles(v) -> list | None:
+        return [float(q) for q in np.quantile(np.asarray(v, float), np.linspace(0, 1, 11))] if len(v) else None
+
+    def json(self) -> dict:
+        """run.json keys: dt_criteria (counts), dt_deciles (s; min, 10 %, ..., max) and
+        dt_force_limiters: the force-limiting particles' neighbour counts and |a| (m/s^2),
+        deciles; force_over_acoustic_min, the smallest ratio of the two bounds, and
+        closest_to_force, the particle of largest |a| at that step; umax_deciles (m/s), the
+        |u|max of the steps the acoustic bound set."""
+        return {"dt_criteria": dict(self.n), "dt_deciles": self._deciles(self.dts),
+                "dt_force_limiters": {"isolated_below_neighbours": self.isolated_below,
+                                      "force_over_acoustic_min": (None if math.isinf(self.ratio_min)
+                                                                  else self.ratio_min),
+                                      "closest_to_force": self.closest,
+                                      "neighbours_deciles": self._deciles(self.nbrs),
+                                      "accel_deciles": self._deciles(self.accel),
+                                      "umax_deciles": self._deciles(self.umax)}}
+
+
 def _versions() -> dict:
     import numba
     import scipy
@@ -186,6 +261,8 @@ class Run:
         self.t_end = self.cfg.time.t_end if t_end is None else float(t_end)
         self.max_steps = int(self.cfg.time.max_steps if max_steps is None else max_steps)
         self.timer = _Timer()
+        self.dt_stats = _DtStats(self.phys.h, self.cfg.dx, self.bnd.x if self.bnd.n else None,
+                                 self.phys.c0)
         self.plain_rhs_s, self.plain_rhs_n = 0.0, 0   # for the free_surface stage time
         self.out = Path(resume) if resume is not None else (None if out is None else Path(out))
         self.resumed = resume is not None
@@ -355,10 +432,12 @@ class Run:
         self._stage_P = []
         k1 = self._k1()
         t0 = time.perf_counter()
-        dt = time_step(self.phys.h, self.phys.c0, self.fluid.u, k1[1], self.cfg.time.cfl)
+        dt, which, i = time_step_limit(self.phys.h, self.phys.c0, self.fluid.u, k1[1],
+                                       self.cfg.time.cfl)
         target = self.times[self.next_k] if self.next_k < len(self.times) else self.t_end
         if self.t + dt > target:
-            dt = target - self.t
+            dt, which = target - self.t, "output"
+        self.dt_stats.add(dt, which, i, self.fluid.x, self.fluid.u, k1[1])
         self.timer.add("integrate", t0)
         new = self._rk4(self.fluid, dt, k1)
         if len(self._stage_P) == 4:   # the walls' work, RK4 weights (module docstring)
@@ -621,6 +700,7 @@ class Run:
             "noise": self.noise_json(),
             "model": self.model(), "storage": self.storage, "options": self.options,
             "threads": self.B.threads(), "versions": _versions(),
+            **self.dt_stats.json(),
         }
         output.write_json(self.out / "run.json", info)
 
