@@ -504,7 +504,12 @@ def scene_bench(sc, steps: int = 50, threads: int = 1, resume=None, backend: str
     wall per step; ``projected_wall_acoustic_s`` the same with dt = cfl h / (c0 +
     sqrt(2 g H)) (the acoustic bound with the dam-break front speed as |u|max).
     """
-    import math
+    r, timed = _time_steps(sc, steps, threads, resume, backend)
+    return _scene_report(r, resume, **timed)
+
+
+def _time_steps(sc, steps, threads, resume, backend):
+    """The Run after one warm-up step and ``steps`` timed ones, and what was measured."""
     import shutil
 
     from . import output
@@ -519,11 +524,7 @@ def scene_bench(sc, steps: int = 50, threads: int = 1, resume=None, backend: str
                     shutil.copy2(Path(resume) / f, out / f)
         r = runmod.Run(sc, backend, out=None if resume is not None else out,
                        resume=out if resume is not None else None, threads=threads)
-        if not r.resumed:
-            r.record_probes(r.fluid, 0.0)
-            r.write_frame(r.fluid, 0.0)
-            r._output_due()
-        r.last_probe = r.t
+        r.start()
         t0 = time.perf_counter()
         r.advance()                     # warm-up: compile or load numba's cache
         warm = time.perf_counter() - t0
@@ -538,11 +539,18 @@ def scene_bench(sc, steps: int = 50, threads: int = 1, resume=None, backend: str
         wall, cpu = time.perf_counter() - t0, time.process_time() - c0
         pairs1 = scene_pairs(r.fluid.x, xb, r.phys.h)
         k = r.step - step0
+    return r, dict(warm=warm, wall=wall, cpu=cpu, k=k, t_start=t_start,
+                   pairs=0.5 * (pairs0 + pairs1))
+
+
+def _scene_report(r, resume, warm, wall, cpu, k, t_start, pairs) -> dict:
+    """The keys of :func:`scene_bench` from a timed Run."""
+    import math
+
     if k == 0:
         raise ValueError(f"the scene is at its end (t = {r.t:g} s >= t_end): nothing to time")
     nf, nb = int(r.fluid.n), int(r.bnd.n)
     per = wall / k
-    pairs = 0.5 * (pairs0 + pairs1)
     crit = r.dt_stats.n
     share = {c: crit[c] / k for c in ("acoustic", "force", "output")}
     mean_dt = (r.t - t_start) / k

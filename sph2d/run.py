@@ -744,16 +744,20 @@ class Run:
         raise Unstable(self.step + 1, t, self._t_nd(t), reason, self._last_checkpoint())
 
     # -- the run -------------------------------------------------------------------
+    def start(self):
+        """The records of the initial state (probes, budget, frame, output) of a new run."""
+        if not self.resumed:
+            self.record_probes(self.fluid, 0.0)
+            self.record_budget(self.fluid, 0.0)
+            self.write_frame(self.fluid, 0.0)
+            self._output_due()
+        self.last_probe = self.t
+
     def execute(self) -> Result:
         """Run to t_end (or max_steps): the initial output, the steps, the final output."""
         try:
             self.poll()     # after set-up: particles built
-            if not self.resumed:
-                self.record_probes(self.fluid, 0.0)
-                self.record_budget(self.fluid, 0.0)
-                self.write_frame(self.fluid, 0.0)
-                self._output_due()
-            self.last_probe = self.t
+            self.start()
             self._open_bar()
             while self.t < self.t_end * (1 - 1e-12) and self.step < self.max_steps:
                 self.advance()
