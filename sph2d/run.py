@@ -384,6 +384,8 @@ class Run:
             m["wall_contact"] = {"reflections": self.contact.reflections}
         if self.has_bodies and self.phys.mirror_ambient:
             m["mirror_ambient"] = {}
+        if self.has_bodies and self.phys.mirror_clip:
+            m["mirror_clip"] = {}
         if self.has_bodies and not self.phys.wall_suction:
             m["wall_suction"] = {"value": False}
         return m

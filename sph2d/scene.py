@@ -20,8 +20,8 @@ Sections and keys (see the commented built-in scenes in ``sph2d/scenes/``):
 ``[physics]``  c0 (m/s), h_dx, alpha, xi, chi, epsilon, L (units of H),
                rho0 (kg/m^3), g (m/s^2, pointing to -y), grad_kind
                ("mls" | "renorm"), delta_boundary, wall_suction, mirror_ambient,
-               splash_reset, wall_contact (bools; meanings in SCHEMA below).
-               Every default is the paper's scheme; the last four keys name the
+               mirror_clip, splash_reset, wall_contact (bools; meanings in SCHEMA
+               below). Every default is the paper's scheme; the last five keys name the
                options and driver stages that are not in it (sph2d.stages), and a
                scene that turns one on says in a comment what fails without it.
 ``[time]``     cfl, t_end (s), rho_min / rho_max (of rho0: the allowed range
@@ -90,6 +90,9 @@ SCHEMA: dict[str, dict[str, tuple]] = {
         "mirror_ambient": (bool, None, None, False,
                            "false (the paper: every node interpolated) or true (not in the paper: "
                            "wall nodes beyond the free surface read p = 0)"),
+        "mirror_clip": (bool, None, None, False,
+                        "false (the paper: every node interpolated) or true (not in the paper: "
+                        "wall nodes beyond the free surface never read p_b < 0)"),
         "splash_reset": (bool, None, None, False,
                          "false (the paper) or true (not in the paper: splash particles at p < 0 "
                          "reset to rho0 each step)"),
@@ -210,6 +213,7 @@ class Scene:
             delta_boundary=bool(ph["delta_boundary"]),
             wall_suction=bool(ph["wall_suction"]),
             mirror_ambient=bool(ph["mirror_ambient"]),
+            mirror_clip=bool(ph["mirror_clip"]),
         )
 
     def domain(self) -> np.ndarray:

@@ -36,7 +36,7 @@ from .operators import _f1, _f2, _mls, sym3_adjugate
 
 @njit(cache=True, parallel=True)
 def _mirror(xb, node, normal, slip, u_wall, x, u, rho, m, h, c0, rho0, gx, gy, normalised,
-            ambient, ambient_gamma):
+            ambient, ambient_gamma, clip):
     """Mirroring gather (DESIGN section 3): one boundary particle per prange iteration."""
     nf = x.shape[0]
     V = np.empty(nf)
@@ -147,6 +147,8 @@ def _mirror(xb, node, normal, slip, u_wall, x, u, rho, m, h, c0, rho0, gx, gy, n
                 ux = sx0 / a00
                 uy = sy0 / a00
         pp = pt + rt * ((xb[b, 0] - node[b, 0]) * gx + (xb[b, 1] - node[b, 1]) * gy)
+        if clip and nbad[b] == 1 and a00 < ambient_gamma and pp < 0.0:
+            pp = 0.0   # beyond the free surface: never below ambient (sph_ref.boundary.mirror)
         pb[b] = pp
         rb[b] = rho0 + pp / (c0 * c0)
         n0 = normal[b, 0]
@@ -175,7 +177,7 @@ def mirror(bnd: Boundary, x, u, rho, m, phys: Physics, info: dict | None = None)
         np.ascontiguousarray(bnd.slip, dtype=np.bool_), _f2(bnd.u_wall),
         _f2(x), _f2(u), _f1(rho), _f1(m), float(phys.h), float(phys.c0), float(phys.rho0),
         float(g[0]), float(g[1]), cond == "normalised", bool(phys.mirror_ambient),
-        float(_ref.AMBIENT_GAMMA))
+        float(_ref.AMBIENT_GAMMA), bool(phys.mirror_clip))
     if info is not None:
         info["mls_fallback"] = int(nbad)
         info["dry"] = int(ndry)

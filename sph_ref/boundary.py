@@ -359,6 +359,15 @@ def mirror(bnd: Boundary, x, u, rho, m, phys: Physics, info: dict | None = None)
     line see; measured on ``hydrostatic`` (book 06), it halves the start-up transient of the
     fluid particles where the free surface meets the wall.
 
+    With ``phys.mirror_clip`` (not in the paper or DESIGN): at those same nodes (Shepard,
+    Gamma < 1/2) p_b = max(p_b, 0). Such a node sees a droplet or a thin sheet that fills a
+    small part of its support (Gamma ~ 0.05 for a lone particle on a wall); the Shepard
+    value there is mostly that particle's own pressure, so the particle meets its own image
+    and a droplet in tension is drawn into the wall by it (benchmarks/diagnose_walls.py).
+    The clip keeps the repulsion of a compressed droplet and removes the pull; the paper
+    does not say what a node without a fluid neighbourhood should read (section 4 assumes
+    the node is inside the fluid).
+
     ``info`` (optional dict) receives the counts ``mls_fallback`` and ``dry``.
     """
     x, u, rho, m = (np.asarray(a, float) for a in (x, u, rho, m))
@@ -379,11 +388,16 @@ def mirror(bnd: Boundary, x, u, rho, m, phys: Physics, info: dict | None = None)
         raise ValueError(f"MIRROR_CONDITION must be 'design' or 'normalised', got {MIRROR_CONDITION!r}")
     dry = np.bincount(P.i, minlength=M) == 0
     p_t, rho_t, u_t = val[:, 0], val[:, 1], val[:, 2:4]
-    if phys.mirror_ambient and len(P):
+    sparse = np.zeros(M, bool)
+    if (phys.mirror_ambient or phys.mirror_clip) and len(P):
         gamma = gather(P, W(P.r, h) * V[P.j], M)
-        p_t = np.where(bad & (gamma < AMBIENT_GAMMA), 0.0, p_t)
+        sparse = bad & (gamma < AMBIENT_GAMMA)
+    if phys.mirror_ambient:
+        p_t = np.where(sparse, 0.0, p_t)
     g = np.asarray(phys.g, float)
     p_b = p_t + rho_t * ((bnd.x - bnd.node) @ g)
+    if phys.mirror_clip:
+        p_b = np.where(sparse, np.maximum(p_b, 0.0), p_b)
     n = bnd.normal
     un = np.einsum("pk,pk->p", u_t - bnd.u_wall, n)
     u_free = u_t - 2.0 * un[:, None] * n

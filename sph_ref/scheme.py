@@ -68,7 +68,9 @@ class Physics:
     wall_suction: whether a fluid-boundary pair may pull (True: the paper; see
     "Walls that do not pull");
     mirror_ambient: a boundary particle whose node lies beyond the free surface takes
-    the ambient pressure (sph_ref.boundary.mirror; False: DESIGN's Shepard value).
+    the ambient pressure (sph_ref.boundary.mirror; False: DESIGN's Shepard value);
+    mirror_clip: a boundary particle whose node lies beyond the free surface never takes
+    a pressure below the ambient one, p_b >= 0 (sph_ref.boundary.mirror; False: as it is).
     """
 
     h: float
@@ -84,6 +86,7 @@ class Physics:
     delta_boundary: bool = True
     wall_suction: bool = True
     mirror_ambient: bool = False
+    mirror_clip: bool = False
 
 
 def eos(rho, c0: float, rho0: float):

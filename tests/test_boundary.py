@@ -426,6 +426,46 @@ def test_mirror_ambient_beyond_the_free_surface():
     assert np.array_equal(amb.p[~air], plain.p[~air]) and np.array_equal(amb.u, plain.u)
 
 
+def test_mirror_clip_lone_particle_in_tension():
+    """phys.mirror_clip: one particle in tension (p < 0) next to the left wall of a tank.
+    The nodes within its support are Shepard fits of it alone (kernel sum << 1/2), so
+    plainly they read its own negative pressure and the pair force of eq. 5 draws it into
+    the wall; with the clip every such node reads p_b = 0 (vertical wall, no hydrostatic
+    term) and the particle's acceleration into the wall shrinks to at most 3/4 (half where
+    every node in its support sees it: only its own p_i is left in p_i + p_b). A compressed particle keeps every p_b > 0 unchanged."""
+    import dataclasses
+    prof = geo.profile_from_spec(geo.hydrostatic_spec(), H)
+    dx = 0.05
+    b = bd.build([prof], dx)
+    phys = Physics(h=1.33 * dx, c0=20.0, g=(0.0, -9.81), chi=0.0)   # pressure alone along x
+    clip = dataclasses.replace(phys, mirror_clip=True)
+    x = np.array([[0.6 * dx, 0.5]])
+    u = np.zeros((1, 2))
+    for drho, sign in ((-0.5, -1.0), (0.5, 1.0)):
+        rho = np.array([1000.0 + drho])
+        m = rho * dx * dx
+        plain = bd.mirror(b, x, u, rho, m, phys)
+        cl = bd.mirror(b, x, u, rho, m, clip)
+        seen = ~_dry(b, x, phys.h)
+        wall = seen & (np.abs(b.normal[:, 1]) < 1e-12)
+        assert wall.sum() >= 8
+        # Shepard of one particle: its own pressure, plus rho g.(r_b - node) = 0 here
+        p_i = 20.0**2 * drho
+        assert np.allclose(plain.p[wall], p_i, rtol=1e-12)
+        if sign < 0:
+            assert np.all(cl.p[wall] == 0.0)
+        else:
+            assert np.array_equal(cl.p, plain.p)
+        _, a_plain, _, _ = scheme.rhs(x, u, rho, m, phys, plain)
+        _, a_clip, _, _ = scheme.rhs(x, u, rho, m, phys, cl)
+        # the wall's normal (-x) acceleration: into the wall for tension, out for compression
+        ap, ac = a_plain[0, 0], a_clip[0, 0]
+        if sign < 0:
+            assert ap < 0 and ac < 0 and abs(ac) < 0.75 * abs(ap)
+        else:
+            assert ap == ac and ap > 0
+
+
 def _moments(b, x, V, h):
     from sph_ref.neighbors import pairs
     from sph_ref.operators import gather

@@ -57,9 +57,11 @@ def test_mirror_and_probe_match_ref(Hdx, jitter, depth, free, uw, seed):
     rho, u = fields(x, rng, phys.rho0)
     m = rho * dx * dx * rng.uniform(0.8, 1.2, len(x))
     # both conditioning tests of the MLS fit, and the ambient rule beyond the free surface
-    for cond, ambient in (("design", False), ("normalised", False), ("design", True)):
+    for cond, ambient, clip in (("design", False, False), ("normalised", False, False),
+                                ("design", True, False), ("design", False, True),
+                                ("normalised", True, True)):
         rb.MIRROR_CONDITION = cond
-        ph = dataclasses.replace(phys, mirror_ambient=ambient)
+        ph = dataclasses.replace(phys, mirror_ambient=ambient, mirror_clip=clip)
         try:
             ir, iF = {}, {}
             ref = rb.mirror(b, x, u, rho, m, ph, info=ir)
@@ -101,3 +103,24 @@ def test_dam_break_geometry_and_empty():
     assert np.all(fst0.p == 0) and np.all(fst0.rho == phys.rho0)
     assert fb.probe(np.zeros((0, 2)), x, rho, m, phys).shape == (0,)
     assert fb.mirror(Boundary(), x, u, rho, m, phys).n == 0
+
+
+def test_mirror_clip_matches_ref_where_it_acts():
+    """phys.mirror_clip on a splash: a few particles in tension scattered near the walls of
+    a tank (Shepard nodes with small kernel sums). The clip changes p_b there, and the
+    twin gives the same numbers as sph_ref (1e-10 relative)."""
+    rng = np.random.default_rng(3)
+    b = tank(12)
+    dx = H / 12
+    x = np.column_stack([rng.uniform(0.2 * dx, 2.0 * dx, 12), rng.uniform(0.3, 0.9, 12)])
+    x = np.vstack([x, x[:6] * [1, 1] + [2.0 - 2.2 * dx, 0.0]])
+    phys = Physics(h=1.33 * dx, c0=15.0, g=(0.0, -9.81), mirror_clip=True)
+    rho = phys.rho0 * (1 - 0.01 * rng.uniform(0.0, 1.0, len(x)))
+    u = 0.1 * rng.standard_normal(x.shape)
+    m = rho * dx * dx
+    ref = rb.mirror(b, x, u, rho, m, phys)
+    plain = rb.mirror(b, x, u, rho, m, dataclasses.replace(phys, mirror_clip=False))
+    fst = fb.mirror(b, x, u, rho, m, phys)
+    changed = ref.p != plain.p
+    assert changed.sum() >= 10 and np.all(ref.p[changed] == 0.0) and np.all(plain.p[changed] < 0)
+    assert close(fst.p, ref.p) and close(fst.rho, ref.rho, 1e-12) and close(fst.u, ref.u)
