@@ -13,7 +13,9 @@ overrides), and for every run several readings of the wall pressure after every 
   Buchner's sensor (data file header);
 * ``wall_pb``: the mirrored pressure p_b of the first-layer boundary particle nearest to
   P1 (what the fluid feels from the wall, section 4);
-* ``corner_pb``: the same for the floor-wall corner's innermost fill particle.
+* ``corner_pb``: the same for the floor-wall corner's innermost fill particle;
+* the MLS probe at PROFILE_Y along the wall, whose means over [2.6, 3.0] give the shape of
+  the pressure profile on the wall during the impact (printed as one line).
 
 Each reading, smoothed by a centred running mean of 0.1 sqrt(H/g), gives three numbers
 against the experiment: the first time it reaches 0.3 rho0 g H, its mean over
@@ -43,6 +45,7 @@ from sph_ref.scheme import eos
 SMOOTH = 0.1
 GRID = 0.01
 READINGS = ("point", "shepard", "face", "y0.267", "wall_pb", "corner_pb")
+PROFILE_Y = (0.025, 0.05, 0.1, 0.15, 0.2, 0.25, 0.3, 0.4, 0.5)   # units of H
 
 
 def metrics(t, p, texp, pexp):
@@ -66,7 +69,7 @@ def run_variant(H_dx, overrides, t_end_nd):
     H, phys, bnd = sc.H, r.phys, r.bnd
     xw = 5.366 * H
     pts = np.array([[xw, 0.2 * H]] + [[xw, y * H] for y in np.linspace(0.15, 0.25, 5)] +
-                   [[xw, 160.0 / 600.0 * H]])
+                   [[xw, 160.0 / 600.0 * H]] + [[xw, y * H] for y in PROFILE_Y])
     d1 = np.hypot(bnd.x[:, 0] - (xw + 0.5 * r.cfg.dx), bnd.x[:, 1] - 0.2 * H)
     b_wall = int(np.argmin(d1))
     b_corner = int(np.argmin(np.hypot(bnd.x[:, 0] - (xw + 0.5 * r.cfg.dx), bnd.x[:, 1] + 0.5 * r.cfg.dx)))
@@ -93,12 +96,15 @@ def run_variant(H_dx, overrides, t_end_nd):
             wet += 1
             fb += int(bad[0])
         rows.append((r.t / sc.t_ref, val[0] / pref, shep / pref, val[1:6].mean() / pref,
-                     val[6] / pref, b.p[b_wall] / pref, b.p[b_corner] / pref))
+                     val[6] / pref, b.p[b_wall] / pref, b.p[b_corner] / pref, *(val[7:] / pref)))
         dts.append((r.t / sc.t_ref, (r.t - tprev) / sc.t_ref))
     a = np.array(rows)
     dts = np.array(dts)
     imp = (dts[:, 0] > 2.4) & (dts[:, 0] < 2.8)
-    return {"t": a[:, 0], **{k: a[:, i + 1] for i, k in enumerate(READINGS)},
+    tt = a[:, 0]
+    win = (tt >= 2.6) & (tt <= 3.0)
+    return {"t": tt, **{k: a[:, i + 1] for i, k in enumerate(READINGS)},
+            "profile_mean": [float(a[win, 1 + len(READINGS) + q].mean()) for q in range(len(PROFILE_Y))],
             "fallback_share": fb / max(wet, 1), "steps": r.step, "grad_fallback": r.grad_fallback,
             "dt_impact_min": float(dts[imp, 1].min()) if imp.any() else float("nan"),
             "dt_median": float(np.median(dts[:, 1])), "wall_s": time.perf_counter() - t0w}
@@ -132,6 +138,8 @@ def main(argv=None):
             t03, mean, rms = metrics(res["t"], res[k], texp, pexp)
             res[k + "_metrics"] = (t03, mean, rms)
             print(f"  {k:>10s} {t03:7.2f} {mean:6.2f} {rms:6.3f}")
+        print("  wall profile, mean p over [2.6, 3.0] (unsmoothed) at y/H = " + ", ".join(
+            f"{y:g}: {v:.2f}" for y, v in zip(PROFILE_Y, res["profile_mean"])))
     if a.json:
         with open(a.json, "w") as fh:
             json.dump({k: {kk: (vv.tolist() if isinstance(vv, np.ndarray) else vv) for kk, vv in v.items()}
