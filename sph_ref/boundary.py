@@ -308,7 +308,11 @@ def mirror(bnd: Boundary, x, u, rho, m, phys: Physics, info: dict | None = None)
 
     ``phys.mirror_ambient`` (not in the paper): a Shepard node whose fluid kernel sum is
     below AMBIENT_GAMMA lies beyond the free surface and takes p~ = 0, the ambient
-    pressure. ``info`` (optional dict) receives the counts ``mls_fallback`` and ``dry``.
+    pressure. ``phys.mirror_clip`` (not in the paper): at those same nodes p_b = max(p_b, 0):
+    such a node sees a droplet that fills a small part of its support, so its Shepard value
+    is mostly the droplet's own pressure and a droplet in tension would be drawn into the
+    wall by its own image (benchmarks/diagnose_walls.py). ``info`` (optional dict) receives
+    the counts ``mls_fallback`` and ``dry``.
     """
     x, u, rho, m = (np.asarray(a, float) for a in (x, u, rho, m))
     M = bnd.n
@@ -327,11 +331,16 @@ def mirror(bnd: Boundary, x, u, rho, m, phys: Physics, info: dict | None = None)
         val, grad, bad = _mls_fit_normalised(P, F, V, h, M)
     dry = np.bincount(P.i, minlength=M) == 0
     p_t, rho_t, u_t = val[:, 0], val[:, 1], val[:, 2:4]
-    if phys.mirror_ambient and len(P):
+    sparse = np.zeros(M, bool)
+    if (phys.mirror_ambient or phys.mirror_clip) and len(P):
         gamma = gather(P, W(P.r, h) * V[P.j], M)
-        p_t = np.where(bad & (gamma < AMBIENT_GAMMA), 0.0, p_t)
+        sparse = bad & (gamma < AMBIENT_GAMMA)
+    if phys.mirror_ambient:
+        p_t = np.where(sparse, 0.0, p_t)
     g = np.asarray(phys.g, float)
     p_b = p_t + rho_t * ((bnd.x - bnd.node) @ g)
+    if phys.mirror_clip:
+        p_b = np.where(sparse, np.maximum(p_b, 0.0), p_b)
     n = bnd.normal
     un = np.einsum("pk,pk->p", u_t - bnd.u_wall, n)
     u_free = u_t - 2.0 * un[:, None] * n

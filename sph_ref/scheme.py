@@ -54,7 +54,9 @@ class Physics:
     the ambient pressure (False: the Shepard value; sph_ref.boundary.mirror);
     mirror_condition: the conditioning test of the mirroring MLS fit, "scaled" (the
     h-scaled det of the moment matrix) or "normalised" (the same on A / A_00);
-    sph_ref.boundary.mirror.
+    sph_ref.boundary.mirror;
+    mirror_clip: a boundary particle whose node lies beyond the free surface never takes
+    a pressure below the ambient one, p_b >= 0 (sph_ref.boundary.mirror; False: as it is).
     """
 
     h: float
@@ -71,6 +73,7 @@ class Physics:
     wall_suction: bool = True
     mirror_ambient: bool = False
     mirror_condition: str = "scaled"
+    mirror_clip: bool = False
 
 
 def eos(rho, c0: float, rho0: float):
