@@ -445,7 +445,7 @@ def test_mirror_clip_lone_particle_in_tension():
     term) and the particle's acceleration into the wall shrinks to at most 3/4 (half where
     every node in its support sees it: only its own p_i is left in p_i + p_b). A compressed particle keeps every p_b > 0 unchanged."""
     import dataclasses
-    prof = geo.profile_from_spec(geo.hydrostatic_spec(), H)
+    prof = geo.profile_from_spec(scene_body("hydrostatic"), H)
     dx = 0.05
     b = bd.build([prof], dx)
     phys = Physics(h=1.33 * dx, c0=20.0, g=(0.0, -9.81), chi=0.0)   # pressure alone along x
