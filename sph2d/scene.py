@@ -216,7 +216,7 @@ class Scene:
         ph = self.data["physics"]
         used = ["splash_reset"] if ph["splash_reset"] else []
         if self.bodies:
-            used += [k for k in ("wall_contact", "mirror_ambient") if ph[k]]
+            used += [k for k in ("wall_contact", "mirror_ambient", "mirror_clip") if ph[k]]
             used += [] if ph["wall_suction"] else ["wall_suction = false"]
         return used
 
