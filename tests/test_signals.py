@@ -188,3 +188,33 @@ def _check(r: dict, full: dict) -> str:
     for k in ("x", "u", "rho"):
         assert np.allclose(ck[k], full[k], rtol=1e-12, atol=0), k
     return phase
+
+
+def test_signal_during_a_cold_numba_compile_stops_cleanly_and_resumes(tmp_path):
+    """The same with numba's cache empty (NUMBA_CACHE_DIR a new folder): the signal arrives
+    while the driver's first rhs is being compiled. The stop waits for the compile (a safe
+    point follows it), then ends as every other stop; the compiled code it leaves in the
+    cache is whole (the resume in a new process loads it)."""
+    ref = tmp_path / "ref"
+    assert cli.main([*ARGS, "--out", str(ref), "--set", "output.figures=false"]) == 0
+    full = output.load_checkpoint(ref)
+    cache = tmp_path / "numba-cache"
+    env = dict(os.environ, NUMBA_NUM_THREADS="1", NUMBA_CACHE_DIR=str(cache))
+    r = _signalled_run("cold-compile", signal.SIGINT, "folder", 0.2, False, tmp_path, env)
+    assert any(cache.rglob("*.nbi")), "nothing was compiled into the empty cache"
+    assert r["when"] - r["sent_at"] > 0.5, "the run ended at once: the compile was not under way"
+    assert _check(r, full) == "step 0"
+    # a new process with that cache goes on from the folder, to the uninterrupted state
+    out2 = tmp_path / "cold-compile-2"
+    r2 = _signalled_run("cold-compile-2", signal.SIGTERM, "snap 3", 0.0, False, tmp_path, env)
+    assert r2["code"] == 130 and out2.exists()
+    pr = subprocess.run([sys.executable, "-m", "sph2d.cli", "run", "--resume", str(out2), "--quiet",
+                         "--set", "output.figures=false"], capture_output=True, text=True, env=env,
+                        timeout=300)
+    assert pr.returncode == 0 and "Traceback" not in pr.stderr, pr.stderr
+    ck = output.load_checkpoint(out2)
+    # code compiled by another process may differ from this one's in the last bit of a few
+    # sums (measured: u to 1.6e-14 of its 0.05 m/s after the 120 steps): round-off of the
+    # field's scale, 1e-11 of max |field|
+    for k in ("x", "u", "rho"):
+        assert np.abs(ck[k] - full[k]).max() <= 1e-11 * np.abs(full[k]).max(), k
