@@ -185,9 +185,18 @@ def _check(r: dict, full: dict) -> str:
     done = json.loads((out / "run.json").read_text())
     assert done["status"] == "ok" and done["t"] == pytest.approx(T_END), done
     assert int(ck["step"]) == int(full["step"])
-    for k in ("x", "u", "rho"):
-        assert np.allclose(ck[k], full[k], rtol=1e-12, atol=0), k
+    _same_state(ck, full)
     return phase
+
+
+def _same_state(ck, full):
+    """x, u, rho equal to round-off of each field's scale. The signalled run stepped in
+    another process, whose numba code may have been compiled there while this one's was
+    loaded from the cache (or the other way round): such code can differ in the last bit of
+    a few sums (measured on a fresh clone: u to 1.6e-14 of its 0.05 m/s after 120 steps of
+    still water, rtol 1e-12 fails on the near-zero components), so 1e-11 of max |field|."""
+    for k in ("x", "u", "rho"):
+        assert np.abs(ck[k] - full[k]).max() <= 1e-11 * np.abs(full[k]).max(), k
 
 
 def test_signal_during_a_cold_numba_compile_stops_cleanly_and_resumes(tmp_path):
@@ -212,9 +221,4 @@ def test_signal_during_a_cold_numba_compile_stops_cleanly_and_resumes(tmp_path):
                          "--set", "output.figures=false"], capture_output=True, text=True, env=env,
                         timeout=300)
     assert pr.returncode == 0 and "Traceback" not in pr.stderr, pr.stderr
-    ck = output.load_checkpoint(out2)
-    # code compiled by another process may differ from this one's in the last bit of a few
-    # sums (measured: u to 1.6e-14 of its 0.05 m/s after the 120 steps): round-off of the
-    # field's scale, 1e-11 of max |field|
-    for k in ("x", "u", "rho"):
-        assert np.abs(ck[k] - full[k]).max() <= 1e-11 * np.abs(full[k]).max(), k
+    _same_state(output.load_checkpoint(out2), full)
