@@ -13,3 +13,22 @@ def random_fields(n: int, seed: int = 0, rho0: float = 1000.0, drho: float = 10.
     rho = rho0 + rng.uniform(-drho, drho, n)
     m = rho * rng.uniform(0.9, 1.1, n)
     return u, rho, m
+
+
+def sigint_at_step(monkeypatch, n: int) -> list:
+    """Make the driver's n-th RK4 step send SIGINT to this process (as Ctrl-C would, while
+    the run is inside a step); returns the list that counts the steps taken."""
+    import os
+    import signal
+
+    from sph2d import run
+
+    calls, step = [], run.rk4_step
+
+    def interrupting(*a, **k):
+        calls.append(1)
+        if len(calls) == n:
+            os.kill(os.getpid(), signal.SIGINT)
+        return step(*a, **k)
+    monkeypatch.setattr(run, "rk4_step", interrupting)
+    return calls

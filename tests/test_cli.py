@@ -10,6 +10,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from helpers import sigint_at_step
 from sph2d import cli, output, scene
 
 
@@ -170,21 +171,10 @@ def test_resume_goes_on_with_the_first_runs_options(tmp_path, capsys, monkeypatc
     assert float(output.load_checkpoint(d)["t"]) == pytest.approx(0.3)
 
     # interrupted (SIGINT during the 20th step): the resume ends at 0.2, quietly
-    import os
-    import signal
-
-    from sph2d import run
     e = tmp_path / "e"
-    step, calls = run.rk4_step, []
-
-    def interrupting(*a, **k):
-        calls.append(1)
-        if len(calls) == 20:
-            os.kill(os.getpid(), signal.SIGINT)
-        return step(*a, **k)
-    monkeypatch.setattr(run, "rk4_step", interrupting)
+    sigint_at_step(monkeypatch, 20)
     assert cli.main(base + ["--out", str(e)]) == 130
-    monkeypatch.setattr(run, "rk4_step", step)
+    monkeypatch.undo()
     err = capsys.readouterr().err.strip().splitlines()
     assert err[-1].startswith(("sph: interrupted after step 19,", "sph: interrupted after step 20,"))
     assert f"--resume {e}" in err[-1]

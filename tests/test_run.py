@@ -7,6 +7,7 @@ import signal
 import numpy as np
 import pytest
 
+from helpers import sigint_at_step
 from sph2d import cli, output, run, scene
 
 
@@ -130,15 +131,7 @@ def test_interrupt_keeps_outputs_and_resumes(tmp_path, monkeypatch, capsys):
     sc = _drop()
     full = run.simulate(sc, backend="fast", t_end=0.0016, out=tmp_path / "full")
     out = tmp_path / "o"
-    calls = []
-    step = run.rk4_step
-
-    def interrupting(*a, **k):
-        calls.append(1)
-        if len(calls) == 9:
-            os.kill(os.getpid(), signal.SIGINT)
-        return step(*a, **k)
-    monkeypatch.setattr(run, "rk4_step", interrupting)
+    calls = sigint_at_step(monkeypatch, 9)
     code = cli.main(["run", "elliptic-drop", "--H-dx", "8", "--out", str(out), "--t-end", "0.0016",
                      "--set", "output.every=0.0004", "--set", "output.vtu=false",
                      "--set", "output.figures=false", "--quiet"])
@@ -149,7 +142,7 @@ def test_interrupt_keeps_outputs_and_resumes(tmp_path, monkeypatch, capsys):
     assert info["status"] == "interrupted" and info["steps"] == 9
     ck = output.load_checkpoint(out)
     assert 0 < int(ck["step"]) <= 8 and float(ck["t"]) == pytest.approx(0.0008)
-    monkeypatch.setattr(run, "rk4_step", step)
+    monkeypatch.undo()
     res = run.simulate(sc, backend="fast", t_end=0.0016, resume=out)
     assert res.steps == full.steps and np.array_equal(res.state.x, full.state.x)
     assert json.loads((out / "run.json").read_text())["status"] == "ok"
