@@ -677,6 +677,8 @@ class Run:
             m["mirror_clip"] = {}
         if self.has_bodies and not self.phys.wall_suction:
             m["wall_suction"] = {"value": False}
+        if self.has_bodies and not self.phys.sparse_suction:
+            m["sparse_suction"] = {"value": False}
         return m
 
     def run_json(self, status: str, reason: str = ""):

@@ -20,7 +20,7 @@ Sections and keys (see the commented built-in scenes in ``sph2d/scenes/``):
 ``[physics]``  c0 (m/s), h_dx, alpha, xi, chi, epsilon, L (units of H),
                rho0 (kg/m^3), g (m/s^2, pointing to -y), grad_kind
                ("mls" | "renorm"), delta_boundary, wall_suction, mirror_ambient,
-               mirror_clip, splash_reset, wall_contact (bools; meanings in SCHEMA
+               mirror_clip, sparse_suction, splash_reset, wall_contact (bools; meanings in SCHEMA
                below). Every default is the paper's scheme; the last five keys name the
                options and driver stages that are not in it (sph2d.stages), and a
                scene that turns one on says in a comment what fails without it.
@@ -102,6 +102,9 @@ SCHEMA: dict[str, dict[str, tuple]] = {
         "mirror_clip": (bool, None, None, False,
                         "false (the paper: every node interpolated) or true (not in the paper: "
                         "wall nodes beyond the free surface never read p_b < 0)"),
+        "sparse_suction": (bool, None, None, True,
+                           "true (the paper: p_i + p_b as it is) or false (not in the paper: a wall "
+                           "node that sees only a droplet never pulls)"),
         "splash_reset": (bool, None, None, False,
                          "false (the paper) or true (not in the paper: splash particles at p < 0 "
                          "reset to rho0 each step)"),
@@ -218,6 +221,7 @@ class Scene:
         if self.bodies:
             used += [k for k in ("wall_contact", "mirror_ambient", "mirror_clip") if ph[k]]
             used += [] if ph["wall_suction"] else ["wall_suction = false"]
+            used += [] if ph["sparse_suction"] else ["sparse_suction = false"]
         return used
 
     def probe_points(self) -> tuple[list[str], np.ndarray]:
@@ -242,6 +246,7 @@ class Scene:
             mirror_ambient=bool(ph["mirror_ambient"]),
             mirror_condition=ph["mirror_condition"],
             mirror_clip=bool(ph["mirror_clip"]),
+            sparse_suction=bool(ph["sparse_suction"]),
         )
 
     def domain(self) -> np.ndarray:

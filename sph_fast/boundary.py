@@ -46,6 +46,7 @@ def _mirror(xb, node, normal, slip, u_wall, x, u, rho, m, h, c0, rho0, gx, gy, n
     grb = np.zeros((M, 2))
     nbad = np.zeros(M, dtype=np.int64)
     ndry = np.zeros(M, dtype=np.int64)
+    sparse = np.zeros(M, dtype=np.bool_)
     for b in prange(M):
         px = node[b, 0]
         py = node[b, 1]
@@ -136,8 +137,9 @@ def _mirror(xb, node, normal, slip, u_wall, x, u, rho, m, h, c0, rho0, gx, gy, n
                 rt = sr0 / a00
                 ux = sx0 / a00
                 uy = sy0 / a00
+        sparse[b] = nbad[b] == 1 and a00 < ambient_gamma
         pp = pt + rt * ((xb[b, 0] - node[b, 0]) * gx + (xb[b, 1] - node[b, 1]) * gy)
-        if clip and nbad[b] == 1 and a00 < ambient_gamma and pp < 0.0:
+        if clip and sparse[b] and pp < 0.0:
             pp = 0.0   # beyond the free surface: never below ambient (sph_ref.boundary.mirror)
         pb[b] = pp
         rb[b] = rho0 + pp / (c0 * c0)
@@ -150,7 +152,7 @@ def _mirror(xb, node, normal, slip, u_wall, x, u, rho, m, h, c0, rho0, gx, gy, n
         else:
             ub[b, 0] = 2.0 * u_wall[b, 0] - ux
             ub[b, 1] = 2.0 * u_wall[b, 1] - uy
-    return ub, rb, pb, grb, nbad.sum(), ndry.sum()
+    return ub, rb, pb, grb, sparse, nbad.sum(), ndry.sum()
 
 
 def mirror(bnd: Boundary, x, u, rho, m, phys: Physics, info: dict | None = None) -> Boundary:
@@ -160,7 +162,7 @@ def mirror(bnd: Boundary, x, u, rho, m, phys: Physics, info: dict | None = None)
         return bnd.with_fields(np.zeros((0, 2)), np.zeros(0), np.zeros(0), np.zeros((0, 2)))
     g = np.asarray(phys.g, float)
     cond = _ref.check_mirror_condition(phys)
-    ub, rb, pb, grb, nbad, ndry = _mirror(
+    ub, rb, pb, grb, sparse, nbad, ndry = _mirror(
         _f2(bnd.x), _f2(bnd.node), _f2(bnd.normal),
         np.ascontiguousarray(bnd.slip, dtype=np.bool_), _f2(bnd.u_wall),
         _f2(x), _f2(u), _f1(rho), _f1(m), float(phys.h), float(phys.c0), float(phys.rho0),
@@ -169,7 +171,7 @@ def mirror(bnd: Boundary, x, u, rho, m, phys: Physics, info: dict | None = None)
     if info is not None:
         info["mls_fallback"] = int(nbad)
         info["dry"] = int(ndry)
-    return bnd.with_fields(ub, rb, pb, grb)
+    return bnd.with_fields(ub, rb, pb, grb, sparse)
 
 
 @njit(cache=True)

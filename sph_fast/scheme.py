@@ -137,10 +137,11 @@ def _alloc(ns, nsub, windows, nm):
 
 @njit(cache=True, parallel=True)
 def _rhs_core(xs, us, rs, ps, Vs, gb, n, h, c0, rho0, alpha, xi, chi, eps, L, fx, fy,
-              kind, delta_boundary, wall_suction, nsub, moments):
+              kind, delta_boundary, nopull, nsub, moments):
     """Eq. 5 for the n fluid targets (the first n of the sources xs...; the rest boundary).
 
-    gb (Ns-n, 2): mirrored boundary density gradients (used when xi != 0).
+    gb (Ns-n, 2): mirrored boundary density gradients (used when xi != 0); nopull (Ns-n,)
+    the boundary particles whose pressure pairs are clipped at p_i + p_b >= 0.
     moments (with xi != 0): also eq. 6's M_i and the
     eq. 7 sum (sph_fast.operators._moments_pass, from the gradient pass's windows and sums).
     Returns (drho (n,), du (n,2), dx (n,2), number of density-gradient fallbacks,
@@ -164,7 +165,7 @@ def _rhs_core(xs, us, rs, ps, Vs, gb, n, h, c0, rho0, alpha, xi, chi, eps, L, fx
         fl = j < n
         FL[k] = 1 if fl else 0
         DM[k] = 1.0 if (fl or delta_boundary) else 0.0
-        PLO[k] = -np.inf if (fl or wall_suction) else 0.0
+        PLO[k] = -np.inf if (fl or not nopull[j - n]) else 0.0
         if not fl and xi != 0.0:
             G0[k] = gb[j - n, 0]
             G1[k] = gb[j - n, 1]
@@ -213,15 +214,17 @@ def rhs(x, u, rho, m, phys: Physics, boundary=None, moments: bool = False):
         xs, us, rs, ps, Vs = sources((x, u, rho, p, V), (boundary.x, boundary.u, boundary.rho,
                                                           boundary.p, boundary.V))
         gb = _c2(boundary.grad_rho) if phys.xi != 0.0 else np.zeros((len(Vs) - n, 2))
+        nopull = np.ascontiguousarray(boundary.no_pull(phys), dtype=np.bool_)
     else:
         xs, us, rs, ps, Vs = x, u, rho, p, V
         gb = np.zeros((0, 2))
+        nopull = np.zeros(0, dtype=np.bool_)
     gx, gy = (float(c) for c in phys.g)
     drho, du, dx, nbad, MM, GS = _rhs_core(
         xs, us, rs, ps, Vs, gb, n, float(phys.h), float(phys.c0), float(phys.rho0),
         float(phys.alpha), float(phys.xi), float(phys.chi), float(phys.epsilon), float(phys.L),
         gx, gy, grad_kind_code(phys.grad_kind), bool(phys.delta_boundary),
-        bool(phys.wall_suction), NSUB, bool(moments))
+        nopull, NSUB, bool(moments))
     info = {"grad_fallback": int(nbad)}
     if moments:
         info["moments"] = (MM, GS) if phys.xi != 0.0 else None
@@ -252,7 +255,7 @@ def _wall_pair(dx, dy, r2, Vi, Vb, pp, dux, duy, rhoi, h, c0, rho0, alpha, chi, 
 
 
 @njit(cache=True, parallel=True)
-def _wall_sums(x, u, rho, V, p, xb, ub, Vb, pb, h, c0, rho0, alpha, chi, L, suction):
+def _wall_sums(x, u, rho, V, p, xb, ub, Vb, pb, h, c0, rho0, alpha, chi, L, nopull):
     """Per boundary particle b: (F_b x, F_b y, sum_i u_i.f_ib, sum_i V_i p_i/rho_i c_ib), the
     force of the fluid on b and b's share of the walls' power on the fluid's kinetic and
     elastic energy (sph_ref.scheme.wall_power). prange over boundary particles, fluid
@@ -280,7 +283,7 @@ def _wall_sums(x, u, rho, V, p, xb, ub, Vb, pb, h, c0, rho0, alpha, chi, L, suct
                 if not cells.in_support(r2, R, R2lo, R2hi):
                     continue
                 pp = p[i] + pb[b]
-                if not suction:
+                if nopull[b]:
                     pp = max(pp, 0.0)
                 ax, ay, c = _wall_pair(dx, dy, r2, V[i], Vb[b], pp, ub[b, 0] - u[i, 0],
                                        ub[b, 1] - u[i, 1], rho[i], h, c0, rho0, alpha, chi, L)
@@ -302,7 +305,7 @@ def _wall_args(x, u, rho, m, phys: Physics, boundary):
     return (x, u, rho, m / rho, eos(rho, phys.c0, phys.rho0), _c2(boundary.x), _c2(boundary.u),
             np.ascontiguousarray(boundary.V, dtype=np.float64), np.ascontiguousarray(boundary.p, dtype=np.float64),
             float(phys.h), float(phys.c0), float(phys.rho0), float(phys.alpha), float(phys.chi),
-            float(phys.L), bool(phys.wall_suction))
+            float(phys.L), np.ascontiguousarray(boundary.no_pull(phys), dtype=np.bool_))
 
 
 def boundary_forces(x, u, rho, m, phys: Physics, boundary):

@@ -311,7 +311,8 @@ def mirror(bnd: Boundary, x, u, rho, m, phys: Physics, info: dict | None = None)
     pressure. ``phys.mirror_clip`` (not in the paper): at those same nodes p_b = max(p_b, 0):
     such a node sees a droplet that fills a small part of its support, so its Shepard value
     is mostly the droplet's own pressure and a droplet in tension would be drawn into the
-    wall by its own image (benchmarks/diagnose_walls.py). ``info`` (optional dict) receives
+    wall by its own image (benchmarks/diagnose_walls.py). Those nodes are returned as
+    Boundary.sparse (``phys.sparse_suction``, sph_ref.scheme). ``info`` (optional dict) receives
     the counts ``mls_fallback`` and ``dry``.
     """
     x, u, rho, m = (np.asarray(a, float) for a in (x, u, rho, m))
@@ -332,9 +333,9 @@ def mirror(bnd: Boundary, x, u, rho, m, phys: Physics, info: dict | None = None)
     dry = np.bincount(P.i, minlength=M) == 0
     p_t, rho_t, u_t = val[:, 0], val[:, 1], val[:, 2:4]
     sparse = np.zeros(M, bool)
-    if (phys.mirror_ambient or phys.mirror_clip) and len(P):
+    if len(P):
         gamma = gather(P, W(P.r, h) * V[P.j], M)
-        sparse = bad & (gamma < AMBIENT_GAMMA)
+        sparse = bad & (gamma < AMBIENT_GAMMA) & ~dry
     if phys.mirror_ambient:
         p_t = np.where(sparse, 0.0, p_t)
     g = np.asarray(phys.g, float)
@@ -353,7 +354,7 @@ def mirror(bnd: Boundary, x, u, rho, m, phys: Physics, info: dict | None = None)
     if info is not None:
         info["mls_fallback"] = int((bad & ~dry).sum())
         info["dry"] = int(dry.sum())
-    return bnd.with_fields(u_b, rho_b, p_b, gr)
+    return bnd.with_fields(u_b, rho_b, p_b, gr, sparse)
 
 
 def check_mirror_condition(phys: Physics) -> str:

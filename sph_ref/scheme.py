@@ -21,7 +21,9 @@ Three choices (docs/physics.md, guard):
 * every 1/|r_ij|^2 is guarded, 1/(|r_ij|^2 + GUARD h^2) with GUARD = 0.01, so
   coincident particles give finite terms (F_ij at r = 0 is bounded by 100);
 * ``wall_suction = False`` (an option, off by default) clips a fluid-boundary pair at
-  max(p_i + p_b, 0): walls push but never pull (book chapter 08 shows why it stays off).
+  max(p_i + p_b, 0): walls push but never pull (book chapter 08 shows why it stays off);
+  ``sparse_suction = False`` (off by default) clips only the pairs whose boundary node
+  sees nothing but a droplet (Boundary.sparse, Boundary.no_pull).
 
 A term whose coefficient is zero is not computed at all.
 """
@@ -56,7 +58,9 @@ class Physics:
     h-scaled det of the moment matrix) or "normalised" (the same on A / A_00);
     sph_ref.boundary.mirror;
     mirror_clip: a boundary particle whose node lies beyond the free surface never takes
-    a pressure below the ambient one, p_b >= 0 (sph_ref.boundary.mirror; False: as it is).
+    a pressure below the ambient one, p_b >= 0 (sph_ref.boundary.mirror; False: as it is);
+    sparse_suction: whether a fluid-boundary pair whose node sees only a droplet
+    (Boundary.sparse) may pull (True: the paper; False: max(p_i + p_b, 0) there).
     """
 
     h: float
@@ -74,6 +78,7 @@ class Physics:
     mirror_ambient: bool = False
     mirror_condition: str = "scaled"
     mirror_clip: bool = False
+    sparse_suction: bool = True
 
 
 def eos(rho, c0: float, rho0: float):
@@ -122,13 +127,14 @@ def splash_reset(rho, lam, rho0: float, lam_splash: float = 0.2):
 
 
 def rhs_pairs(P: Pairs, n: int, x, u, rho, p, V, phys: Physics, grad_rho=None,
-              delta_mask=None):
+              delta_mask=None, no_pull=None):
     """Time derivatives of eq. 5 from a pair list over sources ``[fluid; boundary]``.
 
     ``x, u, rho, p, V`` are source arrays (fluid first, the n targets); pairs
     join target i < n to source j. ``grad_rho`` (sources, 2) is needed when
     xi > 0; ``delta_mask`` (pairs,) selects the pairs that enter the delta
-    term. Returns (drho (n,), du (n,2), dx (n,2)).
+    term; ``no_pull`` (sources,) bool marks the sources whose pressure pairs are
+    clipped at p_i + p_j >= 0 (Boundary.no_pull). Returns (drho (n,), du (n,2), dx (n,2)).
     """
     h, c0, rho0 = phys.h, phys.c0, phys.rho0
     i, j = P.i, P.j
@@ -146,8 +152,8 @@ def rhs_pairs(P: Pairs, n: int, x, u, rho, p, V, phys: Physics, grad_rho=None,
 
     # momentum, eq. 5 second line
     pp = p[i] + p[j]
-    if not phys.wall_suction:  # optional: walls do not pull (module docstring)
-        pp = np.where(j >= n, np.maximum(pp, 0.0), pp)
+    if no_pull is not None:  # optional: these walls do not pull (module docstring)
+        pp = np.where(no_pull[j], np.maximum(pp, 0.0), pp)
     acc = -operators.gather(P, pp[:, None] * gw, n) / rho_i[:, None]
     if phys.alpha != 0.0:
         visc = operators.gather(P, pi_visc(u[i], u[j], P.rij, P.r, h)[:, None] * gw, n)
@@ -198,7 +204,10 @@ def rhs(x, u, rho, m, phys: Physics, boundary=None, moments: bool = False):
         grad = g if boundary is None else np.vstack([g, boundary.grad_rho])
         if boundary is not None and not phys.delta_boundary:
             mask = (P.j < n).astype(float)
-    drho, du, dx = rhs_pairs(P, n, xs, us, rs, ps, Vs, phys, grad, mask)
+    no_pull = None
+    if boundary is not None:
+        no_pull = np.concatenate([np.zeros(n, dtype=bool), boundary.no_pull(phys)])
+    drho, du, dx = rhs_pairs(P, n, xs, us, rs, ps, Vs, phys, grad, mask, no_pull)
     if moments:
         info["moments"] = None
         if phys.xi != 0.0:
@@ -232,7 +241,7 @@ def _wall_pairs(x, u, rho, m, phys: Physics, boundary):
 
     f_ib = m_i x (b's part of Du_i/Dt) = V_i V_b [-(p_i + p_b) + alpha h c0 rho0 pi_ib
     - chi h rho0 c0^2 / L F_ib] grad_i W_ib (pressure, artificial viscosity, anti-clumping;
-    ``wall_suction = False`` clips p_i + p_b at 0 as rhs does); c_ib = -rho_i (u_b - u_i).
+    the pairs of Boundary.no_pull clipped at p_i + p_b >= 0 as in rhs); c_ib = -rho_i (u_b - u_i).
     grad_i W_ib V_b. Every term is along r_ib. Returns (P, f (pairs,2), c (pairs,)) with
     P.i the fluid index and P.j the boundary index (0..M-1).
     """
@@ -244,8 +253,7 @@ def _wall_pairs(x, u, rho, m, phys: Physics, boundary):
     p = eos(rho, c0, rho0)
     gw = grad_W(P.rij, h)                                   # grad_i W_ib
     pp = p[i] + boundary.p[b]
-    if not phys.wall_suction:
-        pp = np.maximum(pp, 0.0)
+    pp = np.where(boundary.no_pull(phys)[b], np.maximum(pp, 0.0), pp)
     s = -pp
     if phys.alpha != 0.0:
         s = s + phys.alpha * h * c0 * rho0 * pi_visc(u[i], boundary.u[b], P.rij, P.r, h)

@@ -53,7 +53,9 @@ class Boundary:
     2 r_s - r_b, except in acute-corner fills and where that image fell on the solid
     side and was pulled back along its ray, sph_ref.boundary), d (M,) distance
     of the particle from the wall, slip (M,) True for free slip, u_wall (M,2).
-    Mirrored fields (each stage): u, rho, p, grad_rho.
+    Mirrored fields (each stage): u, rho, p, grad_rho, and sparse (M,) True where the
+    node's fit fell back to Shepard with a fluid kernel sum below
+    sph_ref.boundary.AMBIENT_GAMMA (the node sees only a droplet; empty: none).
     """
 
     x: np.ndarray = field(default_factory=_empty2)
@@ -67,13 +69,26 @@ class Boundary:
     rho: np.ndarray = field(default_factory=_empty1)
     p: np.ndarray = field(default_factory=_empty1)
     grad_rho: np.ndarray = field(default_factory=_empty2)
+    sparse: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=bool))
 
     @property
     def n(self) -> int:
         return len(self.V)
 
-    def with_fields(self, u, rho, p, grad_rho) -> "Boundary":
-        return replace(self, u=u, rho=rho, p=p, grad_rho=grad_rho)
+    def with_fields(self, u, rho, p, grad_rho, sparse=None) -> "Boundary":
+        if sparse is None:
+            sparse = np.zeros(len(self.V), dtype=bool)
+        return replace(self, u=u, rho=rho, p=p, grad_rho=grad_rho, sparse=sparse)
+
+    def no_pull(self, phys) -> np.ndarray:
+        """(M,) bool: the boundary particles whose pairs are clipped at p_i + p_b >= 0
+        (all with ``wall_suction = False``; the sparse ones with ``sparse_suction =
+        False``; none in the paper's scheme)."""
+        if not phys.wall_suction:
+            return np.ones(self.n, dtype=bool)
+        if phys.sparse_suction or len(self.sparse) != self.n:
+            return np.zeros(self.n, dtype=bool)
+        return np.asarray(self.sparse, dtype=bool)
 
 
 @dataclass

@@ -67,7 +67,7 @@ def test_mirror_and_probe_match_ref(Hdx, jitter, depth, free, uw, seed):
         ir, iF = {}, {}
         ref = rb.mirror(b, x, u, rho, m, ph, info=ir)
         fst = fb.mirror(b, x, u, rho, m, ph, info=iF)
-        assert ir == iF
+        assert ir == iF and np.array_equal(fst.sparse, ref.sparse)
         # "normalised" also fits weakly determined clouds (a few sources at the edge of
         # the support, weights ~1e-4): the solve amplifies the different summation
         # order to ~1e-10 there (measured 1.6e-10 on the gradient), so 1e-8 for it
@@ -123,3 +123,6 @@ def test_mirror_clip_matches_ref_where_it_acts():
     changed = ref.p != plain.p
     assert changed.sum() >= 10 and np.all(ref.p[changed] == 0.0) and np.all(plain.p[changed] < 0)
     assert close(fst.p, ref.p) and close(fst.rho, ref.rho, 1e-12) and close(fst.u, ref.u)
+    # the same nodes are marked sparse (Boundary.sparse) by both backends, clip or not
+    assert np.array_equal(fst.sparse, ref.sparse) and np.array_equal(ref.sparse, plain.sparse)
+    assert np.all(ref.sparse[changed]) and ref.sparse.sum() >= changed.sum()

@@ -9,6 +9,8 @@ wrong for sums that cancel (the pressure force in a uniform lattice is ~0 while
 its terms are ~p/h). The scales S below are those sums of absolute terms,
 computed from sph_ref's pair list and functions.
 """
+import dataclasses
+
 import numba
 import numpy as np
 import pytest
@@ -281,6 +283,8 @@ physics = st.fixed_dictionaries({
     "g": st.sampled_from([(0.0, 0.0), (0.0, -9.81), (1.0, -3.0)]),
     "grad_kind": st.sampled_from(["mls", "renorm"]),
     "delta_boundary": st.booleans(),
+    "wall_suction": st.booleans(),
+    "sparse_suction": st.booleans(),
 })
 
 
@@ -297,6 +301,8 @@ def test_rhs_twin(cfg, kw, with_boundary):
     rng = np.random.default_rng(cfg[0] + 2)
     u, rho, m = fields(rng, x, dx)
     B = floor_boundary(rng, x, dx) if with_boundary else None
+    if B is not None:   # nodes that see only a droplet (Boundary.sparse): clipped pairs
+        B = dataclasses.replace(B, sparse=rng.random(B.n) < 0.5)
     phys = Physics(h=h, rho0=RHO0, **kw)
     drf, duf, dxf, inf = fs.rhs(x, u, rho, m, phys, B)
     drr, dur, dxr, inr = rsch.rhs(x, u, rho, m, phys, B)

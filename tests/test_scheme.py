@@ -124,6 +124,30 @@ def test_zero_coefficients_skip_terms():
     assert not np.allclose(full[1], du)
 
 
+def test_sparse_suction_clips_only_sparse_nodes():
+    # a particle in tension above a wall (the paper's formula pulls it in): with
+    # sparse_suction = False only the pairs with boundary particles marked sparse (their
+    # node saw nothing but a droplet) are clipped; unmarked ones pull as in the paper
+    from sph_ref.state import Boundary
+    xb = np.column_stack([np.arange(-5, 6) * 0.5, np.full(11, -0.25)])
+    rho_f = 995.0
+    bnd = Boundary(x=xb, V=np.full(11, 0.25), normal=np.tile([0.0, -1.0], (11, 1)),
+                   node=xb * [1, -1], d=np.full(11, 0.25), slip=np.ones(11, bool),
+                   u_wall=np.zeros((11, 2)), u=np.zeros((11, 2)), rho=np.full(11, rho_f),
+                   p=scheme.eos(np.full(11, rho_f), PH.c0, 1000.0), grad_rho=np.zeros((11, 2)))
+    x, u, rho = np.array([[0.0, 0.3]]), np.zeros((1, 2)), np.array([rho_f])
+    base = dataclasses.replace(PH, h=0.5, alpha=0, xi=0, chi=0, epsilon=0, g=(0.0, 0.0))
+    off = dataclasses.replace(base, sparse_suction=False)
+    paper = scheme.rhs(x, u, rho, rho * 0.25, base, dataclasses.replace(bnd, sparse=np.ones(11, bool)))[1]
+    dense = scheme.rhs(x, u, rho, rho * 0.25, off, dataclasses.replace(bnd, sparse=np.zeros(11, bool)))[1]
+    sparse = scheme.rhs(x, u, rho, rho * 0.25, off, dataclasses.replace(bnd, sparse=np.ones(11, bool)))[1]
+    half = scheme.rhs(x, u, rho, rho * 0.25, off, dataclasses.replace(bnd, sparse=xb[:, 0] < 0))[1]
+    assert paper[0, 1] < 0 and np.array_equal(paper, dense)   # marks alone change nothing
+    assert sparse[0, 1] == 0.0 and np.all(sparse == 0.0)      # no pull from a clipped wall
+    # the unclipped right half still pulls: down and towards +x
+    assert paper[0, 1] < half[0, 1] < 0 and half[0, 0] > 0
+
+
 def test_wall_clip_option_removes_suction_only():
     # one fluid particle at negative pressure above a row of boundary particles: the paper's
     # formula (wall_suction = True) pulls it towards the wall; the clip gives no pull; with
