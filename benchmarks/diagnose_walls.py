@@ -123,8 +123,12 @@ def take_apart(r, f: Fluid, k: int, dt: float, scene):
     gw = grad_W(rij, h) * Vs[jj][:, None]
     pk = psrc[k]
     fb = jj >= n
-    acc_pf = -((pk + psrc[jj])[:, None] * gw)[~fb].sum(0) / rho[k]
-    acc_pb = -((pk + psrc[jj])[:, None] * gw)[fb].sum(0) / rho[k]
+    pp = pk + psrc[jj]
+    clip = np.zeros(len(jj), bool)      # the pairs the rhs clips at p_i + p_b >= 0
+    clip[fb] = b.no_pull(phys)[jj[fb] - n]
+    pp = np.where(clip, np.maximum(pp, 0.0), pp)
+    acc_pf = -(pp[:, None] * gw)[~fb].sum(0) / rho[k]
+    acc_pb = -(pp[:, None] * gw)[fb].sum(0) / rho[k]
     ii = np.full(len(jj), k)
     visc = (rsch.pi_visc(u[ii], us[jj], rij, rr, h)[:, None] * gw).sum(0)
     acc_v = phys.alpha * h * c0 * rho0 / rho[k] * visc
@@ -152,6 +156,7 @@ def take_apart(r, f: Fluid, k: int, dt: float, scene):
         "u_n": un / np.sqrt(scene.g * scene.H),
         "near_b": int(len(near)), "near_shepard": int(len(shep)),
         "near_dry": int((nfl[near] == 0).sum()),
+        "near_sparse": int(b.sparse[near].sum()) if len(b.sparse) else 0,
         "pb_min": float(b.p[near].min() / pref) if len(near) else np.nan,
         "pb_mean": float(b.p[near].mean() / pref) if len(near) else np.nan,
         "pb_shep_mean": float(b.p[shep].mean() / pref) if len(shep) else np.nan,
@@ -168,7 +173,7 @@ def take_apart(r, f: Fluid, k: int, dt: float, scene):
 COLS = [("t*", "{:.4f}"), ("dt_us", "{:.1f}"), ("depth_dx", "{:+.2f}"), ("p", "{:+.2f}"),
         ("lam", "{:.2f}"), ("lam_fluid", "{:.2f}"), ("n_fluid", "{}"), ("n_bnd", "{}"),
         ("grad_fb", "{:d}"), ("u_n", "{:+.2f}"), ("near_b", "{}"), ("near_shepard", "{}"),
-        ("near_dry", "{}"), ("pb_min", "{:+.2f}"), ("pb_shep_mean", "{:+.2f}"), ("own_share", "{:.2f}"),
+        ("near_dry", "{}"), ("near_sparse", "{}"), ("gamma_shep", "{:.2f}"), ("pb_min", "{:+.2f}"), ("pb_shep_mean", "{:+.2f}"), ("own_share", "{:.2f}"),
         ("a_p_fluid", "{:+.1f}"), ("a_p_bnd", "{:+.1f}"), ("a_visc", "{:+.1f}"), ("a_clump", "{:+.1f}"),
         ("drho_cont", "{:+.2f}"), ("drho_delta", "{:+.2f}"), ("xsph_n", "{:+.3f}")]
 
