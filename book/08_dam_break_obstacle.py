@@ -266,6 +266,33 @@ print(table(rows, ["H/dx", "sound speed", "fluid", "boundary", "steps", "t sqrt(
 # $0.5\,dx$ into it). The clip `physics.wall_suction = false` (walls push but never pull,
 # `sph_ref/scheme.py`) was the first attempt: it lets $H/dx = 12$ finish but at $H/dx = 20$ it
 # lets particles at the knife edge expand to $0.48\rho_0$, so it stays off.
+#
+# **Within the paper's framework: what a node that sees only a droplet gives the wall.** The
+# paper leaves open what an interpolation node returns when its MLS fit fails; here it is the
+# Shepard value, and at a node whose fluid kernel sum is below $\tfrac12$ that value is the
+# droplet's own pressure, so a droplet in tension pulls itself into the wall through its image.
+# `physics.sparse_suction = false` (off by default; `Boundary.sparse`, `Boundary.no_pull`)
+# clips exactly those fluid-wall pairs at $p_i + p_b \ge 0$ and nothing else. Measured with
+# `benchmarks/diagnose_walls.py` (the culprit particle's forces step by step) and `sph run`
+# with `splash_reset` and `wall_contact` off:
+#
+# | $H/dx$ | variant | run stops at $t\sqrt{g/H}$ | what stops it |
+# |---|---|---|---|
+# | 20 | the paper's scheme | 4.26 | a droplet pulled through the left wall |
+# | 20 | `mirror_clip` ($p_b \ge 0$ at sparse nodes) | 5.62 | a droplet at $p<0$ pulled by the $p_i$ half of the pair |
+# | 20 | `sparse_suction = false` | 7.74 | a particle pressed $0.5\,dx$ into the knife edge by the flow ($p>0$, 40 neighbours) |
+# | 33.5 | the paper's scheme | 3.69 | droplets at $p$ down to $-35\rho_0 gH$ through the left wall |
+# | 33.5 | `sparse_suction = false` | 3.49 | a one-particle film on the left wall ($\lambda_{fluid}\approx 0.05$, $p$ swinging $-27$ to $+83\rho_0 gH$ from step to step): the nodes next to it that still fit by MLS mirror $p_b$ down to $-40\rho_0 gH$ and pull |
+# | 33.5 | the clip at every Shepard node | 3.80 | a particle expands to $0.5\rho_0$ (nothing holds a particle in tension) |
+# | 33.5 | `splash_reset` + `sparse_suction = false` | 3.66 | the film again, pushed $0.5\,dx$ into the left wall |
+# | 33.5 | `splash_reset` + `wall_contact` (the scene) | reaches 8 | |
+#
+# So the sparse-node clip removes most of the droplets' self-suction (on the last states of the
+# $H/dx = 33.5$ culprit the wall pulls with $+340g$ by the paper's formula and $+30$-$100g$ with the
+# clip, from the few nodes that are not sparse) but not the film's: the paper's
+# scheme with any of these choices of what it leaves open does not keep this case's splash
+# out of the walls, and the scene keeps the two stages. The standard dam break and Martin &
+# Moyce need none (their scene files give the measurements).
 
 # %%
 for (hdx, c), d in runs.items():
