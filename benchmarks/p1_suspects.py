@@ -63,8 +63,8 @@ def metrics(t, p, texp, pexp):
     return t03, float(s[m].mean()), rms
 
 
-def run_variant(H_dx, overrides, t_end_nd):
-    sc = scn.load("dam-break", H_dx, {"output.free_surface": False, **overrides})
+def run_variant(H_dx, overrides, t_end_nd, scene="dam-break"):
+    sc = scn.load(scene, H_dx, {"output.free_surface": False, **overrides})
     r = Run(sc, backend="fast", t_end=t_end_nd * sc.t_ref, threads=1)
     H, phys, bnd = sc.H, r.phys, r.bnd
     xw = 5.366 * H
@@ -113,6 +113,8 @@ def run_variant(H_dx, overrides, t_end_nd):
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--H-dx", type=float, default=20.0)
+    ap.add_argument("--scene", default="dam-break",
+                    help="the dam-break scene or a TOML variant of it (e.g. a no-slip tank)")
     ap.add_argument("--t-end", type=float, default=6.2, help="t sqrt(g/H)")
     ap.add_argument("--variant", action="append", default=[],
                     help="NAME=KEY=VALUE,KEY=VALUE (NAME= for the scene as it is)")
@@ -127,7 +129,7 @@ def main(argv=None):
     for v in a.variant or ["base="]:
         name, _, rest = v.partition("=")
         ov = dict(kv.split("=", 1) for kv in rest.split(",") if kv)
-        res = run_variant(a.H_dx, ov, a.t_end)
+        res = run_variant(a.H_dx, ov, a.t_end, a.scene)
         out[name] = res
         print(f"\n{name} (H/dx = {a.H_dx:g}; {rest or 'scene as it is'}): {res['steps']} steps, "
               f"{res['wall_s']:.0f} s; point probe on Shepard in {100 * res['fallback_share']:.1f}% of "
