@@ -45,15 +45,17 @@ class WallDepth:
 
     Only the particles of the wall band (:class:`sph_ref.boundary.WallBand`: within
     1.25 dx of a wall surface or dx of a boundary particle, a table built once) are
-    measured; a particle moves less than dx per step, so none gets deeper unseen.
+    measured; a particle moves less than dx per step, so none gets deeper unseen. With
+    ``depth_min`` only those that the band's cell bound allows to be deeper than it are
+    measured (the others get -inf: they are not deeper than depth_min).
     """
 
     def __init__(self, profiles, xb, dx: float):
         self.profiles, self.dx = profiles, dx
         self.band = boundary.WallBand(profiles, xb, dx)
 
-    def __call__(self, f: Fluid) -> np.ndarray:
-        cand = self.band.candidates(f.x)
+    def __call__(self, f: Fluid, depth_min: float | None = None) -> np.ndarray:
+        cand = self.band.candidates(f.x, depth_min)
         depth = np.full(f.n, -np.inf)
         if len(cand):
             depth[cand] = np.max([p.signed_distance(f.x[cand]) for p in self.profiles], axis=0)
@@ -73,9 +75,10 @@ class WallContact:
         self.walls, self.reflections = walls, reflections
 
     def __call__(self, f: Fluid) -> tuple[Fluid, np.ndarray]:
-        """(the fluid after reflection, the depth behind the walls after it)."""
+        """(the fluid after reflection, the depth behind the walls after it: -inf for the
+        particles that cannot be behind one)."""
         w = self.walls
-        cand = w.band.candidates(f.x)
+        cand = w.band.candidates(f.x, 0.0)      # only those that may be behind a wall
         depth = np.full(f.n, -np.inf)
         x, u, k, dc = boundary.reflect_through_walls(f.x, f.u, w.profiles, cand, w.dx)
         self.reflections += len(k)
@@ -113,7 +116,7 @@ class Checks:
         if self.walls is not None:
             # inside a body: the centre more than dx/2 on the solid side of a wall, past the
             # plane where the first boundary layer begins
-            depth = self.walls(f) if depth is None else depth
+            depth = self.walls(f, 0.5 * self.dx) if depth is None else depth
             if (depth > 0.5 * self.dx).any():
                 k = int(np.argmax(depth))
                 return (f"particle {k} entered a body at ({x[k, 0]:.4g}, {x[k, 1]:.4g}) m, "

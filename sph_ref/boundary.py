@@ -458,19 +458,26 @@ class WallBand:
 
     A point needs its exact signed distance to the walls when it lies within
     ``reach_wall`` dx of a body surface or ``reach_b`` dx of a boundary particle. Instead
-    of two k-d tree queries per particle and step, a table of cells of side dx/2 is built
-    once: a cell is *near* when its centre is within reach + half its diagonal of a wall
-    sample (every dx/4) or a boundary particle, so the table returns a superset of the two
-    queries' answer (tests/test_wall_contact.py). Points outside the table are not near.
+    of two k-d tree queries per particle and step, a table of cells of side ``cell`` dx is
+    built once: a cell is *near* when its centre is within reach + half its diagonal of a
+    wall sample (every dx/4) or a boundary particle, so the table returns a superset of the
+    two queries' answer (tests/test_wall_contact.py). Points outside the table are not near.
+
+    Each near cell also keeps the signed distance of its centre behind the walls
+    (:func:`_deepest`). A signed distance changes by at most the distance moved, so a point
+    of the cell is at most that plus half the cell's diagonal behind a wall:
+    ``candidates(x, depth_min)`` keeps only the points that could be deeper than
+    ``depth_min``, and a fluid at rest in front of its walls needs no exact distance at all.
     """
 
-    def __init__(self, profiles, xb, dx: float, reach_wall: float = 1.25, reach_b: float = 1.0):
+    def __init__(self, profiles, xb, dx: float, reach_wall: float = 1.25, reach_b: float = 1.0,
+                 cell: float = 0.25):
         from scipy.spatial import cKDTree
         samples = np.vstack([p.sample(0.25 * dx)[0] for p in profiles])
         xb = np.asarray(xb, float).reshape(-1, 2)
-        self.cell = 0.5 * dx
-        half_diag = self.cell * np.sqrt(0.5)
-        rw, rb = reach_wall * dx + half_diag, reach_b * dx + half_diag
+        self.cell = cell * dx
+        self.half_diag = self.cell * np.sqrt(0.5)
+        rw, rb = reach_wall * dx + self.half_diag, reach_b * dx + self.half_diag
         pts = np.vstack([samples, xb])
         self.origin = pts.min(0) - max(rw, rb) - self.cell
         self.shape = (np.ceil((pts.max(0) + max(rw, rb) + self.cell - self.origin)
@@ -486,13 +493,23 @@ class WallBand:
                 nb |= np.isfinite(tb.query(c, distance_upper_bound=rb)[0])
             near[i0:i0 + 256] = nb.reshape(X.shape)
         self.near = near
+        # centre depths, float32 rounded up by 1e-4 dx (the bound stays an upper bound)
+        ki = np.argwhere(near)
+        self.depth = np.full(self.shape, -np.inf, np.float32)
+        if len(ki):
+            d = _deepest(self.origin + (ki + 0.5) * self.cell, profiles)[0]
+            self.depth[ki[:, 0], ki[:, 1]] = (d + 1e-4 * dx).astype(np.float32)
 
-    def candidates(self, x):
-        """Indices of the points of x (N,2) in near cells."""
+    def candidates(self, x, depth_min: float | None = None):
+        """Indices of the points of x (N,2) in near cells; with ``depth_min`` only those
+        whose cell bound allows a signed distance behind the walls above it."""
         k = np.floor((np.asarray(x, float) - self.origin) / self.cell)
         inside = ((k >= 0) & (k < self.shape)).all(1)
         k = np.where(inside[:, None], k, 0).astype(np.int64)
-        return np.flatnonzero(inside & self.near[k[:, 0], k[:, 1]])
+        keep = inside & self.near[k[:, 0], k[:, 1]]
+        if depth_min is not None:
+            keep &= self.depth[k[:, 0], k[:, 1]] + self.half_diag > depth_min
+        return np.flatnonzero(keep)
 
 
 def _deepest(x, profiles):

@@ -90,7 +90,7 @@ def test_wall_band_keeps_every_point_the_direct_queries_keep(pts):
     """boundary.WallBand (the driver's table of near cells) returns a superset of the two
     k-d tree queries it replaces: within 1.25 dx of the surface sampled every dx/4, or
     within dx of a boundary particle; and so every point behind a wall (depth > 0) is a
-    candidate. The superset is not much larger: the cells' half diagonal is 0.35 dx."""
+    candidate. The superset is not much larger: the cells' half diagonal is 0.18 dx."""
     from scipy.spatial import cKDTree
     x = np.array(pts, float)
     xb = OBSTACLE.particles().boundary.x
@@ -104,6 +104,33 @@ def test_wall_band_keeps_every_point_the_direct_queries_keep(pts):
     # and nothing farther than reach + the cell diagonal is kept
     far = (cKDTree(samples).query(x)[0] > (1.25 + 0.75) * DX) & (cKDTree(xb).query(x)[0] > 1.75 * DX)
     assert not (far & cand).any()
+
+
+@given(st.lists(st.tuples(st.floats(-1.0, 11.0), st.floats(-1.0, 9.0)), min_size=1, max_size=50),
+       st.sampled_from([0.0, 0.5, -0.3]))
+@example([(5.0, 1.0), (6.0, 0.0), (5.0 - 0.1 * DX, 1.0 - 0.1 * DX), (10.0 - 0.4 * DX, 1.0),
+          (0.2 * DX, 4.0)], 0.0)
+def test_wall_band_depth_bound_keeps_every_point_that_deep(pts, depth_min):
+    """candidates(x, depth_min) keeps every band point whose exact signed distance behind
+    the walls exceeds depth_min dx (the cell bound: centre depth + half diagonal), so the
+    wall-contact stage (depth_min 0) and the body check (dx/2) miss no particle."""
+    x = np.array(pts, float)
+    d = _depth(x)
+    inband = np.zeros(len(x), bool)
+    inband[BAND.candidates(x)] = True
+    cand = np.zeros(len(x), bool)
+    cand[BAND.candidates(x, depth_min * DX)] = True
+    assert not (cand & ~inband).any()
+    assert not (inband & (d > depth_min * DX) & ~cand).any()
+
+
+def test_wall_band_depth_bound_leaves_a_fluid_at_rest_alone():
+    """The initial lattice of the paper's case (every particle dx/2 or more in front of its
+    walls) has no candidate for the wall-contact stage or the body check, while its rows
+    along the left wall and the floor lie in the band: at rest, those stages measure nothing."""
+    x = OBSTACLE.particles().fluid.x
+    assert len(BAND.candidates(x)) > 0.05 * len(x)
+    assert len(BAND.candidates(x, 0.0)) == 0 and len(BAND.candidates(x, 0.5 * DX)) == 0
 
 
 @pytest.mark.parametrize("splash", [True, False])
