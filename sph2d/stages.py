@@ -80,6 +80,8 @@ class WallContact:
         w = self.walls
         cand = w.band.candidates(f.x, 0.0)      # only those that may be behind a wall
         depth = np.full(f.n, -np.inf)
+        if not len(cand):
+            return f, depth
         x, u, k, dc = boundary.reflect_through_walls(f.x, f.u, w.profiles, cand, w.dx)
         self.reflections += len(k)
         depth[cand] = dc
