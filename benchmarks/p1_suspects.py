@@ -36,7 +36,7 @@ import numpy as np
 
 from sph2d import analysis
 from sph2d import scene as scn
-from sph2d.run import Run
+from sph2d.run import Run, Unstable
 from sph_ref import operators as rops
 from sph_ref.kernel import W
 from sph_ref.neighbors import pairs
@@ -77,9 +77,14 @@ def run_variant(H_dx, overrides, t_end_nd, scene="dam-break"):
     r.last_probe = r.t
     pref = phys.rho0 * sc.g * H
     t0w = time.perf_counter()
+    stopped = ""
     while r.t < r.t_end * (1 - 1e-12):
         tprev = r.t
-        r.advance()
+        try:
+            r.advance()
+        except Unstable as e:           # keep what ran: the impact comes first
+            stopped = str(e)
+            break
         f = r.fluid
         V = f.m / f.rho
         p = eos(f.rho, phys.c0, phys.rho0)
@@ -107,7 +112,8 @@ def run_variant(H_dx, overrides, t_end_nd, scene="dam-break"):
             "profile_mean": [float(a[win, 1 + len(READINGS) + q].mean()) for q in range(len(PROFILE_Y))],
             "fallback_share": fb / max(wet, 1), "steps": r.step, "grad_fallback": r.grad_fallback,
             "dt_impact_min": float(dts[imp, 1].min()) if imp.any() else float("nan"),
-            "dt_median": float(np.median(dts[:, 1])), "wall_s": time.perf_counter() - t0w}
+            "dt_median": float(np.median(dts[:, 1])), "wall_s": time.perf_counter() - t0w,
+            "stopped": stopped}
 
 
 def main(argv=None):
@@ -134,7 +140,8 @@ def main(argv=None):
         print(f"\n{name} (H/dx = {a.H_dx:g}; {rest or 'scene as it is'}): {res['steps']} steps, "
               f"{res['wall_s']:.0f} s; point probe on Shepard in {100 * res['fallback_share']:.1f}% of "
               f"its wet steps; grad fallbacks {res['grad_fallback']}; dt median {res['dt_median']:.2e}, "
-              f"min over [2.4, 2.8] {res['dt_impact_min']:.2e} sqrt(H/g)")
+              f"min over [2.4, 2.8] {res['dt_impact_min']:.2e} sqrt(H/g)"
+              + (f"; {res['stopped']} (rms over the part that ran)" if res["stopped"] else ""))
         print(f"  {'reading':>10s} {'t(0.3)':>7s} {'mean':>6s} {'rms':>6s}")
         for k in READINGS:
             t03, mean, rms = metrics(res["t"], res[k], texp, pexp)
