@@ -42,25 +42,8 @@ from sph_ref.kernel import W
 from sph_ref.neighbors import pairs
 from sph_ref.scheme import eos
 
-SMOOTH = 0.1
-GRID = 0.01
 READINGS = ("point", "shepard", "face", "y0.267", "wall_pb", "corner_pb")
 PROFILE_Y = (0.025, 0.05, 0.1, 0.15, 0.2, 0.25, 0.3, 0.4, 0.5)   # units of H
-
-
-def metrics(t, p, texp, pexp):
-    """(first 0.3 crossing, mean over [2.6, 3.0], rms difference over [2, 6]) of the smoothed p."""
-    half = int(round(0.5 * SMOOTH / GRID))
-    g = np.arange(1.5, 6.5 + GRID / 2, GRID)
-    s = np.convolve(np.interp(g, t, p), np.ones(2 * half + 1) / (2 * half + 1), "same")
-    ok = (g >= 1.5 + SMOOTH) & (g <= 6.5 - SMOOTH)
-    g, s = g[ok], s[ok]
-    up = np.flatnonzero((s >= 0.3) & (g >= 2.0))
-    t03 = float(g[up[0]]) if len(up) else float("nan")
-    m = (g >= 2.6) & (g <= 3.0)
-    w = (g >= 2.0) & (g <= 6.0)
-    rms = float(np.sqrt(np.mean((s[w] - np.interp(g[w], texp, pexp)) ** 2)))
-    return t03, float(s[m].mean()), rms
 
 
 def run_variant(H_dx, overrides, t_end_nd, scene="dam-break"):
@@ -127,9 +110,7 @@ def main(argv=None):
     ap.add_argument("--json", default=None, help="write the signals and numbers here")
     a = ap.parse_args(argv)
     texp, pexp = analysis.buchner_p1_pressure()
-    o = np.argsort(texp)
-    texp, pexp = np.asarray(texp)[o], np.asarray(pexp)[o]
-    t03e, me, _ = metrics(texp, pexp, texp, pexp)
+    t03e, me, _ = analysis.impact_metrics(texp, pexp)
     print(f"experiment: first 0.3 at {t03e:.2f}, mean [2.6, 3.0] {me:.2f}")
     out = {}
     for v in a.variant or ["base="]:
@@ -144,7 +125,7 @@ def main(argv=None):
               + (f"; {res['stopped']} (rms over the part that ran)" if res["stopped"] else ""))
         print(f"  {'reading':>10s} {'t(0.3)':>7s} {'mean':>6s} {'rms':>6s}")
         for k in READINGS:
-            t03, mean, rms = metrics(res["t"], res[k], texp, pexp)
+            t03, mean, rms = analysis.impact_metrics(res["t"], res[k])
             res[k + "_metrics"] = (t03, mean, rms)
             print(f"  {k:>10s} {t03:7.2f} {mean:6.2f} {rms:6.3f}")
         print("  wall profile, mean p over [2.6, 3.0] (unsmoothed) at y/H = " + ", ".join(

@@ -111,6 +111,34 @@ def signal_difference(a, b, lo: float, hi: float, dt: float = 0.01, window: floa
     return float(np.abs(pa - pb).mean())
 
 
+def impact_metrics(t, p, t_ref=None, p_ref=None, smooth: float = 0.1, dt: float = 0.01):
+    """The first impact of a wall-pressure signal against a reference (book 08, P1 against
+    Buchner's experiment): (first time the smoothed signal reaches 0.3 after t = 2, its mean
+    over [2.6, 3.0], the rms of its difference from the smoothed reference over [2, 6]).
+
+    Times in t sqrt(g/H), pressures in rho0 g H; both signals linearly interpolated on a grid
+    of spacing dt over [1.5, 6.5] and smoothed by a centred running mean of ``smooth``; the
+    reference defaults to :func:`buchner_p1_pressure`. A signal that ends early (a run that
+    stopped) holds its last value there, so only the crossing and the mean are then meaningful.
+    """
+    if t_ref is None:
+        t_ref, p_ref = buchner_p1_pressure()
+    o = np.argsort(t_ref)
+    t_ref, p_ref = np.asarray(t_ref, float)[o], np.asarray(p_ref, float)[o]
+    half = int(round(0.5 * smooth / dt))
+    g = np.arange(1.5, 6.5 + dt / 2, dt)
+    box = np.ones(2 * half + 1) / (2 * half + 1)
+    s = np.convolve(np.interp(g, np.asarray(t, float), np.asarray(p, float)), box, "same")
+    sr = np.convolve(np.interp(g, t_ref, p_ref), box, "same")
+    ok = (g >= 1.5 + smooth) & (g <= 6.5 - smooth)       # away from the grid's padded ends
+    g, s, sr = g[ok], s[ok], sr[ok]
+    up = np.flatnonzero((s >= 0.3) & (g >= 2.0))
+    t03 = float(g[up[0]]) if len(up) else float("nan")
+    m = (g >= 2.6) & (g <= 3.0)
+    w = (g >= 2.0) & (g <= 6.0)
+    return t03, float(s[m].mean()), float(np.sqrt(np.mean((s[w] - sr[w]) ** 2)))
+
+
 # ---------------------------------------------------------------------------
 # run folders: what the book chapters read back (added for book chapters 06 and 08)
 # ---------------------------------------------------------------------------

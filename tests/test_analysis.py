@@ -53,3 +53,20 @@ def test_reference_fronts_are_the_same_collapse():
     assert (np.interp(T_mm[w], T_mps, Z_mps) > Z_mm[w]).all()
     with pytest.raises(ValueError, match="KO_MPS"):
         analysis.koshizuka_oka_front("MPS")
+
+
+def test_impact_metrics_of_a_step():
+    """analysis.impact_metrics on a step of height 1 at t0 = 2.7: the 0.1-wide running mean
+    reaches 0.3 at t0 - 0.05 + 0.03 = 2.68 (grid 0.01), its mean over [2.6, 3.0] is the
+    step's share of the window, (3.0 - 2.7) / 0.4 = 0.75 (to the ramp's symmetric error,
+    which cancels), a signal against itself has rms 0 and against a copy 0.2 higher
+    everywhere exactly 0.2; a signal that never rises gives NaN for the crossing."""
+    t = np.linspace(0.0, 7.0, 7001)
+    p = (t >= 2.7).astype(float)
+    t03, mean, rms = analysis.impact_metrics(t, p, t, p)
+    assert abs(t03 - 2.68) < 0.0101 and abs(mean - 0.75) < 0.01 and rms < 1e-12
+    assert abs(analysis.impact_metrics(t, p + 0.2, t, p)[2] - 0.2) < 1e-9
+    assert np.isnan(analysis.impact_metrics(t, 0.1 * p, t, p)[0])
+    # the default reference is Buchner's experiment: it crosses 0.3 between 2.5 and 2.7
+    te, pe = analysis.buchner_p1_pressure()
+    assert 2.5 < analysis.impact_metrics(te, pe)[0] < 2.7
