@@ -190,6 +190,102 @@ rows = [[f"{a} -> {b}"] + [round(analysis.signal_difference(sig[a], sig[b], lo, 
 print(table(rows, ["H/dx", "mean |dP1|/rho0gH, t* 2.5-5.5", "t* 5.5-7"]))
 
 # %% [markdown]
+# ### $P_1$ against Buchner's experiment: the late, weak first impact
+#
+# Against the experiment (`data/Buchner2002_P1_pressure.csv`), both signals smoothed by a
+# running mean of $0.1\sqrt{H/g}$ (`analysis.impact_metrics`), three numbers describe the
+# first impact: when $P_1$ first reaches $0.3\rho_0 gH$, its mean over
+# $t\sqrt{g/H}\in[2.6, 3.0]$, and the rms difference over $[2, 6]$. The surge front reaches
+# the wall on time (the fronts above), but the pressure at $y = 0.2H$ rises late and stays
+# weak, and **refining makes it later and weaker**, not closer:
+
+# %%
+T_b, P_b = analysis.buchner_p1_pressure()
+m_exp = analysis.impact_metrics(T_b, P_b)
+
+
+def p1_row(label, d, col="P1"):
+    """A table row of the P1 impact numbers of run folder d, probes.csv column col (rms '-'
+    if the run stopped before t sqrt(g/H) = 6)."""
+    _, info, pr, _ = load(d)
+    t03, mean, rms = analysis.impact_metrics(pr["t_nd"], pr[col + "_nd"])
+    full = info["t_nd"] >= 6.0
+    return [label, round(t03, 2), round(mean, 2), round(rms, 3) if full else "-",
+            "" if full else f"stopped at {info['t_nd']:.2f}"]
+
+
+rows = [["experiment", round(m_exp[0], 2), round(m_exp[1], 2), 0.0, ""]]
+rows += [p1_row(f"H/dx = {hdx}", have_run(f"dam-break-Hdx{hdx}") or WORK / f"dam-break-Hdx{hdx}")
+         for hdx in res_db]
+print(table(rows, ["P1", "first 0.3", "mean [2.6, 3]", "rms [2, 6]", ""]))
+
+# %% [markdown]
+# **The suspects, one at a time.** Each run below changes one thing of the scene at one
+# resolution: the two non-paper stages on, no artificial viscosity, half the time step, no
+# boundary particles in the δ-term, twice the sound speed, a no-slip tank (the experiment's
+# walls are not free-slip), and the probe read as a sensor face $0.1H$ long instead of a
+# point (`[[probes]] size`, the column `P1_face`). `benchmarks/p1_suspects.py` takes the
+# same runs apart further (Shepard and MLS readings, the mirrored wall pressure, the
+# pressure profile up the wall).
+
+# %%
+hdx_s = pick(10, 40)
+base_toml = (ROOT / "sph2d" / "scenes" / "dam-break.toml").read_text()
+WORK.mkdir(parents=True, exist_ok=True)
+variant_toml = {}
+for key, old, new in (("noslip", 'slip = "free"', 'slip = "no-slip"'),
+                      ("face", "size = 0.0", "size = 0.1")):
+    path = WORK / f"dam-break-{key}.toml"
+    assert old in base_toml
+    path.write_text(base_toml.replace(old, new))
+    variant_toml[key] = path
+suspects = [("the scene (paper's scheme)", "dam-break", {}, "P1"),
+            ("splash + wall contact", "dam-break", {"physics.splash_reset": True,
+                                                    "physics.wall_contact": True}, "P1"),
+            ("alpha = 0", "dam-break", {"physics.alpha": 0.0}, "P1"),
+            ("cfl 0.5", "dam-break", {"time.cfl": 0.5}, "P1"),
+            ("delta_boundary = false", "dam-break", {"physics.delta_boundary": False}, "P1"),
+            ("2 c0", "dam-break", {"physics.c0": 2 * scene.load("dam-break").physics().c0}, "P1"),
+            ("no-slip tank", variant_toml["noslip"], {}, "P1"),
+            ("sensor face 0.1 H", variant_toml["face"], {}, "P1_face")]
+rows = []
+fig, ax = plt.subplots(figsize=(7, 4))
+ax.plot(T_b, P_b, "k", lw=1.5, label="Buchner (2002)")
+for k, (label, scn_, over, col) in enumerate(suspects):
+    name = f"dam-break-Hdx{hdx_s}" if k == 0 else f"dam-break-Hdx{hdx_s}-suspect{k}"
+    d = get_run(name, scn_, hdx_s, over)
+    rows.append(p1_row(label, d, col))
+    if k in (0, 2, 6, 7):
+        pr = load(d)[2]
+        ax.plot(pr["t_nd"], pr[col + "_nd"], lw=0.8, label=label)
+ax.set_xlim(2.0, 4.0), ax.set_ylim(-0.5, 3.0), ax.grid(alpha=0.3), ax.legend(fontsize=8)
+ax.set_xlabel("t sqrt(g/H)"), ax.set_ylabel("p / (rho0 g H)")
+ax.set_title(f"dam break, P1 at H/dx = {hdx_s}: the suspects")
+savefig(fig, "08_dam_break_P1_suspects")
+print(f"H/dx = {hdx_s}")
+print(table(rows, ["variant", "first 0.3", "mean [2.6, 3]", "rms [2, 6]", ""]))
+
+# %% [markdown]
+# **Which it was.** In full mode ($H/dx = 40$, and 80 in the resolution table) none of the
+# suspects brings the first impact to the experiment: the targets (first crossing within
+# $0.07$ of $2.58$, mean within $0.08$ of $0.63$, rms $\le 0.10$) are not met by any
+# variant of the paper's scheme we tried. Half the time step moves the crossing to within
+# $0.02$ but leaves the mean where it was; without artificial viscosity, or read over a
+# sensor face, the mean rises by about $0.1$; the two stages, the δ-term's boundary particles
+# and twice the sound speed change little or make it weaker; the no-slip tank stops before
+# $t\sqrt{g/H} = 4$ (a particle leaves through the floor) with its probe on the Shepard
+# fallback most of the time. `benchmarks/p1_suspects.py` shows where the impact's pressure
+# goes: its mean over $[2.6, 3.0]$ falls from $2.4\rho_0 gH$ at $y = 0.025H$ to $1.5$ at $0.1H$
+# and $0.4$ at $0.2H$: the surge's thin leading edge hits the floor-wall corner and the
+# pressure stays there, and the thinner edge of a finer run puts even less of it at $0.2H$
+# (the later, weaker $H/dx = 80$ signal). None of the model's own choices that we varied
+# (probe interpolation, mirroring, δ, viscosity, stages, time step) is the cause. Our best
+# explanation, not yet tested, is what makes the experiment's front blunter and is not in a 2D
+# free-slip single-phase model (floor friction, the gate, the air); the next check is another
+# code's $P_1$ on the same set-up. The scene's probe stays at $y = 0.2H$, where the other SPH
+# codes put it (`data/README.md`).
+
+# %% [markdown]
 # ## The paper's case
 #
 # Resolutions $H/dx = 33.5, 67, 134$ and two sound speeds, $c_0 = 10\sqrt{8gH}\approx
