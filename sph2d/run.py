@@ -30,10 +30,11 @@ probe_every``, whether or not the scene has probes) the driver records, with bod
 body's force and moment from the fluid (``Backend.boundary_forces`` on the state's mirrored
 boundary; loads.csv) and always the energy budget (:meth:`Run.energy_row`; energy.csv).
 The walls' work is integrated with the RK4 weights of the step: its power at each of the
-four stages (``Backend.wall_power``) enters W += dt/6 (P1 + 2 P2 + 2 P3 + P4), as if W were
-a fifth evolved variable, so that E_mech - W is conserved to RK4's truncation error when
-nothing dissipates. ``[output] budget = false`` turns both off (the walls' power costs one
-pass over the fluid-boundary pairs per stage, ~10 % of a step with bodies).
+four stages (what ``Backend.wall_power`` gives, computed by the stage's rhs from its own
+fluid-boundary pairs: ``rhs(..., wall_power=True)``, timed as part of ``rhs``) enters
+W += dt/6 (P1 + 2 P2 + 2 P3 + P4), as if W were a fifth evolved variable, so that
+E_mech - W is conserved to RK4's truncation error when nothing dissipates. ``[output]
+budget = false`` turns both off.
 """
 from __future__ import annotations
 
@@ -369,26 +370,25 @@ class Run:
         b = None
         if self.has_bodies:
             b = self._mirror(f)
-        if b is not None and self.cfg.output.budget:
-            t0 = time.perf_counter()
-            pu, pr = self.B.wall_power(f.x, f.u, f.rho, f.m, self.phys, b)
-            self._stage_P.append((pu, pu + pr))
-            self.timer.add("energy", t0)
+        kw = {"wall_power": True} if (b is not None and self.cfg.output.budget) else {}
         t0 = time.perf_counter()
         if not moments:
-            drho, du, dx, info = self.B.rhs(f.x, f.u, f.rho, f.m, self.phys, b)
+            drho, du, dx, info = self.B.rhs(f.x, f.u, f.rho, f.m, self.phys, b, **kw)
             dt_ = time.perf_counter() - t0
             self.plain_rhs_s += dt_
             self.plain_rhs_n += 1
             self.timer.s["rhs"] = self.timer.s.get("rhs", 0.0) + dt_
         else:
-            drho, du, dx, info = self.B.rhs(f.x, f.u, f.rho, f.m, self.phys, b, moments=True)
+            drho, du, dx, info = self.B.rhs(f.x, f.u, f.rho, f.m, self.phys, b, moments=True, **kw)
             dt_ = time.perf_counter() - t0
             mean = self.plain_rhs_s / self.plain_rhs_n if self.plain_rhs_n else dt_
             extra = max(dt_ - mean, 0.0)
             self.timer.s["rhs"] = self.timer.s.get("rhs", 0.0) + dt_ - extra
             self.timer.s["free_surface"] = self.timer.s.get("free_surface", 0.0) + extra
         self.grad_fallback += int(info.get("grad_fallback", 0))
+        if kw:   # the walls' power at this stage (the energy budget), from the rhs's own pairs
+            pu, pr = info["wall_power"]
+            self._stage_P.append((pu, pu + pr))
         return (drho, du, dx), info
 
     def _mirror(self, f: Fluid):

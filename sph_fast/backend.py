@@ -1,9 +1,9 @@
 """The fast backend object: sph_fast's numba twins in a :class:`sph_ref.backend.Backend`.
 
-rhs (eq. 4-5, with the eq. 6-7 moments on request), mirror and probe (section 4), detect
-(eq. 6-7; from the rhs's moments, only step 2 runs), matrix_M (eq. 6), shepard (eq. 1,
-normalised), boundary_forces and wall_power (the fluid-boundary pairs of eq. 5: loads,
-energy budget) are sph_fast's;
+rhs (eq. 4-5, with the eq. 6-7 moments and the walls' power on request), mirror and probe
+(section 4), detect (eq. 6-7; from the rhs's moments, only step 2 runs), matrix_M (eq. 6),
+shepard (eq. 1, normalised), boundary_forces and wall_power (the fluid-boundary pairs of
+eq. 5: loads, energy budget) are sph_fast's;
 sph_fast accelerates nothing else the driver calls.
 """
 from __future__ import annotations

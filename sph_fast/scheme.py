@@ -34,9 +34,37 @@ from .kernel import FASTMATH, exp_m32, norm
 from .operators import NSUB, _grad_pass, _moments_pass, _windows, grad_kind_code
 
 
+@njit(cache=True, inline="always", fastmath=FASTMATH, error_model="numpy")
+def _pair(q, qb, xi_, yi_, uxi, uyi, rhoi, pi_, gxi, gyi, X0, X1, U0, U1, RH, P, VV, G0, G1,
+          DM, PLO, T, inv_h2, h2, guard, c_visc, c_clump):
+    """One pair (target i, source q) of eq. 5 for _main_pass, branch-free: a source outside
+    the support (or past the window, q >= qb) gets V = 0 (exact cut r2 <= T); the self
+    pair (r = 0, u_j = u_i) adds exact zeros. With fv = exp(-r^2/h^2) V_q (grad W V_j =
+    cg fv r_ij), returns (rx, ry, dux, duy, dv, ds, c, w):
+    dv = (u_j - u_i).r_ij fv, ds = psi_ij.r_ij fv (delta mask), c = fv [-(p_i + p_j) +
+    alpha h c0 rho0 pi_ij - chi h rho0 c0^2/L F_ij] (the clipped pressure pair), w = W_ij V_j / nrm."""
+    rx = xi_ - X0[q]
+    ry = yi_ - X1[q]
+    r2 = rx * rx + ry * ry
+    e = exp_m32(min(r2 * inv_h2, 10.0) * (1.0 / 32.0))
+    v = VV[q] if (r2 <= T and q < qb) else 0.0
+    fv = e * v
+    dux = U0[q] - uxi
+    duy = U1[q] - uyi
+    dur = dux * rx + duy * ry                # (u_j - u_i).r_ij
+    ir2 = 1.0 / (r2 + guard)                 # guarded 1/|r_ij|^2
+    # psi_ij.r_ij = -2 (rho_j - rho_i) |r|^2/(|r|^2+g) - (grad_i + grad_j).r_ij
+    ps = -2.0 * (RH[q] - rhoi) * ir2 * r2 - ((gxi + G0[q]) * rx + (gyi + G1[q]) * ry)
+    e2 = e * e
+    e4 = e2 * e2
+    c = fv * (-max(pi_ + P[q], PLO[q]) - c_visc * dur * ir2 - c_clump * h2 * ir2 * (e4 * e4))
+    w = (e - C0) * v
+    return rx, ry, dux, duy, dur * fv, ps * fv * DM[q], c, w
+
+
 @njit(cache=True, parallel=True, fastmath=FASTMATH, error_model="numpy")
-def _main_pass(X0, X1, U0, U1, RH, P, VV, G0, G1, DM, PLO, FL, order, WIN, lim, n, h, c0, rho0,
-               alpha, xi, chi, eps, L, fx, fy):
+def _main_pass(X0, X1, U0, U1, RH, P, VV, G0, G1, DM, PLO, FL, CB, order, WIN, lim, n, h, c0,
+               rho0, alpha, xi, chi, eps, L, fx, fy, wp):
     """Every term of eq. 5 for the fluid targets, one fused pair loop (see module docstring).
 
     Outputs are written at the original index order[k] of each fluid target.
@@ -44,6 +72,12 @@ def _main_pass(X0, X1, U0, U1, RH, P, VV, G0, G1, DM, PLO, FL, order, WIN, lim, 
     -inf otherwise; sph_ref.scheme "Walls that do not pull"). lim: the number of finite
     sources (each window runs to a whole number of vector iterations up to at most lim,
     sph_fast.cells.padded_end).
+
+    wp: also the walls' power on each fluid target i (sph_ref.scheme.wall_power), from
+    its fluid-boundary pairs: WU[i] = u_i.F_i, WR[i] = V_i p_i/rho_i sum_b c_ib. CB[k]: the
+    number of boundary sources before sorted position k, so that a target whose windows
+    hold none runs the plain loop; the others run the same loop that also sums the
+    boundary sources' share (1 - FL[q]) of ax, ay and the divergence.
     """
     ns = X0.shape[0]
     T = cells.r2_cut(h)
@@ -58,6 +92,9 @@ def _main_pass(X0, X1, U0, U1, RH, P, VV, G0, G1, DM, PLO, FL, order, WIN, lim, 
     drho = np.empty(n)
     du = np.empty((n, 2))
     dx = np.empty((n, 2))
+    WU = np.zeros(n if wp else 0)
+    WR = np.zeros(n if wp else 0)
+    nrw = WIN.shape[1]
     for k in prange(ns):
         if FL[k] == 0:
             continue
@@ -75,36 +112,51 @@ def _main_pass(X0, X1, U0, U1, RH, P, VV, G0, G1, DM, PLO, FL, order, WIN, lim, 
         ay = 0.0
         sx = 0.0
         sy = 0.0
-        for rw in range(WIN.shape[1]):
-            qa = np.uint64(WIN[k, rw, 0])
-            qb = np.uint64(WIN[k, rw, 1])
-            qe = cells.padded_end(qa, qb, np.uint64(lim))
-            # branch-free: a source outside the support (or past the window, q >= qb) gets
-            # V = 0 (exact cut r2 <= T); the self pair (r = 0, u_j = u_i) adds exact zeros
-            for q in range(qa, qe):
-                rx = xi_ - X0[q]
-                ry = yi_ - X1[q]
-                r2 = rx * rx + ry * ry
-                e = exp_m32(min(r2 * inv_h2, 10.0) * (1.0 / 32.0))
-                v = VV[q] if (r2 <= T and q < qb) else 0.0
-                fv = e * v                               # grad W V_j = cg fv r_ij
-                dux = U0[q] - uxi
-                duy = U1[q] - uyi
-                dur = dux * rx + duy * ry                # (u_j - u_i).r_ij
-                div += dur * fv
-                ir2 = 1.0 / (r2 + guard)                 # guarded 1/|r_ij|^2
-                # psi_ij.r_ij = -2 (rho_j - rho_i) |r|^2/(|r|^2+g) - (grad_i + grad_j).r_ij
-                ps = -2.0 * (RH[q] - rhoi) * ir2 * r2 - ((gxi + G0[q]) * rx + (gyi + G1[q]) * ry)
-                dsum += ps * fv * DM[q]
-                e2 = e * e
-                e4 = e2 * e2
-                # -(p_i + p_j) + alpha h c0 rho0 pi_ij - chi h rho0 c0^2/L F_ij
-                c = fv * (-max(pi_ + P[q], PLO[q]) - c_visc * dur * ir2 - c_clump * h2 * ir2 * (e4 * e4))
-                ax += c * rx
-                ay += c * ry
-                w = (e - C0) * v                         # W_ij V_j / nrm
-                sx += dux * w
-                sy += duy * w
+        walls = False
+        if wp:
+            for rw in range(nrw):
+                walls = walls or CB[WIN[k, rw, 1]] > CB[WIN[k, rw, 0]]
+        if not walls:
+            for rw in range(nrw):
+                qa = np.uint64(WIN[k, rw, 0])
+                qb = np.uint64(WIN[k, rw, 1])
+                qe = cells.padded_end(qa, qb, np.uint64(lim))
+                for q in range(qa, qe):
+                    rx, ry, dux, duy, dv, ds, c, w = _pair(
+                        q, qb, xi_, yi_, uxi, uyi, rhoi, pi_, gxi, gyi, X0, X1, U0, U1, RH, P,
+                        VV, G0, G1, DM, PLO, T, inv_h2, h2, guard, c_visc, c_clump)
+                    div += dv
+                    dsum += ds
+                    ax += c * rx
+                    ay += c * ry
+                    sx += dux * w
+                    sy += duy * w
+        else:
+            bx = 0.0
+            by = 0.0
+            bd = 0.0
+            for rw in range(nrw):
+                qa = np.uint64(WIN[k, rw, 0])
+                qb = np.uint64(WIN[k, rw, 1])
+                qe = cells.padded_end(qa, qb, np.uint64(lim))
+                for q in range(qa, qe):
+                    rx, ry, dux, duy, dv, ds, c, w = _pair(
+                        q, qb, xi_, yi_, uxi, uyi, rhoi, pi_, gxi, gyi, X0, X1, U0, U1, RH, P,
+                        VV, G0, G1, DM, PLO, T, inv_h2, h2, guard, c_visc, c_clump)
+                    div += dv
+                    dsum += ds
+                    ax += c * rx
+                    ay += c * ry
+                    sx += dux * w
+                    sy += duy * w
+                    bm = 1.0 - FL[q]
+                    bx += c * bm * rx
+                    by += c * bm * ry
+                    bd += dv * bm
+            # f_ib = m_i (b's part of Du_i/Dt) = V_i cg c r_ib; c_ib = -rho_i cg fv dur
+            i = order[k]
+            WU[i] = VV[k] * cg * (uxi * bx + uyi * by)
+            WR[i] = -VV[k] * pi_ * cg * bd
         i = order[k]
         d = -rhoi * cg * div
         if xi != 0.0:
@@ -118,11 +170,11 @@ def _main_pass(X0, X1, U0, U1, RH, P, VV, G0, G1, DM, PLO, FL, order, WIN, lim, 
         else:
             dx[i, 0] = uxi
             dx[i, 1] = uyi
-    return drho, du, dx
+    return drho, du, dx, WU, WR
 
 
 @njit(cache=True)
-def _alloc(ns, nsub, windows, nm):
+def _alloc(ns, nsub, windows, nm, nb):
     """The work arrays of _rhs_core, allocated outside its parallel region (in a
     parallel function every np.zeros becomes a parallel region of its own); the first:
     the gradient pass's moment sums, the last two: the free-surface moments (nm rows: n
@@ -131,28 +183,30 @@ def _alloc(ns, nsub, windows, nm):
     S = np.empty((ns if windows else 0, 5))
     return (S, np.empty(ns), np.empty(ns), np.empty(ns), np.empty(ns), np.empty(ns), np.empty(ns),
             np.empty(ns), np.zeros(ns), np.zeros(ns), np.empty(ns), np.empty(ns),
-            np.empty(ns, dtype=np.int8), np.zeros(ns, dtype=np.int8), WIN,
-            np.empty((nm, 2, 2)), np.empty((nm, 2)))
+            np.empty(ns, dtype=np.int8), np.zeros(ns, dtype=np.int8),
+            np.zeros(nb, dtype=np.int64), WIN, np.empty((nm, 2, 2)), np.empty((nm, 2)))
 
 
 @njit(cache=True, parallel=True)
 def _rhs_core(xs, us, rs, ps, Vs, gb, n, h, c0, rho0, alpha, xi, chi, eps, L, fx, fy,
-              kind, delta_boundary, nopull, nsub, moments):
+              kind, delta_boundary, nopull, nsub, moments, wp):
     """Eq. 5 for the n fluid targets (the first n of the sources xs...; the rest boundary).
 
     gb (Ns-n, 2): mirrored boundary density gradients (used when xi != 0); nopull (Ns-n,)
     the boundary particles whose pressure pairs are clipped at p_i + p_b >= 0.
     moments (with xi != 0): also eq. 6's M_i and the
     eq. 7 sum (sph_fast.operators._moments_pass, from the gradient pass's windows and sums).
+    wp: also the walls' power on each fluid target (see _main_pass).
     Returns (drho (n,), du (n,2), dx (n,2), number of density-gradient fallbacks,
-    M (n,2,2), eq. 7 sum (n,2)), the last two with 0 rows unless computed.
+    M (n,2,2), eq. 7 sum (n,2), WU (n,), WR (n,)), M and the eq. 7 sum with 0 rows unless
+    computed, WU and WR unless wp.
     """
     ns = xs.shape[0]
     order, cell_start, origin, ncx, ncy, inv_cell = cells.build_sub(xs, h, nsub)
     cells.sort_cells_by_x(order, cell_start, xs)  # rows sorted by x: see cells.x_window
     # sources in cell order, one array per component (k: sorted position)
-    S, X0, X1, U0, U1, RH, P, VV, G0, G1, DM, PLO, FL, BAD, WIN, MM, GS = _alloc(
-        ns, nsub, xi != 0.0, n if (moments and xi != 0.0) else 0)
+    S, X0, X1, U0, U1, RH, P, VV, G0, G1, DM, PLO, FL, BAD, CB, WIN, MM, GS = _alloc(
+        ns, nsub, xi != 0.0, n if (moments and xi != 0.0) else 0, ns + 1 if wp else 1)
     for k in prange(ns):
         j = order[k]
         X0[k] = xs[j, 0]
@@ -177,19 +231,23 @@ def _rhs_core(xs, us, rs, ps, Vs, gb, n, h, c0, rho0, alpha, xi, chi, eps, L, fx
     else:
         WIN = _windows(X0, X1, FL, cell_start, origin, ncx, ncy, inv_cell, h, nsub)
     lim = cell_start[cell_start.shape[0] - 2]   # the finite sources come first in cell order
-    drho, du, dx = _main_pass(X0, X1, U0, U1, RH, P, VV, G0, G1, DM, PLO, FL, order, WIN, lim, n,
-                              h, c0, rho0, alpha, xi, chi, eps, L, fx, fy)
+    if wp:
+        for k in range(ns):
+            CB[k + 1] = CB[k] + 1 - FL[k]
+    drho, du, dx, WU, WR = _main_pass(X0, X1, U0, U1, RH, P, VV, G0, G1, DM, PLO, FL, CB, order,
+                                      WIN, lim, n, h, c0, rho0, alpha, xi, chi, eps, L, fx, fy, wp)
     nbad = 0
     for k in range(ns):
         nbad += BAD[k]
-    return drho, du, dx, nbad, MM, GS
+    return drho, du, dx, nbad, MM, GS, WU, WR
 
 
 def _c2(a):
     return np.ascontiguousarray(a, dtype=np.float64).reshape(-1, 2)
 
 
-def rhs(x, u, rho, m, phys: Physics, boundary=None, moments: bool = False):
+def rhs(x, u, rho, m, phys: Physics, boundary=None, moments: bool = False,
+        wall_power: bool = False):
     """Eq. 4-5 for fluid particles (x, u, rho, m) and optional mirrored boundary.
 
     Twin of :func:`sph_ref.scheme.rhs` (same arguments, same numbers to round-off).
@@ -202,6 +260,11 @@ def rhs(x, u, rho, m, phys: Physics, boundary=None, moments: bool = False):
     already computed"): the input of sph_fast.free_surface.detect(..., moments=...).
     None when xi = 0 (no such pass: detect the plain way). Without the flag the pass
     does not compute them.
+
+    ``wall_power=True``: info["wall_power"] = (P_u, P_rho), what :func:`wall_power` gives
+    (the walls' power on the fluid's kinetic and elastic energy), from the fluid-boundary
+    pairs of this call's pair loop: per fluid particle, then summed in particle order
+    (the same for any thread count); (0.0, 0.0) without boundary.
     """
     x = _c2(x)
     u = _c2(u)
@@ -220,20 +283,24 @@ def rhs(x, u, rho, m, phys: Physics, boundary=None, moments: bool = False):
         gb = np.zeros((0, 2))
         nopull = np.zeros(0, dtype=np.bool_)
     gx, gy = (float(c) for c in phys.g)
-    drho, du, dx, nbad, MM, GS = _rhs_core(
+    wp = bool(wall_power) and len(Vs) > n
+    drho, du, dx, nbad, MM, GS, WU, WR = _rhs_core(
         xs, us, rs, ps, Vs, gb, n, float(phys.h), float(phys.c0), float(phys.rho0),
         float(phys.alpha), float(phys.xi), float(phys.chi), float(phys.epsilon), float(phys.L),
         gx, gy, grad_kind_code(phys.grad_kind), bool(phys.delta_boundary),
-        nopull, NSUB, bool(moments))
+        nopull, NSUB, bool(moments), wp)
     info = {"grad_fallback": int(nbad)}
     if moments:
         info["moments"] = (MM, GS) if phys.xi != 0.0 else None
+    if wall_power:
+        info["wall_power"] = (float(np.sum(WU)), float(np.sum(WR))) if wp else (0.0, 0.0)
     return drho, du, dx, info
 
 
 # ---------------------------------------------------------------------------
 # loads on bodies and the walls' share of the energy budget: twins of
-# sph_ref.scheme.boundary_forces / wall_power (a separate loop; rhs is untouched)
+# sph_ref.scheme.boundary_forces / wall_power (a separate loop; rhs(..., wall_power=True)
+# sums the same power inside its own pair loop)
 # ---------------------------------------------------------------------------
 
 @njit(cache=True, inline="always")

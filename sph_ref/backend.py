@@ -8,9 +8,9 @@ for what sph_fast does not accelerate.
 Per RK4 stage the driver calls ``mirror`` (section 4: fluid fields onto the boundary
 particles, only with bodies) and ``rhs`` (eq. 4-5); at output times ``detect`` (eq. 6-7);
 with probes ``probe``; the splash stage ``matrix_M`` (eq. 6); at probe instants
-``boundary_forces`` (loads on bodies) and, per RK4 stage with bodies, ``wall_power`` (the
-walls' work in the energy budget); the noise figure at output times ``shepard`` (eq. 1,
-normalised).
+``boundary_forces`` (loads on bodies); per RK4 stage with bodies, the walls' power of the
+energy budget comes from ``rhs(..., wall_power=True)`` (what ``wall_power`` gives, from the
+rhs's own pairs); the noise figure at output times ``shepard`` (eq. 1, normalised).
 """
 from __future__ import annotations
 
@@ -25,9 +25,12 @@ class Backend:
     """The functions of one backend (each documented where it is defined).
 
     name: "ref" or "fast" (what run.json records);
-    rhs(x, u, rho, m, phys, boundary=None, moments=False) -> (drho, du, dx, info):
+    rhs(x, u, rho, m, phys, boundary=None, moments=False, wall_power=False)
+        -> (drho, du, dx, info):
         eq. 4-5; with moments=True (and xi != 0) info["moments"] = (M (N,2,2), gsum (N,2)),
         eq. 6's un-inverted M_i and eq. 7's sum_j grad_i W_ij V_j over [fluid; boundary];
+        with wall_power=True info["wall_power"] = (P_u, P_rho), equal to wall_power(...)
+        from the same call's fluid-boundary pairs;
     mirror(bnd, x, u, rho, m, phys) -> Boundary: section 4, the mirrored boundary fields;
     probe(points, x, rho, m, phys) -> p at wall points;
     detect(x, V, h, boundary=None, moments=None) -> Detection: eq. 6-7 and the scan region;
@@ -37,7 +40,8 @@ class Backend:
     boundary_forces(x, u, rho, m, phys, boundary) -> (M,2): the fluid's force on each
         boundary particle from the fluid-boundary pair terms of eq. 5 (loads on bodies);
     wall_power(x, u, rho, m, phys, boundary) -> (P_u, P_rho): the same pairs' power on the
-        fluid's kinetic and elastic energy (the walls' work in the energy budget);
+        fluid's kinetic and elastic energy (the walls' work in the energy budget; the driver
+        takes it from rhs(..., wall_power=True));
     shepard(x_targets, x_src, f_src, V_src, h) -> (n,): eq. 1 normalised by sum_j W_ij V_j
         (the noise figure at output times, sph2d.noise).
     """

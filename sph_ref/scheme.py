@@ -171,7 +171,8 @@ def rhs_pairs(P: Pairs, n: int, x, u, rho, p, V, phys: Physics, grad_rho=None,
     return drho, acc, dx
 
 
-def rhs(x, u, rho, m, phys: Physics, boundary=None, moments: bool = False):
+def rhs(x, u, rho, m, phys: Physics, boundary=None, moments: bool = False,
+        wall_power: bool = False):
     """Eq. 4-5 for fluid particles (x, u, rho, m) and optional mirrored boundary.
 
     ``boundary``: a :class:`sph_ref.state.Boundary` whose u, rho, p, grad_rho
@@ -184,6 +185,9 @@ def rhs(x, u, rho, m, phys: Physics, boundary=None, moments: bool = False):
     M_i and eq. 7's sum_j grad_i W_ij V_j over the sources [fluid; boundary], from this
     call's pair list (the input of free-surface detection, section 3); None when xi = 0,
     as in sph_fast.scheme.rhs, whose density-gradient pass provides them.
+
+    ``wall_power=True``: info["wall_power"] = (P_u, P_rho) of :func:`wall_power`, from the
+    fluid-boundary pairs of this call's pair list; (0.0, 0.0) without boundary.
     """
     x, u, rho, m = (np.asarray(a, float) for a in (x, u, rho, m))
     n = len(m)
@@ -208,6 +212,13 @@ def rhs(x, u, rho, m, phys: Physics, boundary=None, moments: bool = False):
     if boundary is not None:
         no_pull = np.concatenate([np.zeros(n, dtype=bool), boundary.no_pull(phys)])
     drho, du, dx = rhs_pairs(P, n, xs, us, rs, ps, Vs, phys, grad, mask, no_pull)
+    if wall_power:
+        info["wall_power"] = (0.0, 0.0)
+        if boundary is not None and n:
+            fb = P.j >= n
+            Pfb = Pairs(P.i[fb], P.j[fb] - n, P.rij[fb], P.r[fb])
+            F, D = _wall_terms_of(Pfb, x, u, rho, m, phys, boundary)
+            info["wall_power"] = _power(F, D, u, rho, m, phys)
     if moments:
         info["moments"] = None
         if phys.xi != 0.0:
@@ -246,8 +257,14 @@ def _wall_pairs(x, u, rho, m, phys: Physics, boundary):
     P.i the fluid index and P.j the boundary index (0..M-1).
     """
     x, u, rho, m = (np.asarray(a, float) for a in (x, u, rho, m))
+    P = pairs(x, phys.h, y=boundary.x)
+    return (P,) + _pair_terms(P, x, u, rho, m, phys, boundary)
+
+
+def _pair_terms(P, x, u, rho, m, phys: Physics, boundary):
+    """(f (pairs,2), c (pairs,)) of :func:`_wall_pairs` on the fluid-boundary pair list P
+    (P.i fluid, P.j boundary index)."""
     h, c0, rho0 = phys.h, phys.c0, phys.rho0
-    P = pairs(x, h, y=boundary.x)
     i, b = P.i, P.j
     V = m / rho
     p = eos(rho, c0, rho0)
@@ -261,7 +278,7 @@ def _wall_pairs(x, u, rho, m, phys: Physics, boundary):
         s = s - phys.chi * h * rho0 * c0 * c0 / phys.L * F_clump(P.r, h)
     f = (V[i] * boundary.V[b] * s)[:, None] * gw
     c = -rho[i] * boundary.V[b] * np.einsum("pk,pk->p", boundary.u[b] - u[i], gw)
-    return P, f, c
+    return f, c
 
 
 def boundary_forces(x, u, rho, m, phys: Physics, boundary):
@@ -294,8 +311,19 @@ def wall_terms(x, u, rho, m, phys: Physics, boundary):
     if boundary is None or boundary.n == 0 or n == 0:
         return np.zeros((n, 2)), np.zeros(n)
     P, f, c = _wall_pairs(x, u, rho, m, phys, boundary)
+    return _per_fluid(P, f, c, n)
+
+
+def _per_fluid(P, f, c, n):
+    """(F (n,2), drho (n,)) of :func:`wall_terms` from the pair terms (f, c) on P."""
     F = np.stack([np.bincount(P.i, f[:, k], minlength=n) for k in (0, 1)], axis=1)
     return F, np.bincount(P.i, c, minlength=n)
+
+
+def _wall_terms_of(P, x, u, rho, m, phys: Physics, boundary):
+    """:func:`wall_terms` on a given fluid-boundary pair list P (rhs passes its own)."""
+    x, u, rho, m = (np.asarray(a, float) for a in (x, u, rho, m))
+    return _per_fluid(P, *_pair_terms(P, x, u, rho, m, phys, boundary), len(m))
 
 
 def elastic_energy(rho, m, c0: float, rho0: float):
@@ -321,7 +349,11 @@ def wall_power(x, u, rho, m, phys: Physics, boundary):
     with (F, drho) of :func:`wall_terms`. Returns (P_u, P_rho). For a fixed wall the two
     nearly cancel (p u.n = 0 at the wall); P_u alone is not the work done on the fluid.
     """
-    F, D = wall_terms(x, u, rho, m, phys, boundary)
+    return _power(*wall_terms(x, u, rho, m, phys, boundary), u, rho, m, phys)
+
+
+def _power(F, D, u, rho, m, phys: Physics):
+    """(P_u, P_rho) of :func:`wall_power` from the per-fluid (F, drho) of :func:`wall_terms`."""
     if len(D) == 0:
         return 0.0, 0.0
     rho = np.asarray(rho, float)

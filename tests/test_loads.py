@@ -117,8 +117,8 @@ def test_momentum_balance_at_every_stage_of_a_dam_break(backend):
     B = run.get_backend(backend)
     seen = []
 
-    def rhs(x, u, rho, m, phys, boundary=None, moments=False):
-        out = B.rhs(x, u, rho, m, phys, boundary, moments=moments)
+    def rhs(x, u, rho, m, phys, boundary=None, moments=False, **kw):
+        out = B.rhs(x, u, rho, m, phys, boundary, moments=moments, **kw)
         Fb = B.boundary_forces(x, u, rho, m, phys, boundary)
         lhs = (m[:, None] * out[1]).sum(0)
         want = m.sum() * np.asarray(phys.g) - Fb.sum(0)
@@ -158,6 +158,56 @@ def test_fast_equals_ref(suction):
     G, _ = rs.wall_terms(st.x, st.u, st.rho, st.m, ph, bm)
     np.testing.assert_allclose(G.sum(0), -Fr.sum(0), atol=1e-12 * S.sum())
     assert pr[0] == pytest.approx(float(np.sum(st.u * G)), rel=1e-12)
+
+
+@pytest.mark.parametrize("suction", [True, False])
+def test_rhs_wall_power_equals_wall_power(suction):
+    """rhs(..., wall_power=True) on both backends gives sph_ref.scheme.wall_power from its own
+    pair loop, to 1e-10 of the same scales as above (the reference's from the same pairs in
+    the same order: to the last bit), and leaves drho, du, dx as they are without it."""
+    sc = scene.load("dam-break", H_dx=8, overrides={"physics.wall_suction": suction})
+    res = run.simulate(sc, backend="fast", t_end=0.5 * sc.t_ref, threads=1)
+    ph = sc.physics()
+    st, b = res.state, sc.particles().boundary
+    bm = mirror(b, st.x, st.u, st.rho, st.m, ph)
+    S, _ = pair_scale(st.x, st.u, st.rho, st.m, ph, bm)
+    umax = np.abs(st.u).max()
+    want = rs.wall_power(st.x, st.u, st.rho, st.m, ph, bm)
+    assert abs(want[0]) > 0 and abs(want[1]) > 0
+    for mod in (rs, fs):
+        plain = mod.rhs(st.x, st.u, st.rho, st.m, ph, bm)
+        got = mod.rhs(st.x, st.u, st.rho, st.m, ph, bm, wall_power=True)
+        pu, pr = got[3]["wall_power"]
+        if mod is rs:
+            assert (pu, pr) == want
+        assert abs(pu - want[0]) <= 1e-10 * S.sum() * umax
+        assert abs(pr - want[1]) <= 1e-10 * (S.sum() * umax + abs(want[1]))
+        for a, c in zip(plain[:3], got[:3]):   # the same sums, maybe in another order
+            np.testing.assert_allclose(c, a, rtol=0, atol=1e-13 * np.abs(a).max())
+        assert "wall_power" not in plain[3]
+    # without boundary particles: no walls, no power
+    for mod in (rs, fs):
+        assert mod.rhs(st.x, st.u, st.rho, st.m, ph, None, wall_power=True)[3]["wall_power"] == (0.0, 0.0)
+
+
+def test_rhs_wall_power_thread_count_independent():
+    sc = scene.load("dam-break", H_dx=8)
+    parts, ph = sc.particles(), sc.physics()
+    f, b = parts.fluid, parts.boundary
+    u = np.random.default_rng(1).normal(0, 1, f.u.shape)
+    bm = mirror(b, f.x, u, f.rho, f.m, ph)
+    if numba.config.NUMBA_NUM_THREADS < 2:
+        pytest.skip("needs NUMBA_NUM_THREADS >= 2")
+    n0 = FAST.threads()
+    try:
+        FAST.set_threads(1)
+        a = fs.rhs(f.x, u, f.rho, f.m, ph, bm, wall_power=True)
+        FAST.set_threads(numba.config.NUMBA_NUM_THREADS)
+        c = fs.rhs(f.x, u, f.rho, f.m, ph, bm, wall_power=True)
+    finally:
+        FAST.set_threads(n0)
+    assert a[3]["wall_power"] == c[3]["wall_power"]
+    assert all(np.array_equal(p, q) for p, q in zip(a[:3], c[:3]))
 
 
 def test_fast_thread_count_independent():
