@@ -62,6 +62,7 @@ def main(N=80000):
     DM = np.ones(n)
     PLO = np.full(n, -np.inf)  # fluid sources only: no wall clip
     CB = np.zeros(1, np.int64)  # no walls: no boundary counts
+    W0 = np.zeros(0)            # nor walls' power
     G0, G1, BAD = np.zeros(n), np.zeros(n), np.zeros(n, np.int8)
     WIN = operators._windows(X0, X1, FL, cs, org, ncx, ncy, ic, h, NSUB)
     S = np.empty((n, 5))            # the gradient pass's moment sums (kept for the moments pass)
@@ -80,7 +81,7 @@ def main(N=80000):
         "main": lambda: scheme._main_pass(X0, X1, U0, U1, RH, P, VV, G0, G1, DM, PLO, FL, CB, o,
                                           WIN, cs[-2], n, h, phys.c0, phys.rho0, phys.alpha,
                                           phys.xi, phys.chi, phys.epsilon, phys.L, 0.0, -9.81,
-                                          False),
+                                          False, W0, W0),
         "rhs": lambda: scheme.rhs(x, u, rho, m, phys),
     }
     print(f"N = {n}, {npairs / n:.1f} neighbours, {ncand / (npairs + n):.2f} candidates per pair "

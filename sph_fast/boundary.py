@@ -7,6 +7,9 @@ over the boundary particles: each fits the fluid's (p, rho, u) at its node by li
 MLS (the 3x3 normal equations solved by :func:`sph_fast.operators.sym3_adjugate`) and
 writes only its own outputs; the formulas are sph_ref.boundary.mirror's
 (docs/physics.md, mirroring formulas), the conditioning test ``phys.mirror_condition``.
+The fluid is put in cells of 3h/NSUB with x-sorted rows once per call and each node
+visits its x-windows with a branch-free vector loop, as the rhs does (sph_fast.scheme);
+the outputs are allocated outside the parallel region (one region per call).
 """
 from __future__ import annotations
 
@@ -20,37 +23,80 @@ from sph_ref.scheme import Physics
 from sph_ref.state import Boundary
 
 from . import cells
-from .kernel import norm, wf
-from .operators import _f1, _f2, _mls, sym3_adjugate
+from .kernel import C0, FASTMATH, SUPPORT, exp_m32, norm
+from .operators import NSUB, _f1, _f2, _mls, sym3_adjugate
 
 
-@njit(cache=True, parallel=True)
+@njit(cache=True)
+def _fluid_in_cells(x, u, rho, m, h, c0, rho0, nsub):
+    """The fluid sources of the mirroring gather in cell order (cells of 3h/nsub, rows
+    sorted by x, sph_fast.cells): (cell list, X0, X1, V, p, rho, ux, uy), one array per
+    field, p from eq. 4. Serial: a few loads per particle, not worth a parallel region."""
+    order, cell_start, origin, ncx, ncy, inv_cell = cells.build_sub(x, h, nsub)
+    cells.sort_cells_by_x(order, cell_start, x)
+    nf = x.shape[0]
+    X0 = np.empty(nf)
+    X1 = np.empty(nf)
+    VV = np.empty(nf)
+    PP = np.empty(nf)
+    RR = np.empty(nf)
+    UX = np.empty(nf)
+    UY = np.empty(nf)
+    for k in range(nf):
+        j = order[k]
+        X0[k] = x[j, 0]
+        X1[k] = x[j, 1]
+        VV[k] = m[j] / rho[j]
+        PP[k] = c0 * c0 * (rho[j] - rho0)
+        RR[k] = rho[j]
+        UX[k] = u[j, 0]
+        UY[k] = u[j, 1]
+    return cell_start, origin, ncx, ncy, inv_cell, X0, X1, VV, PP, RR, UX, UY
+
+
+@njit(cache=True)
+def _outputs(M):
+    """The outputs of _mirror, zeroed outside its parallel region (in a parallel function
+    every np.zeros is a parallel region of its own): ub, rb, pb, grb, nbad, ndry, sparse."""
+    return (np.zeros((M, 2)), np.zeros(M), np.zeros(M), np.zeros((M, 2)),
+            np.zeros(M, dtype=np.int64), np.zeros(M, dtype=np.int64), np.zeros(M, dtype=np.bool_))
+
+
+@njit(cache=True)
+def _total(a):
+    """sum of an int array, serial (outside any parallel region)."""
+    t = 0
+    for v in a:
+        t += v
+    return t
+
+
+@njit(cache=True, parallel=True, fastmath=FASTMATH, error_model="numpy")
 def _mirror(xb, node, normal, slip, u_wall, x, u, rho, m, h, c0, rho0, gx, gy, normalised,
             ambient, ambient_gamma, clip):
-    """Mirroring gather (paper section 4): one boundary particle per prange iteration."""
-    nf = x.shape[0]
-    V = np.empty(nf)
-    p = np.empty(nf)
-    for j in range(nf):
-        V[j] = m[j] / rho[j]
-        p[j] = c0 * c0 * (rho[j] - rho0)
-    order, cell_start, origin, ncx, ncy, inv_cell = cells.build(x, h)
-    R, R2lo, R2hi = cells.support_bounds(h)
+    """Mirroring gather (paper section 4): one boundary particle per prange iteration.
+
+    The fluid in cells of 3h/NSUB with x-sorted rows (sph_fast.cells.x_window), each
+    node's candidates in 2 NSUB + 1 x-windows run to whole vector iterations
+    (cells.padded_end) by a branch-free loop, the way the rhs's loops run: a candidate
+    outside the support (exact cut r2 <= r2_cut) or past its window gets weight 0, and
+    exp(-r^2/h^2) is sph_fast.kernel.exp_m32 (about 1e-12 relative).
+    """
+    (cell_start, origin, ncx, ncy, inv_cell, X0, X1, VV, PP, RR, UX, UY) = _fluid_in_cells(
+        x, u, rho, m, h, c0, rho0, NSUB)
+    lim = np.uint64(cell_start[cell_start.shape[0] - 2])   # number of finite sources
+    R = SUPPORT * h
+    T = cells.r2_cut(h)
     nrm = norm(h)
     inv_h = 1.0 / h
     inv_h2 = inv_h * inv_h
     M = xb.shape[0]
-    ub = np.zeros((M, 2))
-    rb = np.zeros(M)
-    pb = np.zeros(M)
-    grb = np.zeros((M, 2))
-    nbad = np.zeros(M, dtype=np.int64)
-    ndry = np.zeros(M, dtype=np.int64)
-    sparse = np.zeros(M, dtype=np.bool_)
+    ub, rb, pb, grb, nbad, ndry, sparse = _outputs(M)
     for b in prange(M):
         px = node[b, 0]
         py = node[b, 1]
-        cy0, cy1, cx0, cx1 = cells.row_ranges(px, py, cell_start, origin, ncx, ncy, inv_cell)
+        cy0, cy1, cx0, cx1 = cells.row_ranges_sub(px, py, cell_start, origin, ncx, ncy,
+                                                  inv_cell, NSUB)
         a00 = 0.0
         a01 = 0.0
         a02 = 0.0
@@ -74,16 +120,18 @@ def _mirror(xb, node, normal, slip, u_wall, x, u, rho, m, h, c0, rho0, gx, gy, n
         cnt = 0
         for cy in range(cy0, cy1 + 1):
             row = cy * ncx
-            for k in range(cell_start[row + cx0], cell_start[row + cx1 + 1]):
-                j = order[k]
-                dx = px - x[j, 0]
-                dy = py - x[j, 1]
+            lo, hi = cells.x_window(X0, cell_start, row, cx0, cx1, px, py, cy, origin,
+                                    inv_cell, R)
+            qa = np.uint64(lo)
+            qb = np.uint64(hi)
+            for q in range(qa, cells.padded_end(qa, qb, lim)):
+                dx = px - X0[q]
+                dy = py - X1[q]
                 r2 = dx * dx + dy * dy
-                if not cells.in_support(r2, R, R2lo, R2hi):
-                    continue
-                cnt += 1
-                w, f, e = wf(r2, inv_h2, nrm)
-                w *= V[j]
+                inside = r2 <= T and q < qb
+                cnt += 1 if inside else 0
+                e = exp_m32(min(r2 * inv_h2, 10.0) * (1.0 / 32.0))
+                w = (e - C0) * nrm * (VV[q] if inside else 0.0)     # W(r) V_j, eq. 1
                 bx = -dx * inv_h
                 by = -dy * inv_h
                 wx = w * bx
@@ -94,10 +142,10 @@ def _mirror(xb, node, normal, slip, u_wall, x, u, rho, m, h, c0, rho0, gx, gy, n
                 a11 += wx * bx
                 a12 += wx * by
                 a22 += wy * by
-                pj = p[j]
-                rj = rho[j]
-                uxj = u[j, 0]
-                uyj = u[j, 1]
+                pj = PP[q]
+                rj = RR[q]
+                uxj = UX[q]
+                uyj = UY[q]
                 sp0 += w * pj
                 sp1 += wx * pj
                 sp2 += wy * pj
@@ -152,7 +200,7 @@ def _mirror(xb, node, normal, slip, u_wall, x, u, rho, m, h, c0, rho0, gx, gy, n
         else:
             ub[b, 0] = 2.0 * u_wall[b, 0] - ux
             ub[b, 1] = 2.0 * u_wall[b, 1] - uy
-    return ub, rb, pb, grb, sparse, nbad.sum(), ndry.sum()
+    return ub, rb, pb, grb, sparse, _total(nbad), _total(ndry)
 
 
 def mirror(bnd: Boundary, x, u, rho, m, phys: Physics, info: dict | None = None) -> Boundary:

@@ -64,7 +64,7 @@ def _pair(q, qb, xi_, yi_, uxi, uyi, rhoi, pi_, gxi, gyi, X0, X1, U0, U1, RH, P,
 
 @njit(cache=True, parallel=True, fastmath=FASTMATH, error_model="numpy")
 def _main_pass(X0, X1, U0, U1, RH, P, VV, G0, G1, DM, PLO, FL, CB, order, WIN, lim, n, h, c0,
-               rho0, alpha, xi, chi, eps, L, fx, fy, wp):
+               rho0, alpha, xi, chi, eps, L, fx, fy, wp, WU, WR):
     """Every term of eq. 5 for the fluid targets, one fused pair loop (see module docstring).
 
     Outputs are written at the original index order[k] of each fluid target.
@@ -74,7 +74,8 @@ def _main_pass(X0, X1, U0, U1, RH, P, VV, G0, G1, DM, PLO, FL, CB, order, WIN, l
     sph_fast.cells.padded_end).
 
     wp: also the walls' power on each fluid target i (sph_ref.scheme.wall_power), from
-    its fluid-boundary pairs: WU[i] = u_i.F_i, WR[i] = V_i p_i/rho_i sum_b c_ib. CB[k]: the
+    its fluid-boundary pairs: WU[i] = u_i.F_i, WR[i] = V_i p_i/rho_i sum_b c_ib (zeros
+    given, n entries when wp; a target without boundary sources leaves 0). CB[k]: the
     number of boundary sources before sorted position k, so that a target whose windows
     hold none runs the plain loop; the others run the same loop that also sums the
     boundary sources' share (1 - FL[q]) of ax, ay and the divergence.
@@ -92,8 +93,6 @@ def _main_pass(X0, X1, U0, U1, RH, P, VV, G0, G1, DM, PLO, FL, CB, order, WIN, l
     drho = np.empty(n)
     du = np.empty((n, 2))
     dx = np.empty((n, 2))
-    WU = np.zeros(n if wp else 0)
-    WR = np.zeros(n if wp else 0)
     nrw = WIN.shape[1]
     for k in prange(ns):
         if FL[k] == 0:
@@ -170,21 +169,23 @@ def _main_pass(X0, X1, U0, U1, RH, P, VV, G0, G1, DM, PLO, FL, CB, order, WIN, l
         else:
             dx[i, 0] = uxi
             dx[i, 1] = uyi
-    return drho, du, dx, WU, WR
+    return drho, du, dx
 
 
 @njit(cache=True)
-def _alloc(ns, nsub, windows, nm, nb):
+def _alloc(ns, nsub, windows, nm, nb, nw):
     """The work arrays of _rhs_core, allocated outside its parallel region (in a
     parallel function every np.zeros becomes a parallel region of its own); the first:
     the gradient pass's moment sums, the last two: the free-surface moments (nm rows: n
-    when asked for, else 0)."""
+    when asked for, else 0), before WIN: CB, WU, WR of _main_pass (nb entries, and n
+    when the walls' power is asked for, else 0)."""
     WIN = np.zeros((ns if windows else 0, 2 * nsub + 1, 2), dtype=np.int64)
     S = np.empty((ns if windows else 0, 5))
     return (S, np.empty(ns), np.empty(ns), np.empty(ns), np.empty(ns), np.empty(ns), np.empty(ns),
             np.empty(ns), np.zeros(ns), np.zeros(ns), np.empty(ns), np.empty(ns),
             np.empty(ns, dtype=np.int8), np.zeros(ns, dtype=np.int8),
-            np.zeros(nb, dtype=np.int64), WIN, np.empty((nm, 2, 2)), np.empty((nm, 2)))
+            np.zeros(nb, dtype=np.int64), np.zeros(nw), np.zeros(nw), WIN,
+            np.empty((nm, 2, 2)), np.empty((nm, 2)))
 
 
 @njit(cache=True, parallel=True)
@@ -205,8 +206,9 @@ def _rhs_core(xs, us, rs, ps, Vs, gb, n, h, c0, rho0, alpha, xi, chi, eps, L, fx
     order, cell_start, origin, ncx, ncy, inv_cell = cells.build_sub(xs, h, nsub)
     cells.sort_cells_by_x(order, cell_start, xs)  # rows sorted by x: see cells.x_window
     # sources in cell order, one array per component (k: sorted position)
-    S, X0, X1, U0, U1, RH, P, VV, G0, G1, DM, PLO, FL, BAD, CB, WIN, MM, GS = _alloc(
-        ns, nsub, xi != 0.0, n if (moments and xi != 0.0) else 0, ns + 1 if wp else 1)
+    S, X0, X1, U0, U1, RH, P, VV, G0, G1, DM, PLO, FL, BAD, CB, WU, WR, WIN, MM, GS = _alloc(
+        ns, nsub, xi != 0.0, n if (moments and xi != 0.0) else 0, ns + 1 if wp else 1,
+        n if wp else 0)
     for k in prange(ns):
         j = order[k]
         X0[k] = xs[j, 0]
@@ -234,8 +236,8 @@ def _rhs_core(xs, us, rs, ps, Vs, gb, n, h, c0, rho0, alpha, xi, chi, eps, L, fx
     if wp:
         for k in range(ns):
             CB[k + 1] = CB[k] + 1 - FL[k]
-    drho, du, dx, WU, WR = _main_pass(X0, X1, U0, U1, RH, P, VV, G0, G1, DM, PLO, FL, CB, order,
-                                      WIN, lim, n, h, c0, rho0, alpha, xi, chi, eps, L, fx, fy, wp)
+    drho, du, dx = _main_pass(X0, X1, U0, U1, RH, P, VV, G0, G1, DM, PLO, FL, CB, order, WIN,
+                              lim, n, h, c0, rho0, alpha, xi, chi, eps, L, fx, fy, wp, WU, WR)
     nbad = 0
     for k in range(ns):
         nbad += BAD[k]
