@@ -24,7 +24,7 @@ from sph_ref.state import Boundary
 
 from . import cells
 from .kernel import C0, FASTMATH, SUPPORT, exp_m32, norm
-from .operators import NSUB, _f1, _f2, _mls, sym3_adjugate
+from .operators import NSUB, _f1, _f2, _mls_serial, sym3_adjugate
 
 
 @njit(cache=True)
@@ -240,5 +240,5 @@ def probe(points, x, rho, m, phys: Physics):
     rho = _f1(rho)
     m = _f1(m)
     F = _pressure(rho, float(phys.c0), float(phys.rho0))
-    value, _, _ = _mls(pts, _f2(x), F, m / rho, float(phys.h))
+    value, _, _ = _mls_serial(pts, _f2(x), F, m / rho, float(phys.h))   # a few points
     return np.nan_to_num(value[:, 0], nan=0.0, posinf=0.0, neginf=0.0)

@@ -154,69 +154,97 @@ def matrix_M(x, V, h: float, boundary=None):
 # MLS fit (ref. [14]) and the density gradients of psi (eq. 5)
 # ---------------------------------------------------------------------------
 
+@njit(cache=True, inline="always")
+def _mls_target(i, points, xs, F, Vs, order, cell_start, origin, ncx, ncy, inv_cell, R, R2lo,
+                R2hi, nrm, inv_h, inv_h2, value, grad, bad, rhs):
+    """The linear MLS fit of :func:`_mls` at points[i] (writes row i of its outputs)."""
+    nk = F.shape[1]
+    px = points[i, 0]
+    py = points[i, 1]
+    cy0, cy1, cx0, cx1 = cells.row_ranges(px, py, cell_start, origin, ncx, ncy, inv_cell)
+    a00 = 0.0
+    a01 = 0.0
+    a02 = 0.0
+    a11 = 0.0
+    a12 = 0.0
+    a22 = 0.0
+    for cy in range(cy0, cy1 + 1):
+        row = cy * ncx
+        for k in range(cell_start[row + cx0], cell_start[row + cx1 + 1]):
+            j = order[k]
+            dx = px - xs[j, 0]
+            dy = py - xs[j, 1]
+            r2 = dx * dx + dy * dy
+            if not cells.in_support(r2, R, R2lo, R2hi):
+                continue
+            w, f, e = wf(r2, inv_h2, nrm)
+            w *= Vs[j]
+            bx = -dx * inv_h
+            by = -dy * inv_h
+            a00 += w
+            a01 += w * bx
+            a02 += w * by
+            a11 += w * bx * bx
+            a12 += w * bx * by
+            a22 += w * by * by
+            for c in range(nk):
+                fj = F[j, c]
+                rhs[i, 0, c] += w * fj
+                rhs[i, 1, c] += w * bx * fj
+                rhs[i, 2, c] += w * by * fj
+    i00, i01, i02, i11, i12, i22, det = sym3_adjugate(a00, a01, a02, a11, a12, a22)
+    if det > DET_MLS_MIN:
+        for c in range(nk):
+            r0 = rhs[i, 0, c]
+            r1 = rhs[i, 1, c]
+            r2_ = rhs[i, 2, c]
+            value[i, c] = (i00 * r0 + i01 * r1 + i02 * r2_) / det
+            grad[i, c, 0] = (i01 * r0 + i11 * r1 + i12 * r2_) / det * inv_h
+            grad[i, c, 1] = (i02 * r0 + i12 * r1 + i22 * r2_) / det * inv_h
+    else:  # Shepard, zero gradient; no source at all: 0
+        bad[i] = True
+        if a00 > 0.0:
+            for c in range(nk):
+                value[i, c] = rhs[i, 0, c] / a00
+
+
+@njit(cache=True)
+def _mls_setup(points, xs, F, h):
+    """The cell list and zeroed outputs of _mls / _mls_serial (outside a parallel region:
+    there every np.zeros is a parallel region of its own)."""
+    nt = points.shape[0]
+    nk = F.shape[1]
+    return (cells.build(xs, h), np.zeros((nt, nk)), np.zeros((nt, nk, 2)),
+            np.zeros(nt, dtype=np.bool_), np.zeros((nt, 3, nk)))
+
+
 @njit(cache=True, parallel=True)
 def _mls(points, xs, F, Vs, h):
     """Linear MLS fit of every column of F (Ns,k) at points (the paper's <.>^MLS):
-    sph_ref.operators.mls_fit."""
-    order, cell_start, origin, ncx, ncy, inv_cell = cells.build(xs, h)
+    sph_ref.operators.mls_fit. One prange over the points."""
+    (order, cell_start, origin, ncx, ncy, inv_cell), value, grad, bad, rhs = _mls_setup(
+        points, xs, F, h)
     R, R2lo, R2hi = cells.support_bounds(h)
     nrm = norm(h)
     inv_h = 1.0 / h
-    inv_h2 = inv_h * inv_h
-    nt = points.shape[0]
-    nk = F.shape[1]
-    value = np.zeros((nt, nk))
-    grad = np.zeros((nt, nk, 2))
-    bad = np.zeros(nt, dtype=np.bool_)
-    rhs = np.zeros((nt, 3, nk))  # per-target accumulators (row i owned by target i)
-    for i in prange(nt):
-        px = points[i, 0]
-        py = points[i, 1]
-        cy0, cy1, cx0, cx1 = cells.row_ranges(px, py, cell_start, origin, ncx, ncy, inv_cell)
-        a00 = 0.0
-        a01 = 0.0
-        a02 = 0.0
-        a11 = 0.0
-        a12 = 0.0
-        a22 = 0.0
-        for cy in range(cy0, cy1 + 1):
-            row = cy * ncx
-            for k in range(cell_start[row + cx0], cell_start[row + cx1 + 1]):
-                j = order[k]
-                dx = px - xs[j, 0]
-                dy = py - xs[j, 1]
-                r2 = dx * dx + dy * dy
-                if not cells.in_support(r2, R, R2lo, R2hi):
-                    continue
-                w, f, e = wf(r2, inv_h2, nrm)
-                w *= Vs[j]
-                bx = -dx * inv_h
-                by = -dy * inv_h
-                a00 += w
-                a01 += w * bx
-                a02 += w * by
-                a11 += w * bx * bx
-                a12 += w * bx * by
-                a22 += w * by * by
-                for c in range(nk):
-                    fj = F[j, c]
-                    rhs[i, 0, c] += w * fj
-                    rhs[i, 1, c] += w * bx * fj
-                    rhs[i, 2, c] += w * by * fj
-        i00, i01, i02, i11, i12, i22, det = sym3_adjugate(a00, a01, a02, a11, a12, a22)
-        if det > DET_MLS_MIN:
-            for c in range(nk):
-                r0 = rhs[i, 0, c]
-                r1 = rhs[i, 1, c]
-                r2_ = rhs[i, 2, c]
-                value[i, c] = (i00 * r0 + i01 * r1 + i02 * r2_) / det
-                grad[i, c, 0] = (i01 * r0 + i11 * r1 + i12 * r2_) / det * inv_h
-                grad[i, c, 1] = (i02 * r0 + i12 * r1 + i22 * r2_) / det * inv_h
-        else:  # Shepard, zero gradient; no source at all: 0
-            bad[i] = True
-            if a00 > 0.0:
-                for c in range(nk):
-                    value[i, c] = rhs[i, 0, c] / a00
+    for i in prange(points.shape[0]):
+        _mls_target(i, points, xs, F, Vs, order, cell_start, origin, ncx, ncy, inv_cell, R,
+                    R2lo, R2hi, nrm, inv_h, inv_h * inv_h, value, grad, bad, rhs)
+    return value, grad, bad
+
+
+@njit(cache=True)
+def _mls_serial(points, xs, F, Vs, h):
+    """:func:`_mls` in one thread, for a handful of points (the probes): no parallel
+    region to start, whose cost would exceed the fits'. The same numbers."""
+    (order, cell_start, origin, ncx, ncy, inv_cell), value, grad, bad, rhs = _mls_setup(
+        points, xs, F, h)
+    R, R2lo, R2hi = cells.support_bounds(h)
+    nrm = norm(h)
+    inv_h = 1.0 / h
+    for i in range(points.shape[0]):
+        _mls_target(i, points, xs, F, Vs, order, cell_start, origin, ncx, ncy, inv_cell, R,
+                    R2lo, R2hi, nrm, inv_h, inv_h * inv_h, value, grad, bad, rhs)
     return value, grad, bad
 
 

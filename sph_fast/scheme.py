@@ -30,7 +30,7 @@ from sph_ref.scheme import GUARD, Physics, eos  # noqa: F401  (Physics re-export
 from sph_ref.state import sources
 
 from . import cells
-from .kernel import FASTMATH, exp_m32, norm
+from .kernel import FASTMATH, SUPPORT, exp_m32, norm
 from .operators import NSUB, _grad_pass, _moments_pass, _windows, grad_kind_code
 
 
@@ -305,61 +305,98 @@ def rhs(x, u, rho, m, phys: Physics, boundary=None, moments: bool = False,
 # sums the same power inside its own pair loop)
 # ---------------------------------------------------------------------------
 
-@njit(cache=True, inline="always")
-def _wall_pair(dx, dy, r2, Vi, Vb, pp, dux, duy, rhoi, h, c0, rho0, alpha, chi, L):
-    """One fluid-boundary pair of sph_ref.scheme._wall_pairs: (f_ib x, f_ib y, c_ib) for
-    r_ib = (dx, dy) inside the support, pp = p_i + p_b (clipped by the caller),
-    (dux, duy) = u_b - u_i."""
-    h2 = h * h
-    gw = -2.0 * np.exp(-r2 / h2) / h2 * norm(h)        # grad_i W_ib = gw r_ib (eq. 1)
-    ir2 = 1.0 / (r2 + GUARD * h2)
-    s = -pp
-    if alpha != 0.0:
-        s -= alpha * h * c0 * rho0 * (dux * dx + duy * dy) * ir2     # pi_ib = (u_b-u_i).r_bi/r^2
-    if chi != 0.0:
-        s -= chi * h * rho0 * c0 * c0 / L * h2 * ir2 * np.exp(-8.0 * r2 / h2)
-    a = Vi * Vb * s * gw
-    c = -rhoi * Vb * gw * (dux * dx + duy * dy)
-    return a * dx, a * dy, c
+@njit(cache=True)
+def _fluid_cells(x, u, rho, V, p, h, nsub):
+    """The fluid in cells of 3h/nsub with x-sorted rows (sph_fast.cells), its fields in cell
+    order: (cell list, X0, X1, U0, U1, RH, VV, PP), and the zeroed output of _wall_sums
+    (outside its parallel region). Serial: a few loads per particle."""
+    order, cell_start, origin, ncx, ncy, inv_cell = cells.build_sub(x, h, nsub)
+    cells.sort_cells_by_x(order, cell_start, x)
+    nf = x.shape[0]
+    F = np.empty((7, nf))
+    for k in range(nf):
+        j = order[k]
+        F[0, k] = x[j, 0]
+        F[1, k] = x[j, 1]
+        F[2, k] = u[j, 0]
+        F[3, k] = u[j, 1]
+        F[4, k] = rho[j]
+        F[5, k] = V[j]
+        F[6, k] = p[j]
+    return cell_start, origin, ncx, ncy, inv_cell, F
 
 
-@njit(cache=True, parallel=True)
+@njit(cache=True)
+def _zeros2(m, k):
+    return np.zeros((m, k))
+
+
+@njit(cache=True, parallel=True, fastmath=FASTMATH, error_model="numpy")
 def _wall_sums(x, u, rho, V, p, xb, ub, Vb, pb, h, c0, rho0, alpha, chi, L, nopull):
     """Per boundary particle b: (F_b x, F_b y, sum_i u_i.f_ib, sum_i V_i p_i/rho_i c_ib), the
     force of the fluid on b and b's share of the walls' power on the fluid's kinetic and
-    elastic energy (sph_ref.scheme.wall_power). prange over boundary particles, fluid
-    neighbours from a cell list over the fluid; each row summed by one thread, so the
-    result does not depend on the thread count."""
-    order, cell_start, origin, ncx, ncy, inv_cell = cells.build(x, h)
-    R, R2lo, R2hi = cells.support_bounds(h)
+    elastic energy (sph_ref.scheme.wall_power), from the pair terms of
+    sph_ref.scheme._wall_pairs:
+
+        f_ib = V_i V_b [-(p_i + p_b) + alpha h c0 rho0 pi_ib - chi h rho0 c0^2/L F_ib] grad_i W_ib
+        c_ib = -rho_i V_b (u_b - u_i).grad_i W_ib
+
+    (p_i + p_b clipped at 0 for the boundary particles that may not pull). prange over
+    boundary particles, fluid neighbours in their x-windows of a cell list over the fluid
+    (cells of 3h/NSUB, x-sorted rows) by a branch-free vector loop, as the rhs's (a
+    candidate outside the support or past its window gets V_i = 0; exp(-r^2/h^2) is
+    sph_fast.kernel.exp_m32); each row summed by one thread, so the result does not
+    depend on the thread count."""
+    cell_start, origin, ncx, ncy, inv_cell, F = _fluid_cells(x, u, rho, V, p, h, NSUB)
+    X0, X1, U0, U1, RH, VV, PP = F[0], F[1], F[2], F[3], F[4], F[5], F[6]
+    lim = np.uint64(cell_start[cell_start.shape[0] - 2])   # number of finite sources
+    R = SUPPORT * h
+    T = cells.r2_cut(h)
+    h2 = h * h
+    inv_h2 = 1.0 / h2
+    cg = -2.0 * inv_h2 * norm(h)       # grad_i W_ib = cg exp(-r^2/h^2) r_ib (eq. 1)
+    guard = GUARD * h2
+    c_visc = alpha * h * c0 * rho0
+    c_clump = chi * h * rho0 * c0 * c0 / L
     M = xb.shape[0]
-    out = np.zeros((M, 4))
+    out = _zeros2(M, 4)
     for b in prange(M):
         px = xb[b, 0]
         py = xb[b, 1]
-        cy0, cy1, cx0, cx1 = cells.row_ranges(px, py, cell_start, origin, ncx, ncy, inv_cell)
+        ubx = ub[b, 0]
+        uby = ub[b, 1]
+        pbb = pb[b]
+        vb = Vb[b]
+        plo = 0.0 if nopull[b] else -np.inf
+        cy0, cy1, cx0, cx1 = cells.row_ranges_sub(px, py, cell_start, origin, ncx, ncy,
+                                                  inv_cell, NSUB)
         fx = 0.0
         fy = 0.0
         pu = 0.0
         pr = 0.0
         for cy in range(cy0, cy1 + 1):
             row = cy * ncx
-            for k in range(cell_start[row + cx0], cell_start[row + cx1 + 1]):
-                i = order[k]
-                dx = x[i, 0] - px
-                dy = x[i, 1] - py
+            lo, hi = cells.x_window(X0, cell_start, row, cx0, cx1, px, py, cy, origin,
+                                    inv_cell, R)
+            qa = np.uint64(lo)
+            qb = np.uint64(hi)
+            for q in range(qa, cells.padded_end(qa, qb, lim)):
+                dx = X0[q] - px                          # r_ib = x_i - x_b
+                dy = X1[q] - py
                 r2 = dx * dx + dy * dy
-                if not cells.in_support(r2, R, R2lo, R2hi):
-                    continue
-                pp = p[i] + pb[b]
-                if nopull[b]:
-                    pp = max(pp, 0.0)
-                ax, ay, c = _wall_pair(dx, dy, r2, V[i], Vb[b], pp, ub[b, 0] - u[i, 0],
-                                       ub[b, 1] - u[i, 1], rho[i], h, c0, rho0, alpha, chi, L)
-                fx -= ax
-                fy -= ay
-                pu += u[i, 0] * ax + u[i, 1] * ay
-                pr += V[i] * p[i] / rho[i] * c
+                vi = VV[q] if (r2 <= T and q < qb) else 0.0
+                e = exp_m32(min(r2 * inv_h2, 10.0) * (1.0 / 32.0))
+                gw = cg * e * vb                         # grad_i W_ib V_b / r_ib
+                ir2 = 1.0 / (r2 + guard)
+                dur = (ubx - U0[q]) * dx + (uby - U1[q]) * dy   # (u_b - u_i).r_ib
+                e2 = e * e
+                e4 = e2 * e2
+                s = -max(PP[q] + pbb, plo) - c_visc * dur * ir2 - c_clump * h2 * ir2 * (e4 * e4)
+                a = vi * s * gw                          # f_ib = a r_ib
+                fx -= a * dx
+                fy -= a * dy
+                pu += (U0[q] * dx + U1[q] * dy) * a
+                pr -= vi * PP[q] * gw * dur              # V_i p_i/rho_i c_ib
         out[b, 0] = fx
         out[b, 1] = fy
         out[b, 2] = pu
