@@ -342,7 +342,7 @@ def _wall_sums(x, u, rho, V, p, xb, ub, Vb, pb, h, c0, rho0, alpha, chi, L, nopu
         c_ib = -rho_i V_b (u_b - u_i).grad_i W_ib
 
     (p_i + p_b clipped at 0 for the boundary particles that may not pull). prange over
-    boundary particles, fluid neighbours in their x-windows of a cell list over the fluid
+    boundary particles (interleaved, sph_fast.cells.NCHUNK), fluid neighbours in their x-windows of a cell list over the fluid
     (cells of 3h/NSUB, x-sorted rows) by a branch-free vector loop, as the rhs's (a
     candidate outside the support or past its window gets V_i = 0; exp(-r^2/h^2) is
     sph_fast.kernel.exp_m32); each row summed by one thread, so the result does not
@@ -360,47 +360,48 @@ def _wall_sums(x, u, rho, V, p, xb, ub, Vb, pb, h, c0, rho0, alpha, chi, L, nopu
     c_clump = chi * h * rho0 * c0 * c0 / L
     M = xb.shape[0]
     out = _zeros2(M, 4)
-    for b in prange(M):
-        px = xb[b, 0]
-        py = xb[b, 1]
-        ubx = ub[b, 0]
-        uby = ub[b, 1]
-        pbb = pb[b]
-        vb = Vb[b]
-        plo = 0.0 if nopull[b] else -np.inf
-        cy0, cy1, cx0, cx1 = cells.row_ranges_sub(px, py, cell_start, origin, ncx, ncy,
-                                                  inv_cell, NSUB)
-        fx = 0.0
-        fy = 0.0
-        pu = 0.0
-        pr = 0.0
-        for cy in range(cy0, cy1 + 1):
-            row = cy * ncx
-            lo, hi = cells.x_window(X0, cell_start, row, cx0, cx1, px, py, cy, origin,
-                                    inv_cell, R)
-            qa = np.uint64(lo)
-            qb = np.uint64(hi)
-            for q in range(qa, cells.padded_end(qa, qb, lim)):
-                dx = X0[q] - px                          # r_ib = x_i - x_b
-                dy = X1[q] - py
-                r2 = dx * dx + dy * dy
-                vi = VV[q] if (r2 <= T and q < qb) else 0.0
-                e = exp_m32(min(r2 * inv_h2, 10.0) * (1.0 / 32.0))
-                gw = cg * e * vb                         # grad_i W_ib V_b / r_ib
-                ir2 = 1.0 / (r2 + guard)
-                dur = (ubx - U0[q]) * dx + (uby - U1[q]) * dy   # (u_b - u_i).r_ib
-                e2 = e * e
-                e4 = e2 * e2
-                s = -max(PP[q] + pbb, plo) - c_visc * dur * ir2 - c_clump * h2 * ir2 * (e4 * e4)
-                a = vi * s * gw                          # f_ib = a r_ib
-                fx -= a * dx
-                fy -= a * dy
-                pu += (U0[q] * dx + U1[q] * dy) * a
-                pr -= vi * PP[q] * gw * dur              # V_i p_i/rho_i c_ib
-        out[b, 0] = fx
-        out[b, 1] = fy
-        out[b, 2] = pu
-        out[b, 3] = pr
+    for c in prange(cells.NCHUNK):   # b = c, c + NCHUNK, ...: threads get equal shares
+        for b in range(c, M, cells.NCHUNK):
+            px = xb[b, 0]
+            py = xb[b, 1]
+            ubx = ub[b, 0]
+            uby = ub[b, 1]
+            pbb = pb[b]
+            vb = Vb[b]
+            plo = 0.0 if nopull[b] else -np.inf
+            cy0, cy1, cx0, cx1 = cells.row_ranges_sub(px, py, cell_start, origin, ncx, ncy,
+                                                      inv_cell, NSUB)
+            fx = 0.0
+            fy = 0.0
+            pu = 0.0
+            pr = 0.0
+            for cy in range(cy0, cy1 + 1):
+                row = cy * ncx
+                lo, hi = cells.x_window(X0, cell_start, row, cx0, cx1, px, py, cy, origin,
+                                        inv_cell, R)
+                qa = np.uint64(lo)
+                qb = np.uint64(hi)
+                for q in range(qa, cells.padded_end(qa, qb, lim)):
+                    dx = X0[q] - px                          # r_ib = x_i - x_b
+                    dy = X1[q] - py
+                    r2 = dx * dx + dy * dy
+                    vi = VV[q] if (r2 <= T and q < qb) else 0.0
+                    e = exp_m32(min(r2 * inv_h2, 10.0) * (1.0 / 32.0))
+                    gw = cg * e * vb                         # grad_i W_ib V_b / r_ib
+                    ir2 = 1.0 / (r2 + guard)
+                    dur = (ubx - U0[q]) * dx + (uby - U1[q]) * dy   # (u_b - u_i).r_ib
+                    e2 = e * e
+                    e4 = e2 * e2
+                    s = -max(PP[q] + pbb, plo) - c_visc * dur * ir2 - c_clump * h2 * ir2 * (e4 * e4)
+                    a = vi * s * gw                          # f_ib = a r_ib
+                    fx -= a * dx
+                    fy -= a * dy
+                    pu += (U0[q] * dx + U1[q] * dy) * a
+                    pr -= vi * PP[q] * gw * dur              # V_i p_i/rho_i c_ib
+            out[b, 0] = fx
+            out[b, 1] = fy
+            out[b, 2] = pu
+            out[b, 3] = pr
     return out
 
 

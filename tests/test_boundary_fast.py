@@ -126,3 +126,38 @@ def test_mirror_clip_matches_ref_where_it_acts():
     # the same nodes are marked sparse (Boundary.sparse) by both backends, clip or not
     assert np.array_equal(fst.sparse, ref.sparse) and np.array_equal(ref.sparse, plain.sparse)
     assert np.all(ref.sparse[changed]) and ref.sparse.sum() >= changed.sum()
+
+
+def test_mirror_and_probe_bitwise_independent_of_threads():
+    """Each node's fit is computed by one thread (the interleaved prange of
+    sph_fast.cells.NCHUNK), so 1 and NUMBA_NUM_THREADS threads give the same bits."""
+    import numba
+    import pytest
+
+    if numba.config.NUMBA_NUM_THREADS < 2:
+        pytest.skip("needs NUMBA_NUM_THREADS >= 2")
+    dx = 1 / 20
+    prof = geo.profile_from_spec(scene_body("dam-break-obstacle"), H)
+    b = rb.build([prof], dx)
+    rng = np.random.default_rng(4)
+    i, j = np.meshgrid(np.arange(60), np.arange(48), indexing="ij")
+    x = np.column_stack([(i.ravel() + 0.5) * dx, (j.ravel() + 0.5) * dx])
+    x = x + 0.2 * dx * rng.uniform(-1, 1, x.shape)
+    phys = Physics(h=1.33 * dx, c0=20.0, g=(0.0, -9.81), mirror_ambient=True)
+    rho, u = fields(x, rng, phys.rho0)
+    m = rho * dx * dx
+    pts = rng.uniform([0.0, 0.0], [3.0, 2.4], (7, 2))
+    n0 = numba.get_num_threads()
+    out = []
+    try:
+        for t in (1, numba.config.NUMBA_NUM_THREADS):
+            numba.set_num_threads(t)
+            info = {}
+            mb = fb.mirror(b, x, u, rho, m, phys, info=info)
+            out.append((mb, info, fb.probe(pts, x, rho, m, phys)))
+    finally:
+        numba.set_num_threads(n0)
+    (a, ia, pa), (c, ic, pc) = out
+    assert ia == ic and np.array_equal(pa, pc) and np.array_equal(a.sparse, c.sparse)
+    for k in ("u", "rho", "p", "grad_rho"):
+        assert np.array_equal(getattr(a, k), getattr(c, k)), k
