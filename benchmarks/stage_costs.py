@@ -1,0 +1,141 @@
+"""The stages around the rhs on one scene: the driver's stage timer, and the per-call cost
+of each backend function a step calls, one tree or two trees back to back.
+
+    python benchmarks/stage_costs.py [TREE ...] [--scene NAME] [--H-dx N] [--steps K]
+                                     [--threads T] [--set KEY=VALUE ...] [--calls C]
+                                     [--rounds R] [--resume DIR]
+
+Each TREE (default: this checkout) runs in its own process with PYTHONPATH set to it, so
+that each imports its own code; with two trees they alternate R rounds (the machine is
+shared: compare ratios of numbers measured back to back, not numbers of separate runs).
+A process times K steps of the scene through the driver (``sph2d.bench.scene_bench``,
+after its warm-up step) and then, on the state reached, the best of C calls of each
+backend function the step calls (mirror, rhs, wall_power, boundary_forces, probe,
+and rhs with the walls' power folded in where the tree has it).
+
+Defaults: the paper's case (dam-break-obstacle at H/dx = 33.5) without the non-paper stages
+(``--set physics.splash_reset=false --set physics.wall_contact=false --set
+physics.sparse_suction=false``), fast backend, 2 threads, 20 steps from t = 0; ``--resume
+DIR``: from the checkpoint of a run folder of that scene instead (copied, left unchanged).
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+DEFAULT_SETS = ("physics.splash_reset=false", "physics.wall_contact=false",
+                "physics.sparse_suction=false")
+
+
+def child(a) -> dict:
+    import time
+
+    import numpy as np
+
+    from sph2d import bench, scene
+
+    if a.resume:
+        sc = scene.load(Path(a.resume) / "scene.toml")
+    else:
+        sc = scene.load(a.scene, a.H_dx, dict(s.split("=", 1) for s in a.set))
+    r, timed = bench._time_steps(sc, a.steps, a.threads, a.resume, "fast")
+    res = bench._scene_report(r, a.resume, **timed)
+    f, B, ph = r.fluid, r.B, r.phys
+
+    def best(fn):
+        fn()
+        ts = []
+        for _ in range(a.calls):
+            t0 = time.perf_counter()
+            fn()
+            ts.append(time.perf_counter() - t0)
+        return min(ts)
+
+    b = B.mirror(r.bnd, f.x, f.u, f.rho, f.m, ph)
+    calls = {
+        "mirror": best(lambda: B.mirror(r.bnd, f.x, f.u, f.rho, f.m, ph)),
+        "rhs": best(lambda: B.rhs(f.x, f.u, f.rho, f.m, ph, b)),
+        "wall_power": best(lambda: B.wall_power(f.x, f.u, f.rho, f.m, ph, b)),
+        "boundary_forces": best(lambda: B.boundary_forces(f.x, f.u, f.rho, f.m, ph, b)),
+    }
+    try:
+        B.rhs(f.x, f.u, f.rho, f.m, ph, b, wall_power=True)
+        calls["rhs_wall_power"] = best(lambda: B.rhs(f.x, f.u, f.rho, f.m, ph, b, wall_power=True))
+    except TypeError:
+        pass
+    if r.cfg.probe_names:
+        calls["probe"] = best(lambda: B.probe(r.all_probe_points, f.x, f.rho, f.m, ph))
+    return {"steps": res["steps"], "wall_s": res["wall_s"], "cpu_s": timed["cpu"],
+            "stages": dict(r.timer.s),
+            "calls": calls, "particles": res["particles"], "t": r.t,
+            "loadavg": list(os.getloadavg()), "tree": os.environ.get("PYTHONPATH", "")}
+
+
+def table(rows) -> str:
+    names = sorted({k for row in rows for k in row["stages"]},
+                   key=lambda k: -max(row["stages"].get(k, 0.0) for row in rows))
+    L = ["| stage | " + " | ".join(f"{Path(r['tree']).name} s (share)" for r in rows) + " |",
+         "|---|" + "---:|" * len(rows)]
+    for k in names:
+        L.append(f"| {k} | " + " | ".join(
+            f"{r['stages'].get(k, 0.0):.3f} ({r['stages'].get(k, 0.0) / r['wall_s']:.1%})" for r in rows) + " |")
+    L.append("| stepping loop (wall) | " + " | ".join(f"{r['wall_s']:.3f}" for r in rows) + " |")
+    L.append("| all but rhs | " + " | ".join(
+        f"{(r['wall_s'] - r['stages'].get('rhs', 0.0)):.3f} "
+        f"({(r['wall_s'] - r['stages'].get('rhs', 0.0)) / r['wall_s']:.1%})" for r in rows) + " |")
+    cn = sorted({k for row in rows for k in row["calls"]})
+    L += ["", "| call (best, ms) | " + " | ".join(Path(r["tree"]).name for r in rows) + " |",
+          "|---|" + "---:|" * len(rows)]
+    for k in cn:
+        L.append(f"| {k} | " + " | ".join(
+            f"{r['calls'][k] * 1e3:.2f}" if k in r["calls"] else "-" for r in rows) + " |")
+    return "\n".join(L)
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("trees", nargs="*", default=[str(Path(__file__).resolve().parents[1])])
+    ap.add_argument("--scene", default="dam-break-obstacle")
+    ap.add_argument("--H-dx", type=float, default=33.5)
+    ap.add_argument("--steps", type=int, default=20)
+    ap.add_argument("--threads", type=int, default=2)
+    ap.add_argument("--set", action="append", default=None, metavar="KEY=VALUE")
+    ap.add_argument("--calls", type=int, default=5)
+    ap.add_argument("--rounds", type=int, default=1)
+    ap.add_argument("--resume", default=None, metavar="DIR")
+    ap.add_argument("--child", action="store_true", help=argparse.SUPPRESS)
+    a = ap.parse_args(argv)
+    if a.set is None:
+        a.set = list(DEFAULT_SETS)
+    if a.child:
+        print("RESULT " + json.dumps(child(a)))
+        return 0
+    rows = {}
+    for _ in range(a.rounds):
+        for tree in a.trees:
+            cmd = [sys.executable, __file__, "--child", "--scene", a.scene, "--H-dx", str(a.H_dx),
+                   "--steps", str(a.steps), "--threads", str(a.threads), "--calls", str(a.calls)]
+            for s in a.set:
+                cmd += ["--set", s]
+            if a.resume:
+                cmd += ["--resume", str(Path(a.resume).resolve())]
+            env = dict(os.environ, PYTHONPATH=str(Path(tree).resolve()))
+            out = subprocess.run(cmd, env=env, capture_output=True, text=True, cwd=tree)
+            line = [ln for ln in out.stdout.splitlines() if ln.startswith("RESULT ")]
+            if not line:
+                print(out.stdout, out.stderr, file=sys.stderr)
+                return 1
+            res = json.loads(line[0][7:])
+            print(json.dumps(res), flush=True)
+            rows.setdefault(tree, []).append(res)
+    # per tree: the round with the smallest stepping-loop wall time
+    print(table([min(v, key=lambda r: r["wall_s"]) for v in rows.values()]))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
