@@ -209,21 +209,19 @@ def _mls_target(i, points, xs, F, Vs, order, cell_start, origin, ncx, ncy, inv_c
 
 
 @njit(cache=True)
-def _mls_setup(points, xs, F, h):
-    """The cell list and zeroed outputs of _mls / _mls_serial (outside a parallel region:
-    there every np.zeros is a parallel region of its own)."""
-    nt = points.shape[0]
-    nk = F.shape[1]
-    return (cells.build(xs, h), np.zeros((nt, nk)), np.zeros((nt, nk, 2)),
-            np.zeros(nt, dtype=np.bool_), np.zeros((nt, 3, nk)))
+def _mls_outputs(nt, nk):
+    """The zeroed outputs of _mls / _mls_serial (outside a parallel region: there every
+    np.zeros is a parallel region of its own)."""
+    return (np.zeros((nt, nk)), np.zeros((nt, nk, 2)), np.zeros(nt, dtype=np.bool_),
+            np.zeros((nt, 3, nk)))
 
 
 @njit(cache=True, parallel=True)
 def _mls(points, xs, F, Vs, h):
     """Linear MLS fit of every column of F (Ns,k) at points (the paper's <.>^MLS):
     sph_ref.operators.mls_fit. One prange over the points."""
-    (order, cell_start, origin, ncx, ncy, inv_cell), value, grad, bad, rhs = _mls_setup(
-        points, xs, F, h)
+    order, cell_start, origin, ncx, ncy, inv_cell = cells.build(xs, h)
+    value, grad, bad, rhs = _mls_outputs(points.shape[0], F.shape[1])
     R, R2lo, R2hi = cells.support_bounds(h)
     nrm = norm(h)
     inv_h = 1.0 / h
@@ -237,8 +235,8 @@ def _mls(points, xs, F, Vs, h):
 def _mls_serial(points, xs, F, Vs, h):
     """:func:`_mls` in one thread, for a handful of points (the probes): no parallel
     region to start, whose cost would exceed the fits'. The same numbers."""
-    (order, cell_start, origin, ncx, ncy, inv_cell), value, grad, bad, rhs = _mls_setup(
-        points, xs, F, h)
+    order, cell_start, origin, ncx, ncy, inv_cell = cells.build(xs, h)
+    value, grad, bad, rhs = _mls_outputs(points.shape[0], F.shape[1])
     R, R2lo, R2hi = cells.support_bounds(h)
     nrm = norm(h)
     inv_h = 1.0 / h
