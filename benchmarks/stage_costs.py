@@ -81,8 +81,9 @@ def table(rows) -> str:
     L = ["| stage | " + " | ".join(f"{Path(r['tree']).name} s (share)" for r in rows) + " |",
          "|---|" + "---:|" * len(rows)]
     for k in names:
+        v = [r["stages"].get(k, 0.0) for r in rows]
         L.append(f"| {k} | " + " | ".join(
-            f"{r['stages'].get(k, 0.0):.3f} ({r['stages'].get(k, 0.0) / r['wall_s']:.1%})" for r in rows) + " |")
+            f"{t:.3f} ({t / r['wall_s']:.1%})" for t, r in zip(v, rows)) + " |")
     L.append("| stepping loop (wall) | " + " | ".join(f"{r['wall_s']:.3f}" for r in rows) + " |")
     L.append("| all but rhs | " + " | ".join(
         f"{(r['wall_s'] - r['stages'].get('rhs', 0.0)):.3f} "

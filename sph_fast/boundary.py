@@ -24,7 +24,7 @@ from sph_ref.state import Boundary
 
 from . import cells
 from .kernel import C0, FASTMATH, SUPPORT, exp_m32, norm
-from .operators import NSUB, _f1, _f2, _mls_serial, sym3_adjugate
+from .operators import NCHUNK, NSUB, _f1, _f2, _mls_serial, sym3_adjugate
 
 
 @njit(cache=True)
@@ -75,7 +75,7 @@ def _total(a):
 def _mirror(xb, node, normal, slip, u_wall, x, u, rho, m, h, c0, rho0, gx, gy, normalised,
             ambient, ambient_gamma, clip):
     """Mirroring gather (paper section 4): each boundary particle's fit computed alone, in
-    the interleaved prange of sph_fast.cells.NCHUNK.
+    the interleaved prange of sph_fast.operators.NCHUNK.
 
     The fluid in cells of 3h/NSUB with x-sorted rows (sph_fast.cells.x_window), each
     node's candidates in 2 NSUB + 1 x-windows run to whole vector iterations
@@ -93,8 +93,8 @@ def _mirror(xb, node, normal, slip, u_wall, x, u, rho, m, h, c0, rho0, gx, gy, n
     inv_h2 = inv_h * inv_h
     M = xb.shape[0]
     ub, rb, pb, grb, nbad, ndry, sparse = _outputs(M)
-    for c in prange(cells.NCHUNK):   # b = c, c + NCHUNK, ...: threads get equal shares
-        for b in range(c, M, cells.NCHUNK):
+    for c in prange(NCHUNK):   # b = c, c + NCHUNK, ...: threads get equal shares
+        for b in range(c, M, NCHUNK):
             px = node[b, 0]
             py = node[b, 1]
             cy0, cy1, cx0, cx1 = cells.row_ranges_sub(px, py, cell_start, origin, ncx, ncy,

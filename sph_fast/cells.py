@@ -271,13 +271,6 @@ def sort_cells_by_x(order, cell_start, x_src):
             order[q + 1] = j
 
 
-#: parallel loops over boundary particles (sph_fast.boundary.mirror, the walls' sums of
-#: sph_fast.scheme) run NCHUNK prange iterations, iteration c taking the particles
-#: c, c + NCHUNK, ...: boundary particles are numbered wall by wall, so that contiguous
-#: blocks would give one thread all the wetted walls; every particle is still computed
-#: alone, so the result does not depend on the thread count
-NCHUNK = 64
-
 #: the hot loops run each x-window up to a multiple of VEC candidates (the vector width
 #: of float64 on AVX2): whole vector iterations, no scalar remainder loop
 VEC = 4

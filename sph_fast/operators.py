@@ -266,6 +266,13 @@ def mls_interpolate(points, x, f, V, h: float):
 #: candidates than 3h cells, rows still long enough to vectorise)
 NSUB = 2
 
+#: parallel loops over boundary particles (sph_fast.boundary.mirror, the walls' sums of
+#: sph_fast.scheme) run NCHUNK prange iterations, iteration c taking the particles
+#: c, c + NCHUNK, ...: boundary particles are numbered wall by wall, so that contiguous
+#: blocks would give one thread all the wetted walls; every particle is still computed
+#: alone, so the result does not depend on the thread count
+NCHUNK = 64
+
 
 @njit(cache=True, inline="always")
 def _target_windows(k, X0, X1, WIN, cell_start, origin, ncx, ncy, inv_cell, R, nsub):

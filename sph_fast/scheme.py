@@ -31,7 +31,7 @@ from sph_ref.state import sources
 
 from . import cells
 from .kernel import FASTMATH, SUPPORT, exp_m32, norm
-from .operators import NSUB, _grad_pass, _moments_pass, _windows, grad_kind_code
+from .operators import NCHUNK, NSUB, _grad_pass, _moments_pass, _windows, grad_kind_code
 
 
 @njit(cache=True, inline="always", fastmath=FASTMATH, error_model="numpy")
@@ -40,9 +40,9 @@ def _pair(q, qb, xi_, yi_, uxi, uyi, rhoi, pi_, gxi, gyi, X0, X1, U0, U1, RH, P,
     """One pair (target i, source q) of eq. 5 for _main_pass, branch-free: a source outside
     the support (or past the window, q >= qb) gets V = 0 (exact cut r2 <= T); the self
     pair (r = 0, u_j = u_i) adds exact zeros. With fv = exp(-r^2/h^2) V_q (grad W V_j =
-    cg fv r_ij), returns (rx, ry, dux, duy, dv, ds, c, w):
-    dv = (u_j - u_i).r_ij fv, ds = psi_ij.r_ij fv (delta mask), c = fv [-(p_i + p_j) +
-    alpha h c0 rho0 pi_ij - chi h rho0 c0^2/L F_ij] (the clipped pressure pair), w = W_ij V_j / nrm."""
+    cg fv r_ij), returns (rx, ry, dux, duy, dv, ds, c, w): dv = (u_j - u_i).r_ij fv,
+    ds = psi_ij.r_ij fv (delta mask), c = fv [-(p_i + p_j) + alpha h c0 rho0 pi_ij
+    - chi h rho0 c0^2/L F_ij] (the clipped pressure pair), w = W_ij V_j / nrm."""
     rx = xi_ - X0[q]
     ry = yi_ - X1[q]
     r2 = rx * rx + ry * ry
@@ -342,11 +342,11 @@ def _wall_sums(x, u, rho, V, p, xb, ub, Vb, pb, h, c0, rho0, alpha, chi, L, nopu
         c_ib = -rho_i V_b (u_b - u_i).grad_i W_ib
 
     (p_i + p_b clipped at 0 for the boundary particles that may not pull). prange over
-    boundary particles (interleaved, sph_fast.cells.NCHUNK), fluid neighbours in their x-windows of a cell list over the fluid
-    (cells of 3h/NSUB, x-sorted rows) by a branch-free vector loop, as the rhs's (a
-    candidate outside the support or past its window gets V_i = 0; exp(-r^2/h^2) is
-    sph_fast.kernel.exp_m32); each row summed by one thread, so the result does not
-    depend on the thread count."""
+    boundary particles (interleaved, sph_fast.operators.NCHUNK), fluid neighbours in
+    their x-windows of a cell list over the fluid (cells of 3h/NSUB, x-sorted rows) by a
+    branch-free vector loop, as the rhs's (a candidate outside the support or past its
+    window gets V_i = 0; exp(-r^2/h^2) is sph_fast.kernel.exp_m32); each row summed by
+    one thread, so the result does not depend on the thread count."""
     cell_start, origin, ncx, ncy, inv_cell, F = _fluid_cells(x, u, rho, V, p, h, NSUB)
     X0, X1, U0, U1, RH, VV, PP = F[0], F[1], F[2], F[3], F[4], F[5], F[6]
     lim = np.uint64(cell_start[cell_start.shape[0] - 2])   # number of finite sources
@@ -360,8 +360,8 @@ def _wall_sums(x, u, rho, V, p, xb, ub, Vb, pb, h, c0, rho0, alpha, chi, L, nopu
     c_clump = chi * h * rho0 * c0 * c0 / L
     M = xb.shape[0]
     out = _zeros2(M, 4)
-    for c in prange(cells.NCHUNK):   # b = c, c + NCHUNK, ...: threads get equal shares
-        for b in range(c, M, cells.NCHUNK):
+    for c in prange(NCHUNK):   # b = c, c + NCHUNK, ...: threads get equal shares
+        for b in range(c, M, NCHUNK):
             px = xb[b, 0]
             py = xb[b, 1]
             ubx = ub[b, 0]

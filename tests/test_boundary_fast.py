@@ -130,7 +130,7 @@ def test_mirror_clip_matches_ref_where_it_acts():
 
 def test_mirror_and_probe_bitwise_independent_of_threads():
     """Each node's fit is computed by one thread (the interleaved prange of
-    sph_fast.cells.NCHUNK), so 1 and NUMBA_NUM_THREADS threads give the same bits."""
+    sph_fast.operators.NCHUNK), so 1 and NUMBA_NUM_THREADS threads give the same bits."""
     import numba
     import pytest
 
