@@ -31,6 +31,7 @@ from sph_ref.state import sources
 
 from . import cells
 from .kernel import FASTMATH, SUPPORT, exp_m32, norm
+from .boundary import _fluid_in_cells
 from .operators import NCHUNK, NSUB, _grad_pass, _moments_pass, _windows, grad_kind_code
 
 
@@ -306,33 +307,13 @@ def rhs(x, u, rho, m, phys: Physics, boundary=None, moments: bool = False,
 # ---------------------------------------------------------------------------
 
 @njit(cache=True)
-def _fluid_cells(x, u, rho, V, p, h, nsub):
-    """The fluid in cells of 3h/nsub with x-sorted rows (sph_fast.cells), its fields in cell
-    order: (cell list, X0, X1, U0, U1, RH, VV, PP), and the zeroed output of _wall_sums
-    (outside its parallel region). Serial: a few loads per particle."""
-    order, cell_start, origin, ncx, ncy, inv_cell = cells.build_sub(x, h, nsub)
-    cells.sort_cells_by_x(order, cell_start, x)
-    nf = x.shape[0]
-    F = np.empty((7, nf))
-    for k in range(nf):
-        j = order[k]
-        F[0, k] = x[j, 0]
-        F[1, k] = x[j, 1]
-        F[2, k] = u[j, 0]
-        F[3, k] = u[j, 1]
-        F[4, k] = rho[j]
-        F[5, k] = V[j]
-        F[6, k] = p[j]
-    return cell_start, origin, ncx, ncy, inv_cell, F
-
-
-@njit(cache=True)
 def _zeros2(m, k):
+    """np.zeros((m, k)) outside a parallel region (see _alloc)."""
     return np.zeros((m, k))
 
 
 @njit(cache=True, parallel=True, fastmath=FASTMATH, error_model="numpy")
-def _wall_sums(x, u, rho, V, p, xb, ub, Vb, pb, h, c0, rho0, alpha, chi, L, nopull):
+def _wall_sums(x, u, rho, m, xb, ub, Vb, pb, h, c0, rho0, alpha, chi, L, nopull):
     """Per boundary particle b: (F_b x, F_b y, sum_i u_i.f_ib, sum_i V_i p_i/rho_i c_ib), the
     force of the fluid on b and b's share of the walls' power on the fluid's kinetic and
     elastic energy (sph_ref.scheme.wall_power), from the pair terms of
@@ -347,8 +328,8 @@ def _wall_sums(x, u, rho, V, p, xb, ub, Vb, pb, h, c0, rho0, alpha, chi, L, nopu
     branch-free vector loop, as the rhs's (a candidate outside the support or past its
     window gets V_i = 0; exp(-r^2/h^2) is sph_fast.kernel.exp_m32); each row summed by
     one thread, so the result does not depend on the thread count."""
-    cell_start, origin, ncx, ncy, inv_cell, F = _fluid_cells(x, u, rho, V, p, h, NSUB)
-    X0, X1, U0, U1, RH, VV, PP = F[0], F[1], F[2], F[3], F[4], F[5], F[6]
+    (cell_start, origin, ncx, ncy, inv_cell, X0, X1, VV, PP, RH, U0, U1) = _fluid_in_cells(
+        x, u, rho, m, h, c0, rho0, NSUB)
     lim = np.uint64(cell_start[cell_start.shape[0] - 2])   # number of finite sources
     R = SUPPORT * h
     T = cells.r2_cut(h)
@@ -409,7 +390,7 @@ def _wall_args(x, u, rho, m, phys: Physics, boundary):
     x, u = _c2(x), _c2(u)
     rho = np.ascontiguousarray(rho, dtype=np.float64).reshape(-1)
     m = np.ascontiguousarray(m, dtype=np.float64).reshape(-1)
-    return (x, u, rho, m / rho, eos(rho, phys.c0, phys.rho0), _c2(boundary.x), _c2(boundary.u),
+    return (x, u, rho, m, _c2(boundary.x), _c2(boundary.u),
             np.ascontiguousarray(boundary.V, dtype=np.float64), np.ascontiguousarray(boundary.p, dtype=np.float64),
             float(phys.h), float(phys.c0), float(phys.rho0), float(phys.alpha), float(phys.chi),
             float(phys.L), np.ascontiguousarray(boundary.no_pull(phys), dtype=np.bool_))
