@@ -30,13 +30,42 @@ from sph_ref.scheme import GUARD, Physics, eos  # noqa: F401  (Physics re-export
 from sph_ref.state import sources
 
 from . import cells
-from .kernel import FASTMATH, exp_m32, norm
-from .operators import NSUB, _grad_pass, _moments_pass, _windows, grad_kind_code
+from .kernel import FASTMATH, SUPPORT, exp_m32, norm
+from .boundary import _fluid_in_cells
+from .operators import NCHUNK, NSUB, _grad_pass, _moments_pass, _windows, grad_kind_code
+
+
+@njit(cache=True, inline="always", fastmath=FASTMATH, error_model="numpy")
+def _pair(q, qb, xi_, yi_, uxi, uyi, rhoi, pi_, gxi, gyi, X0, X1, U0, U1, RH, P, VV, G0, G1,
+          DM, PLO, T, inv_h2, h2, guard, c_visc, c_clump):
+    """One pair (target i, source q) of eq. 5 for _main_pass, branch-free: a source outside
+    the support (or past the window, q >= qb) gets V = 0 (exact cut r2 <= T); the self
+    pair (r = 0, u_j = u_i) adds exact zeros. With fv = exp(-r^2/h^2) V_q (grad W V_j =
+    cg fv r_ij), returns (rx, ry, dux, duy, dv, ds, c, w): dv = (u_j - u_i).r_ij fv,
+    ds = psi_ij.r_ij fv (delta mask), c = fv [-(p_i + p_j) + alpha h c0 rho0 pi_ij
+    - chi h rho0 c0^2/L F_ij] (the clipped pressure pair), w = W_ij V_j / nrm."""
+    rx = xi_ - X0[q]
+    ry = yi_ - X1[q]
+    r2 = rx * rx + ry * ry
+    e = exp_m32(min(r2 * inv_h2, 10.0) * (1.0 / 32.0))
+    v = VV[q] if (r2 <= T and q < qb) else 0.0
+    fv = e * v
+    dux = U0[q] - uxi
+    duy = U1[q] - uyi
+    dur = dux * rx + duy * ry                # (u_j - u_i).r_ij
+    ir2 = 1.0 / (r2 + guard)                 # guarded 1/|r_ij|^2
+    # psi_ij.r_ij = -2 (rho_j - rho_i) |r|^2/(|r|^2+g) - (grad_i + grad_j).r_ij
+    ps = -2.0 * (RH[q] - rhoi) * ir2 * r2 - ((gxi + G0[q]) * rx + (gyi + G1[q]) * ry)
+    e2 = e * e
+    e4 = e2 * e2
+    c = fv * (-max(pi_ + P[q], PLO[q]) - c_visc * dur * ir2 - c_clump * h2 * ir2 * (e4 * e4))
+    w = (e - C0) * v
+    return rx, ry, dux, duy, dur * fv, ps * fv * DM[q], c, w
 
 
 @njit(cache=True, parallel=True, fastmath=FASTMATH, error_model="numpy")
-def _main_pass(X0, X1, U0, U1, RH, P, VV, G0, G1, DM, PLO, FL, order, WIN, lim, n, h, c0, rho0,
-               alpha, xi, chi, eps, L, fx, fy):
+def _main_pass(X0, X1, U0, U1, RH, P, VV, G0, G1, DM, PLO, FL, CB, order, WIN, lim, n, h, c0,
+               rho0, alpha, xi, chi, eps, L, fx, fy, wp, WU, WR):
     """Every term of eq. 5 for the fluid targets, one fused pair loop (see module docstring).
 
     Outputs are written at the original index order[k] of each fluid target.
@@ -44,6 +73,13 @@ def _main_pass(X0, X1, U0, U1, RH, P, VV, G0, G1, DM, PLO, FL, order, WIN, lim, 
     -inf otherwise; sph_ref.scheme "Walls that do not pull"). lim: the number of finite
     sources (each window runs to a whole number of vector iterations up to at most lim,
     sph_fast.cells.padded_end).
+
+    wp: also the walls' power on each fluid target i (sph_ref.scheme.wall_power), from
+    its fluid-boundary pairs: WU[i] = u_i.F_i, WR[i] = V_i p_i/rho_i sum_b c_ib (zeros
+    given, n entries when wp; a target without boundary sources leaves 0). CB[k]: the
+    number of boundary sources before sorted position k, so that a target whose windows
+    hold none runs the plain loop; the others run the same loop that also sums the
+    boundary sources' share (1 - FL[q]) of ax, ay and the divergence.
     """
     ns = X0.shape[0]
     T = cells.r2_cut(h)
@@ -58,6 +94,7 @@ def _main_pass(X0, X1, U0, U1, RH, P, VV, G0, G1, DM, PLO, FL, order, WIN, lim, 
     drho = np.empty(n)
     du = np.empty((n, 2))
     dx = np.empty((n, 2))
+    nrw = WIN.shape[1]
     for k in prange(ns):
         if FL[k] == 0:
             continue
@@ -75,36 +112,51 @@ def _main_pass(X0, X1, U0, U1, RH, P, VV, G0, G1, DM, PLO, FL, order, WIN, lim, 
         ay = 0.0
         sx = 0.0
         sy = 0.0
-        for rw in range(WIN.shape[1]):
-            qa = np.uint64(WIN[k, rw, 0])
-            qb = np.uint64(WIN[k, rw, 1])
-            qe = cells.padded_end(qa, qb, np.uint64(lim))
-            # branch-free: a source outside the support (or past the window, q >= qb) gets
-            # V = 0 (exact cut r2 <= T); the self pair (r = 0, u_j = u_i) adds exact zeros
-            for q in range(qa, qe):
-                rx = xi_ - X0[q]
-                ry = yi_ - X1[q]
-                r2 = rx * rx + ry * ry
-                e = exp_m32(min(r2 * inv_h2, 10.0) * (1.0 / 32.0))
-                v = VV[q] if (r2 <= T and q < qb) else 0.0
-                fv = e * v                               # grad W V_j = cg fv r_ij
-                dux = U0[q] - uxi
-                duy = U1[q] - uyi
-                dur = dux * rx + duy * ry                # (u_j - u_i).r_ij
-                div += dur * fv
-                ir2 = 1.0 / (r2 + guard)                 # guarded 1/|r_ij|^2
-                # psi_ij.r_ij = -2 (rho_j - rho_i) |r|^2/(|r|^2+g) - (grad_i + grad_j).r_ij
-                ps = -2.0 * (RH[q] - rhoi) * ir2 * r2 - ((gxi + G0[q]) * rx + (gyi + G1[q]) * ry)
-                dsum += ps * fv * DM[q]
-                e2 = e * e
-                e4 = e2 * e2
-                # -(p_i + p_j) + alpha h c0 rho0 pi_ij - chi h rho0 c0^2/L F_ij
-                c = fv * (-max(pi_ + P[q], PLO[q]) - c_visc * dur * ir2 - c_clump * h2 * ir2 * (e4 * e4))
-                ax += c * rx
-                ay += c * ry
-                w = (e - C0) * v                         # W_ij V_j / nrm
-                sx += dux * w
-                sy += duy * w
+        walls = False
+        if wp:
+            for rw in range(nrw):
+                walls = walls or CB[WIN[k, rw, 1]] > CB[WIN[k, rw, 0]]
+        if not walls:
+            for rw in range(nrw):
+                qa = np.uint64(WIN[k, rw, 0])
+                qb = np.uint64(WIN[k, rw, 1])
+                qe = cells.padded_end(qa, qb, np.uint64(lim))
+                for q in range(qa, qe):
+                    rx, ry, dux, duy, dv, ds, c, w = _pair(
+                        q, qb, xi_, yi_, uxi, uyi, rhoi, pi_, gxi, gyi, X0, X1, U0, U1, RH, P,
+                        VV, G0, G1, DM, PLO, T, inv_h2, h2, guard, c_visc, c_clump)
+                    div += dv
+                    dsum += ds
+                    ax += c * rx
+                    ay += c * ry
+                    sx += dux * w
+                    sy += duy * w
+        else:
+            bx = 0.0
+            by = 0.0
+            bd = 0.0
+            for rw in range(nrw):
+                qa = np.uint64(WIN[k, rw, 0])
+                qb = np.uint64(WIN[k, rw, 1])
+                qe = cells.padded_end(qa, qb, np.uint64(lim))
+                for q in range(qa, qe):
+                    rx, ry, dux, duy, dv, ds, c, w = _pair(
+                        q, qb, xi_, yi_, uxi, uyi, rhoi, pi_, gxi, gyi, X0, X1, U0, U1, RH, P,
+                        VV, G0, G1, DM, PLO, T, inv_h2, h2, guard, c_visc, c_clump)
+                    div += dv
+                    dsum += ds
+                    ax += c * rx
+                    ay += c * ry
+                    sx += dux * w
+                    sy += duy * w
+                    bm = 1.0 - FL[q]
+                    bx += c * bm * rx
+                    by += c * bm * ry
+                    bd += dv * bm
+            # f_ib = m_i (b's part of Du_i/Dt) = V_i cg c r_ib; c_ib = -rho_i cg fv dur
+            i = order[k]
+            WU[i] = VV[k] * cg * (uxi * bx + uyi * by)
+            WR[i] = -VV[k] * pi_ * cg * bd
         i = order[k]
         d = -rhoi * cg * div
         if xi != 0.0:
@@ -122,37 +174,42 @@ def _main_pass(X0, X1, U0, U1, RH, P, VV, G0, G1, DM, PLO, FL, order, WIN, lim, 
 
 
 @njit(cache=True)
-def _alloc(ns, nsub, windows, nm):
+def _alloc(ns, nsub, windows, nm, nb, nw):
     """The work arrays of _rhs_core, allocated outside its parallel region (in a
     parallel function every np.zeros becomes a parallel region of its own); the first:
     the gradient pass's moment sums, the last two: the free-surface moments (nm rows: n
-    when asked for, else 0)."""
+    when asked for, else 0), before WIN: CB, WU, WR of _main_pass (nb entries, and n
+    when the walls' power is asked for, else 0)."""
     WIN = np.zeros((ns if windows else 0, 2 * nsub + 1, 2), dtype=np.int64)
     S = np.empty((ns if windows else 0, 5))
     return (S, np.empty(ns), np.empty(ns), np.empty(ns), np.empty(ns), np.empty(ns), np.empty(ns),
             np.empty(ns), np.zeros(ns), np.zeros(ns), np.empty(ns), np.empty(ns),
-            np.empty(ns, dtype=np.int8), np.zeros(ns, dtype=np.int8), WIN,
+            np.empty(ns, dtype=np.int8), np.zeros(ns, dtype=np.int8),
+            np.zeros(nb, dtype=np.int64), np.zeros(nw), np.zeros(nw), WIN,
             np.empty((nm, 2, 2)), np.empty((nm, 2)))
 
 
 @njit(cache=True, parallel=True)
 def _rhs_core(xs, us, rs, ps, Vs, gb, n, h, c0, rho0, alpha, xi, chi, eps, L, fx, fy,
-              kind, delta_boundary, nopull, nsub, moments):
+              kind, delta_boundary, nopull, nsub, moments, wp):
     """Eq. 5 for the n fluid targets (the first n of the sources xs...; the rest boundary).
 
     gb (Ns-n, 2): mirrored boundary density gradients (used when xi != 0); nopull (Ns-n,)
     the boundary particles whose pressure pairs are clipped at p_i + p_b >= 0.
     moments (with xi != 0): also eq. 6's M_i and the
     eq. 7 sum (sph_fast.operators._moments_pass, from the gradient pass's windows and sums).
+    wp: also the walls' power on each fluid target (see _main_pass).
     Returns (drho (n,), du (n,2), dx (n,2), number of density-gradient fallbacks,
-    M (n,2,2), eq. 7 sum (n,2)), the last two with 0 rows unless computed.
+    M (n,2,2), eq. 7 sum (n,2), WU (n,), WR (n,)), M and the eq. 7 sum with 0 rows unless
+    computed, WU and WR unless wp.
     """
     ns = xs.shape[0]
     order, cell_start, origin, ncx, ncy, inv_cell = cells.build_sub(xs, h, nsub)
     cells.sort_cells_by_x(order, cell_start, xs)  # rows sorted by x: see cells.x_window
     # sources in cell order, one array per component (k: sorted position)
-    S, X0, X1, U0, U1, RH, P, VV, G0, G1, DM, PLO, FL, BAD, WIN, MM, GS = _alloc(
-        ns, nsub, xi != 0.0, n if (moments and xi != 0.0) else 0)
+    S, X0, X1, U0, U1, RH, P, VV, G0, G1, DM, PLO, FL, BAD, CB, WU, WR, WIN, MM, GS = _alloc(
+        ns, nsub, xi != 0.0, n if (moments and xi != 0.0) else 0, ns + 1 if wp else 1,
+        n if wp else 0)
     for k in prange(ns):
         j = order[k]
         X0[k] = xs[j, 0]
@@ -177,19 +234,23 @@ def _rhs_core(xs, us, rs, ps, Vs, gb, n, h, c0, rho0, alpha, xi, chi, eps, L, fx
     else:
         WIN = _windows(X0, X1, FL, cell_start, origin, ncx, ncy, inv_cell, h, nsub)
     lim = cell_start[cell_start.shape[0] - 2]   # the finite sources come first in cell order
-    drho, du, dx = _main_pass(X0, X1, U0, U1, RH, P, VV, G0, G1, DM, PLO, FL, order, WIN, lim, n,
-                              h, c0, rho0, alpha, xi, chi, eps, L, fx, fy)
+    if wp:
+        for k in range(ns):
+            CB[k + 1] = CB[k] + 1 - FL[k]
+    drho, du, dx = _main_pass(X0, X1, U0, U1, RH, P, VV, G0, G1, DM, PLO, FL, CB, order, WIN,
+                              lim, n, h, c0, rho0, alpha, xi, chi, eps, L, fx, fy, wp, WU, WR)
     nbad = 0
     for k in range(ns):
         nbad += BAD[k]
-    return drho, du, dx, nbad, MM, GS
+    return drho, du, dx, nbad, MM, GS, WU, WR
 
 
 def _c2(a):
     return np.ascontiguousarray(a, dtype=np.float64).reshape(-1, 2)
 
 
-def rhs(x, u, rho, m, phys: Physics, boundary=None, moments: bool = False):
+def rhs(x, u, rho, m, phys: Physics, boundary=None, moments: bool = False,
+        wall_power: bool = False):
     """Eq. 4-5 for fluid particles (x, u, rho, m) and optional mirrored boundary.
 
     Twin of :func:`sph_ref.scheme.rhs` (same arguments, same numbers to round-off).
@@ -202,6 +263,11 @@ def rhs(x, u, rho, m, phys: Physics, boundary=None, moments: bool = False):
     already computed"): the input of sph_fast.free_surface.detect(..., moments=...).
     None when xi = 0 (no such pass: detect the plain way). Without the flag the pass
     does not compute them.
+
+    ``wall_power=True``: info["wall_power"] = (P_u, P_rho), what :func:`wall_power` gives
+    (the walls' power on the fluid's kinetic and elastic energy), from the fluid-boundary
+    pairs of this call's pair loop: per fluid particle, then summed in particle order
+    (the same for any thread count); (0.0, 0.0) without boundary.
     """
     x = _c2(x)
     u = _c2(u)
@@ -220,81 +286,103 @@ def rhs(x, u, rho, m, phys: Physics, boundary=None, moments: bool = False):
         gb = np.zeros((0, 2))
         nopull = np.zeros(0, dtype=np.bool_)
     gx, gy = (float(c) for c in phys.g)
-    drho, du, dx, nbad, MM, GS = _rhs_core(
+    wp = bool(wall_power) and len(Vs) > n
+    drho, du, dx, nbad, MM, GS, WU, WR = _rhs_core(
         xs, us, rs, ps, Vs, gb, n, float(phys.h), float(phys.c0), float(phys.rho0),
         float(phys.alpha), float(phys.xi), float(phys.chi), float(phys.epsilon), float(phys.L),
         gx, gy, grad_kind_code(phys.grad_kind), bool(phys.delta_boundary),
-        nopull, NSUB, bool(moments))
+        nopull, NSUB, bool(moments), wp)
     info = {"grad_fallback": int(nbad)}
     if moments:
         info["moments"] = (MM, GS) if phys.xi != 0.0 else None
+    if wall_power:
+        info["wall_power"] = (float(np.sum(WU)), float(np.sum(WR))) if wp else (0.0, 0.0)
     return drho, du, dx, info
 
 
 # ---------------------------------------------------------------------------
 # loads on bodies and the walls' share of the energy budget: twins of
-# sph_ref.scheme.boundary_forces / wall_power (a separate loop; rhs is untouched)
+# sph_ref.scheme.boundary_forces / wall_power (a separate loop; rhs(..., wall_power=True)
+# sums the same power inside its own pair loop)
 # ---------------------------------------------------------------------------
 
-@njit(cache=True, inline="always")
-def _wall_pair(dx, dy, r2, Vi, Vb, pp, dux, duy, rhoi, h, c0, rho0, alpha, chi, L):
-    """One fluid-boundary pair of sph_ref.scheme._wall_pairs: (f_ib x, f_ib y, c_ib) for
-    r_ib = (dx, dy) inside the support, pp = p_i + p_b (clipped by the caller),
-    (dux, duy) = u_b - u_i."""
-    h2 = h * h
-    gw = -2.0 * np.exp(-r2 / h2) / h2 * norm(h)        # grad_i W_ib = gw r_ib (eq. 1)
-    ir2 = 1.0 / (r2 + GUARD * h2)
-    s = -pp
-    if alpha != 0.0:
-        s -= alpha * h * c0 * rho0 * (dux * dx + duy * dy) * ir2     # pi_ib = (u_b-u_i).r_bi/r^2
-    if chi != 0.0:
-        s -= chi * h * rho0 * c0 * c0 / L * h2 * ir2 * np.exp(-8.0 * r2 / h2)
-    a = Vi * Vb * s * gw
-    c = -rhoi * Vb * gw * (dux * dx + duy * dy)
-    return a * dx, a * dy, c
+@njit(cache=True)
+def _zeros2(m, k):
+    """np.zeros((m, k)) outside a parallel region (see _alloc)."""
+    return np.zeros((m, k))
 
 
-@njit(cache=True, parallel=True)
-def _wall_sums(x, u, rho, V, p, xb, ub, Vb, pb, h, c0, rho0, alpha, chi, L, nopull):
+@njit(cache=True, parallel=True, fastmath=FASTMATH, error_model="numpy")
+def _wall_sums(x, u, rho, m, xb, ub, Vb, pb, h, c0, rho0, alpha, chi, L, nopull):
     """Per boundary particle b: (F_b x, F_b y, sum_i u_i.f_ib, sum_i V_i p_i/rho_i c_ib), the
     force of the fluid on b and b's share of the walls' power on the fluid's kinetic and
-    elastic energy (sph_ref.scheme.wall_power). prange over boundary particles, fluid
-    neighbours from a cell list over the fluid; each row summed by one thread, so the
-    result does not depend on the thread count."""
-    order, cell_start, origin, ncx, ncy, inv_cell = cells.build(x, h)
-    R, R2lo, R2hi = cells.support_bounds(h)
+    elastic energy (sph_ref.scheme.wall_power), from the pair terms of
+    sph_ref.scheme._wall_pairs:
+
+        f_ib = V_i V_b [-(p_i + p_b) + alpha h c0 rho0 pi_ib - chi h rho0 c0^2/L F_ib] grad_i W_ib
+        c_ib = -rho_i V_b (u_b - u_i).grad_i W_ib
+
+    (p_i + p_b clipped at 0 for the boundary particles that may not pull). prange over
+    boundary particles (interleaved, sph_fast.operators.NCHUNK), fluid neighbours in
+    their x-windows of a cell list over the fluid (cells of 3h/NSUB, x-sorted rows) by a
+    branch-free vector loop, as the rhs's (a candidate outside the support or past its
+    window gets V_i = 0; exp(-r^2/h^2) is sph_fast.kernel.exp_m32); each row summed by
+    one thread, so the result does not depend on the thread count."""
+    (cell_start, origin, ncx, ncy, inv_cell, X0, X1, VV, PP, RH, U0, U1) = _fluid_in_cells(
+        x, u, rho, m, h, c0, rho0, NSUB)
+    lim = np.uint64(cell_start[cell_start.shape[0] - 2])   # number of finite sources
+    R = SUPPORT * h
+    T = cells.r2_cut(h)
+    h2 = h * h
+    inv_h2 = 1.0 / h2
+    cg = -2.0 * inv_h2 * norm(h)       # grad_i W_ib = cg exp(-r^2/h^2) r_ib (eq. 1)
+    guard = GUARD * h2
+    c_visc = alpha * h * c0 * rho0
+    c_clump = chi * h * rho0 * c0 * c0 / L
     M = xb.shape[0]
-    out = np.zeros((M, 4))
-    for b in prange(M):
-        px = xb[b, 0]
-        py = xb[b, 1]
-        cy0, cy1, cx0, cx1 = cells.row_ranges(px, py, cell_start, origin, ncx, ncy, inv_cell)
-        fx = 0.0
-        fy = 0.0
-        pu = 0.0
-        pr = 0.0
-        for cy in range(cy0, cy1 + 1):
-            row = cy * ncx
-            for k in range(cell_start[row + cx0], cell_start[row + cx1 + 1]):
-                i = order[k]
-                dx = x[i, 0] - px
-                dy = x[i, 1] - py
-                r2 = dx * dx + dy * dy
-                if not cells.in_support(r2, R, R2lo, R2hi):
-                    continue
-                pp = p[i] + pb[b]
-                if nopull[b]:
-                    pp = max(pp, 0.0)
-                ax, ay, c = _wall_pair(dx, dy, r2, V[i], Vb[b], pp, ub[b, 0] - u[i, 0],
-                                       ub[b, 1] - u[i, 1], rho[i], h, c0, rho0, alpha, chi, L)
-                fx -= ax
-                fy -= ay
-                pu += u[i, 0] * ax + u[i, 1] * ay
-                pr += V[i] * p[i] / rho[i] * c
-        out[b, 0] = fx
-        out[b, 1] = fy
-        out[b, 2] = pu
-        out[b, 3] = pr
+    out = _zeros2(M, 4)
+    for c in prange(NCHUNK):   # b = c, c + NCHUNK, ...: threads get equal shares
+        for b in range(c, M, NCHUNK):
+            px = xb[b, 0]
+            py = xb[b, 1]
+            ubx = ub[b, 0]
+            uby = ub[b, 1]
+            pbb = pb[b]
+            vb = Vb[b]
+            plo = 0.0 if nopull[b] else -np.inf
+            cy0, cy1, cx0, cx1 = cells.row_ranges_sub(px, py, cell_start, origin, ncx, ncy,
+                                                      inv_cell, NSUB)
+            fx = 0.0
+            fy = 0.0
+            pu = 0.0
+            pr = 0.0
+            for cy in range(cy0, cy1 + 1):
+                row = cy * ncx
+                lo, hi = cells.x_window(X0, cell_start, row, cx0, cx1, px, py, cy, origin,
+                                        inv_cell, R)
+                qa = np.uint64(lo)
+                qb = np.uint64(hi)
+                for q in range(qa, cells.padded_end(qa, qb, lim)):
+                    dx = X0[q] - px                          # r_ib = x_i - x_b
+                    dy = X1[q] - py
+                    r2 = dx * dx + dy * dy
+                    vi = VV[q] if (r2 <= T and q < qb) else 0.0
+                    e = exp_m32(min(r2 * inv_h2, 10.0) * (1.0 / 32.0))
+                    gw = cg * e * vb                         # grad_i W_ib V_b / r_ib
+                    ir2 = 1.0 / (r2 + guard)
+                    dur = (ubx - U0[q]) * dx + (uby - U1[q]) * dy   # (u_b - u_i).r_ib
+                    e2 = e * e
+                    e4 = e2 * e2
+                    s = -max(PP[q] + pbb, plo) - c_visc * dur * ir2 - c_clump * h2 * ir2 * (e4 * e4)
+                    a = vi * s * gw                          # f_ib = a r_ib
+                    fx -= a * dx
+                    fy -= a * dy
+                    pu += (U0[q] * dx + U1[q] * dy) * a
+                    pr -= vi * PP[q] * gw * dur              # V_i p_i/rho_i c_ib
+            out[b, 0] = fx
+            out[b, 1] = fy
+            out[b, 2] = pu
+            out[b, 3] = pr
     return out
 
 
@@ -302,7 +390,7 @@ def _wall_args(x, u, rho, m, phys: Physics, boundary):
     x, u = _c2(x), _c2(u)
     rho = np.ascontiguousarray(rho, dtype=np.float64).reshape(-1)
     m = np.ascontiguousarray(m, dtype=np.float64).reshape(-1)
-    return (x, u, rho, m / rho, eos(rho, phys.c0, phys.rho0), _c2(boundary.x), _c2(boundary.u),
+    return (x, u, rho, m, _c2(boundary.x), _c2(boundary.u),
             np.ascontiguousarray(boundary.V, dtype=np.float64), np.ascontiguousarray(boundary.p, dtype=np.float64),
             float(phys.h), float(phys.c0), float(phys.rho0), float(phys.alpha), float(phys.chi),
             float(phys.L), np.ascontiguousarray(boundary.no_pull(phys), dtype=np.bool_))
