@@ -13,10 +13,11 @@ after its warm-up step) and then, on the state reached, the best of C calls of e
 backend function the step calls (mirror, rhs, wall_power, boundary_forces, probe,
 and rhs with the walls' power folded in where the tree has it).
 
-Defaults: the paper's case (dam-break-obstacle at H/dx = 33.5) without the non-paper stages
-(``--set physics.splash_reset=false --set physics.wall_contact=false --set
-physics.sparse_suction=false``), fast backend, 2 threads, 20 steps from t = 0; ``--resume
-DIR``: from the checkpoint of a run folder of that scene instead (copied, left unchanged).
+Defaults: the paper's case (dam-break-obstacle at H/dx = 33.5) as its scene file sets it
+(with its two non-paper stages; ``--set physics.splash_reset=false --set
+physics.wall_contact=false`` for the paper's scheme alone), fast backend, 2 threads, 20 steps
+from t = 0; ``--resume DIR``: from the checkpoint of a run folder of that scene instead
+(copied, left unchanged).
 """
 from __future__ import annotations
 
@@ -27,8 +28,7 @@ import subprocess
 import sys
 from pathlib import Path
 
-DEFAULT_SETS = ("physics.splash_reset=false", "physics.wall_contact=false",
-                "physics.sparse_suction=false")
+DEFAULT_SETS = ()
 
 
 def child(a) -> dict:
