@@ -272,6 +272,18 @@ NSUB = 2
 #: blocks would give one thread all the wetted walls; every particle is still computed
 #: alone, so the result does not depend on the thread count
 NCHUNK = 64
+#: the target passes over sources in cell order (_windows, _grad_pass, the rhs's main pass)
+#: cut them into BLOCKS_PER_CHUNK * NCHUNK blocks of consecutive sources and give prange
+#: iteration c the blocks c, c + NCHUNK, ...: cell order runs up the domain, so equal
+#: contiguous halves put most of a dam break's fluid on one thread, while every thread's
+#: blocks spread over the whole domain; blocks keep the cells' locality
+BLOCKS_PER_CHUNK = 8
+
+
+@njit(cache=True, inline="always")
+def block_size(ns):
+    """Sources per block of the interleaved target passes (BLOCKS_PER_CHUNK)."""
+    return max(1, (ns + BLOCKS_PER_CHUNK * NCHUNK - 1) // (BLOCKS_PER_CHUNK * NCHUNK))
 
 
 @njit(cache=True, inline="always")
@@ -300,9 +312,13 @@ def _windows(X0, X1, FL, cell_start, origin, ncx, ncy, inv_cell, h, nsub):
     ns = X0.shape[0]
     R = SUPPORT * h
     WIN = np.zeros((ns, 2 * nsub + 1, 2), dtype=np.int64)
-    for k in prange(ns):
-        if FL[k] != 0:
-            _target_windows(k, X0, X1, WIN, cell_start, origin, ncx, ncy, inv_cell, R, nsub)
+    bs = block_size(ns)
+    nblk = (ns + bs - 1) // bs
+    for ch in prange(NCHUNK):   # blocks ch, ch + NCHUNK, ...: equal shares per thread
+        for blk in range(ch, nblk, NCHUNK):
+            for k in range(blk * bs, min(ns, (blk + 1) * bs)):
+                if FL[k] != 0:
+                    _target_windows(k, X0, X1, WIN, cell_start, origin, ncx, ncy, inv_cell, R, nsub)
     return WIN
 
 
@@ -358,99 +374,103 @@ def _grad_pass(X0, X1, RH, VV, FL, G0, G1, BAD, WIN, S, cell_start, origin, ncx,
     cg = -2.0 * inv_h2 * nrm          # W'(r)/r = cg exp(-r^2/h^2)
     R = SUPPORT * h
     lim = np.uint64(cell_start[cell_start.shape[0] - 2])   # number of finite sources
-    for k in prange(ns):
-        if FL[k] == 0:
-            continue
-        # the x-windows of this target, kept in WIN for the main pass of sph_fast.scheme
-        _target_windows(k, X0, X1, WIN, cell_start, origin, ncx, ncy, inv_cell, R, nsub)
-        xi_ = X0[k]
-        yi_ = X1[k]
-        rhoi = RH[k]
-        a00 = 0.0
-        a01 = 0.0
-        a02 = 0.0
-        a11 = 0.0
-        a12 = 0.0
-        a22 = 0.0
-        r0 = 0.0
-        r1 = 0.0
-        r2s = 0.0
-        g0 = 0.0
-        g1 = 0.0
-        m00 = 0.0
-        m01 = 0.0
-        m11 = 0.0
-        for rw in range(WIN.shape[1]):
-            qa = np.uint64(WIN[k, rw, 0])
-            qb = np.uint64(WIN[k, rw, 1])
-            qe = cells.padded_end(qa, qb, lim)   # q >= qb: masked like r > 3h
-            if kind == 0:
-                for q in range(qa, qe):
-                    sx = X0[q] - xi_           # x_j - x_i = -r_ij
-                    sy = X1[q] - yi_
-                    r2 = sx * sx + sy * sy
-                    e = exp_m32(min(r2 * inv_h2, 10.0) * (1.0 / 32.0))
-                    v = VV[q] if (r2 <= T and q < qb) else 0.0
-                    w = (e - C0) * v
-                    d = RH[q] - rhoi
-                    wd = w * d
-                    a00 += w
-                    a01 += w * sx
-                    a02 += w * sy
-                    a11 += w * sx * sx
-                    a12 += w * sx * sy
-                    a22 += w * sy * sy
-                    r0 += wd
-                    r1 += wd * sx
-                    r2s += wd * sy
-            else:
-                for q in range(qa, qe):
-                    sx = X0[q] - xi_
-                    sy = X1[q] - yi_
-                    r2 = sx * sx + sy * sy
-                    e = exp_m32(min(r2 * inv_h2, 10.0) * (1.0 / 32.0))
-                    fv = e * (VV[q] if (r2 <= T and q < qb) else 0.0)
-                    d = RH[q] - rhoi
-                    g0 += fv * d * sx
-                    g1 += fv * d * sy
-                    m00 += fv * sx * sx
-                    m01 += fv * sx * sy
-                    m11 += fv * sy * sy
-        if kind == 0:
-            S[k, 0] = a01
-            S[k, 1] = a02
-            S[k, 2] = a11
-            S[k, 3] = a12
-            S[k, 4] = a22
-        else:
-            S[k, 2] = m00
-            S[k, 3] = m01
-            S[k, 4] = m11
-        # grad_i W_ij = cg e r_ij = -cg e (x_j - x_i)
-        g0 *= -cg
-        g1 *= -cg
-        if kind == 0:
-            s1 = nrm * inv_h
-            s2 = nrm * inv_h2
-            i00, i01, i02, i11, i12, i22, det = sym3_adjugate(
-                nrm * a00, s1 * a01, s1 * a02, s2 * a11, s2 * a12, s2 * a22)
-            if det > DET_MLS_MIN:
-                R0 = nrm * r0
-                R1 = s1 * r1
-                R2 = s1 * r2s
-                G0[k] = (i01 * R0 + i11 * R1 + i12 * R2) / det * inv_h
-                G1[k] = (i02 * R0 + i12 * R1 + i22 * R2) / det * inv_h
-                BAD[k] = 0
-            else:  # fallback (rare): plain eq. 3 in a second visit
-                G0[k], G1[k] = _eq3_gradient(k, X0, X1, RH, VV, WIN, h)
-                BAD[k] = 1
-        else:
-            # eq. 6: M = sum grad_i W_ij (x) (r_j - r_i) V_j = cg sum e V r_ij (x) (-r_ij)
-            b00, b01, b10, b11, bad = guarded_inverse2(-cg * m00, -cg * m01, -cg * m01,
-                                                       -cg * m11)
-            G0[k] = b00 * g0 + b01 * g1
-            G1[k] = b10 * g0 + b11 * g1
-            BAD[k] = 1 if bad else 0
+    bs = block_size(ns)
+    nblk = (ns + bs - 1) // bs
+    for ch in prange(NCHUNK):   # blocks ch, ch + NCHUNK, ...: equal shares per thread
+        for blk in range(ch, nblk, NCHUNK):
+            for k in range(blk * bs, min(ns, (blk + 1) * bs)):
+                if FL[k] == 0:
+                    continue
+                # the x-windows of this target, kept in WIN for the main pass of sph_fast.scheme
+                _target_windows(k, X0, X1, WIN, cell_start, origin, ncx, ncy, inv_cell, R, nsub)
+                xi_ = X0[k]
+                yi_ = X1[k]
+                rhoi = RH[k]
+                a00 = 0.0
+                a01 = 0.0
+                a02 = 0.0
+                a11 = 0.0
+                a12 = 0.0
+                a22 = 0.0
+                r0 = 0.0
+                r1 = 0.0
+                r2s = 0.0
+                g0 = 0.0
+                g1 = 0.0
+                m00 = 0.0
+                m01 = 0.0
+                m11 = 0.0
+                for rw in range(WIN.shape[1]):
+                    qa = np.uint64(WIN[k, rw, 0])
+                    qb = np.uint64(WIN[k, rw, 1])
+                    qe = cells.padded_end(qa, qb, lim)   # q >= qb: masked like r > 3h
+                    if kind == 0:
+                        for q in range(qa, qe):
+                            sx = X0[q] - xi_           # x_j - x_i = -r_ij
+                            sy = X1[q] - yi_
+                            r2 = sx * sx + sy * sy
+                            e = exp_m32(min(r2 * inv_h2, 10.0) * (1.0 / 32.0))
+                            v = VV[q] if (r2 <= T and q < qb) else 0.0
+                            w = (e - C0) * v
+                            d = RH[q] - rhoi
+                            wd = w * d
+                            a00 += w
+                            a01 += w * sx
+                            a02 += w * sy
+                            a11 += w * sx * sx
+                            a12 += w * sx * sy
+                            a22 += w * sy * sy
+                            r0 += wd
+                            r1 += wd * sx
+                            r2s += wd * sy
+                    else:
+                        for q in range(qa, qe):
+                            sx = X0[q] - xi_
+                            sy = X1[q] - yi_
+                            r2 = sx * sx + sy * sy
+                            e = exp_m32(min(r2 * inv_h2, 10.0) * (1.0 / 32.0))
+                            fv = e * (VV[q] if (r2 <= T and q < qb) else 0.0)
+                            d = RH[q] - rhoi
+                            g0 += fv * d * sx
+                            g1 += fv * d * sy
+                            m00 += fv * sx * sx
+                            m01 += fv * sx * sy
+                            m11 += fv * sy * sy
+                if kind == 0:
+                    S[k, 0] = a01
+                    S[k, 1] = a02
+                    S[k, 2] = a11
+                    S[k, 3] = a12
+                    S[k, 4] = a22
+                else:
+                    S[k, 2] = m00
+                    S[k, 3] = m01
+                    S[k, 4] = m11
+                # grad_i W_ij = cg e r_ij = -cg e (x_j - x_i)
+                g0 *= -cg
+                g1 *= -cg
+                if kind == 0:
+                    s1 = nrm * inv_h
+                    s2 = nrm * inv_h2
+                    i00, i01, i02, i11, i12, i22, det = sym3_adjugate(
+                        nrm * a00, s1 * a01, s1 * a02, s2 * a11, s2 * a12, s2 * a22)
+                    if det > DET_MLS_MIN:
+                        R0 = nrm * r0
+                        R1 = s1 * r1
+                        R2 = s1 * r2s
+                        G0[k] = (i01 * R0 + i11 * R1 + i12 * R2) / det * inv_h
+                        G1[k] = (i02 * R0 + i12 * R1 + i22 * R2) / det * inv_h
+                        BAD[k] = 0
+                    else:  # fallback (rare): plain eq. 3 in a second visit
+                        G0[k], G1[k] = _eq3_gradient(k, X0, X1, RH, VV, WIN, h)
+                        BAD[k] = 1
+                else:
+                    # eq. 6: M = sum grad_i W_ij (x) (r_j - r_i) V_j = cg sum e V r_ij (x) (-r_ij)
+                    b00, b01, b10, b11, bad = guarded_inverse2(-cg * m00, -cg * m01, -cg * m01,
+                                                               -cg * m11)
+                    G0[k] = b00 * g0 + b01 * g1
+                    G1[k] = b10 * g0 + b11 * g1
+                    BAD[k] = 1 if bad else 0
 
 
 @njit(cache=True, parallel=True, fastmath=FASTMATH, error_model="numpy")

@@ -32,7 +32,7 @@ from sph_ref.state import sources
 from . import cells
 from .kernel import FASTMATH, SUPPORT, exp_m32, norm
 from .boundary import _fluid_in_cells
-from .operators import NCHUNK, NSUB, _grad_pass, _moments_pass, _windows, grad_kind_code
+from .operators import NCHUNK, NSUB, block_size, _grad_pass, _moments_pass, _windows, grad_kind_code
 
 
 @njit(cache=True, inline="always", fastmath=FASTMATH, error_model="numpy")
@@ -95,81 +95,85 @@ def _main_pass(X0, X1, U0, U1, RH, P, VV, G0, G1, DM, PLO, FL, CB, order, WIN, l
     du = np.empty((n, 2))
     dx = np.empty((n, 2))
     nrw = WIN.shape[1]
-    for k in prange(ns):
-        if FL[k] == 0:
-            continue
-        xi_ = X0[k]
-        yi_ = X1[k]
-        uxi = U0[k]
-        uyi = U1[k]
-        rhoi = RH[k]
-        pi_ = P[k]
-        gxi = G0[k]
-        gyi = G1[k]
-        div = 0.0
-        dsum = 0.0
-        ax = 0.0
-        ay = 0.0
-        sx = 0.0
-        sy = 0.0
-        walls = False
-        if wp:
-            for rw in range(nrw):
-                walls = walls or CB[WIN[k, rw, 1]] > CB[WIN[k, rw, 0]]
-        if not walls:
-            for rw in range(nrw):
-                qa = np.uint64(WIN[k, rw, 0])
-                qb = np.uint64(WIN[k, rw, 1])
-                qe = cells.padded_end(qa, qb, np.uint64(lim))
-                for q in range(qa, qe):
-                    rx, ry, dux, duy, dv, ds, c, w = _pair(
-                        q, qb, xi_, yi_, uxi, uyi, rhoi, pi_, gxi, gyi, X0, X1, U0, U1, RH, P,
-                        VV, G0, G1, DM, PLO, T, inv_h2, h2, guard, c_visc, c_clump)
-                    div += dv
-                    dsum += ds
-                    ax += c * rx
-                    ay += c * ry
-                    sx += dux * w
-                    sy += duy * w
-        else:
-            bx = 0.0
-            by = 0.0
-            bd = 0.0
-            for rw in range(nrw):
-                qa = np.uint64(WIN[k, rw, 0])
-                qb = np.uint64(WIN[k, rw, 1])
-                qe = cells.padded_end(qa, qb, np.uint64(lim))
-                for q in range(qa, qe):
-                    rx, ry, dux, duy, dv, ds, c, w = _pair(
-                        q, qb, xi_, yi_, uxi, uyi, rhoi, pi_, gxi, gyi, X0, X1, U0, U1, RH, P,
-                        VV, G0, G1, DM, PLO, T, inv_h2, h2, guard, c_visc, c_clump)
-                    div += dv
-                    dsum += ds
-                    ax += c * rx
-                    ay += c * ry
-                    sx += dux * w
-                    sy += duy * w
-                    bm = 1.0 - FL[q]
-                    bx += c * bm * rx
-                    by += c * bm * ry
-                    bd += dv * bm
-            # f_ib = m_i (b's part of Du_i/Dt) = V_i cg c r_ib; c_ib = -rho_i cg fv dur
-            i = order[k]
-            WU[i] = VV[k] * cg * (uxi * bx + uyi * by)
-            WR[i] = -VV[k] * pi_ * cg * bd
-        i = order[k]
-        d = -rhoi * cg * div
-        if xi != 0.0:
-            d += c_delta * cg * dsum
-        drho[i] = d
-        du[i, 0] = cg * ax / rhoi + fx
-        du[i, 1] = cg * ay / rhoi + fy
-        if eps != 0.0:
-            dx[i, 0] = uxi + eps * nrm * sx
-            dx[i, 1] = uyi + eps * nrm * sy
-        else:
-            dx[i, 0] = uxi
-            dx[i, 1] = uyi
+    bs = block_size(ns)
+    nblk = (ns + bs - 1) // bs
+    for ch in prange(NCHUNK):   # blocks ch, ch + NCHUNK, ...: equal shares per thread
+        for blk in range(ch, nblk, NCHUNK):
+            for k in range(blk * bs, min(ns, (blk + 1) * bs)):
+                if FL[k] == 0:
+                    continue
+                xi_ = X0[k]
+                yi_ = X1[k]
+                uxi = U0[k]
+                uyi = U1[k]
+                rhoi = RH[k]
+                pi_ = P[k]
+                gxi = G0[k]
+                gyi = G1[k]
+                div = 0.0
+                dsum = 0.0
+                ax = 0.0
+                ay = 0.0
+                sx = 0.0
+                sy = 0.0
+                walls = False
+                if wp:
+                    for rw in range(nrw):
+                        walls = walls or CB[WIN[k, rw, 1]] > CB[WIN[k, rw, 0]]
+                if not walls:
+                    for rw in range(nrw):
+                        qa = np.uint64(WIN[k, rw, 0])
+                        qb = np.uint64(WIN[k, rw, 1])
+                        qe = cells.padded_end(qa, qb, np.uint64(lim))
+                        for q in range(qa, qe):
+                            rx, ry, dux, duy, dv, ds, c, w = _pair(
+                                q, qb, xi_, yi_, uxi, uyi, rhoi, pi_, gxi, gyi, X0, X1, U0, U1, RH, P,
+                                VV, G0, G1, DM, PLO, T, inv_h2, h2, guard, c_visc, c_clump)
+                            div += dv
+                            dsum += ds
+                            ax += c * rx
+                            ay += c * ry
+                            sx += dux * w
+                            sy += duy * w
+                else:
+                    bx = 0.0
+                    by = 0.0
+                    bd = 0.0
+                    for rw in range(nrw):
+                        qa = np.uint64(WIN[k, rw, 0])
+                        qb = np.uint64(WIN[k, rw, 1])
+                        qe = cells.padded_end(qa, qb, np.uint64(lim))
+                        for q in range(qa, qe):
+                            rx, ry, dux, duy, dv, ds, c, w = _pair(
+                                q, qb, xi_, yi_, uxi, uyi, rhoi, pi_, gxi, gyi, X0, X1, U0, U1, RH, P,
+                                VV, G0, G1, DM, PLO, T, inv_h2, h2, guard, c_visc, c_clump)
+                            div += dv
+                            dsum += ds
+                            ax += c * rx
+                            ay += c * ry
+                            sx += dux * w
+                            sy += duy * w
+                            bm = 1.0 - FL[q]
+                            bx += c * bm * rx
+                            by += c * bm * ry
+                            bd += dv * bm
+                    # f_ib = m_i (b's part of Du_i/Dt) = V_i cg c r_ib; c_ib = -rho_i cg fv dur
+                    i = order[k]
+                    WU[i] = VV[k] * cg * (uxi * bx + uyi * by)
+                    WR[i] = -VV[k] * pi_ * cg * bd
+                i = order[k]
+                d = -rhoi * cg * div
+                if xi != 0.0:
+                    d += c_delta * cg * dsum
+                drho[i] = d
+                du[i, 0] = cg * ax / rhoi + fx
+                du[i, 1] = cg * ay / rhoi + fy
+                if eps != 0.0:
+                    dx[i, 0] = uxi + eps * nrm * sx
+                    dx[i, 1] = uyi + eps * nrm * sy
+                else:
+                    dx[i, 0] = uxi
+                    dx[i, 1] = uyi
     return drho, du, dx
 
 
