@@ -250,17 +250,18 @@ suspects = [("the scene (paper's scheme)", "dam-break", {}, "P1"),
             ("sensor face 0.1 H", variant_toml["face"], {}, "P1_face")]
 rows = []
 fig, ax = plt.subplots(figsize=(7, 4))
-ax.plot(T_b, P_b, "k", lw=1.5, label="Buchner (2002)")
+ax.plot(*analysis.running_mean(T_b, P_b, 0.1, 1.5, 4.5), "k", lw=1.5, label="Buchner (2002)")
 for k, (label, scn_, over, col) in enumerate(suspects):
     name = f"dam-break-Hdx{hdx_s}" if k == 0 else f"dam-break-Hdx{hdx_s}-suspect{k}"
     d = get_run(name, scn_, hdx_s, over)
     rows.append(p1_row(label, d, col))
     if k in (0, 2, 6, 7):
         pr = load(d)[2]
-        ax.plot(pr["t_nd"], pr[col + "_nd"], lw=0.8, label=label)
+        ax.plot(*analysis.running_mean(pr["t_nd"], pr[col + "_nd"], 0.1, 1.5, 4.5), lw=0.9,
+                label=label)
 ax.set_xlim(2.0, 4.0), ax.set_ylim(-0.5, 3.0), ax.grid(alpha=0.3), ax.legend(fontsize=8)
 ax.set_xlabel("t sqrt(g/H)"), ax.set_ylabel("p / (rho0 g H)")
-ax.set_title(f"dam break, P1 at H/dx = {hdx_s}: the suspects")
+ax.set_title(f"dam break, P1 at H/dx = {hdx_s}, running means over 0.1: the suspects")
 savefig(fig, "08_dam_break_P1_suspects")
 print(f"H/dx = {hdx_s}")
 print(table(rows, ["variant", "first 0.3", "mean [2.6, 3]", "rms [2, 6]", ""]))

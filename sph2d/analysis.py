@@ -111,6 +111,19 @@ def signal_difference(a, b, lo: float, hi: float, dt: float = 0.01, window: floa
     return float(np.abs(pa - pb).mean())
 
 
+def running_mean(t, p, window: float, lo: float, hi: float, dt: float = 0.01):
+    """A signal (t, p) linearly interpolated on a grid of spacing dt over [lo, hi] and
+    averaged over a centred window of that width; returns (grid, mean) on the part of the
+    grid at least one window from its ends (no padding enters). t need not be sorted."""
+    o = np.argsort(np.asarray(t, float), kind="stable")
+    t, p = np.asarray(t, float)[o], np.asarray(p, float)[o]
+    half = int(round(0.5 * window / dt))
+    g = np.arange(lo, hi + dt / 2, dt)
+    s = np.convolve(np.interp(g, t, p), np.ones(2 * half + 1) / (2 * half + 1), "same")
+    ok = (g >= lo + window) & (g <= hi - window)
+    return g[ok], s[ok]
+
+
 def impact_metrics(t, p, t_ref=None, p_ref=None, smooth: float = 0.1, dt: float = 0.01):
     """The first impact of a wall-pressure signal against a reference (book 08, P1 against
     Buchner's experiment): (first time the smoothed signal reaches 0.3 after t = 2, its mean
@@ -123,15 +136,8 @@ def impact_metrics(t, p, t_ref=None, p_ref=None, smooth: float = 0.1, dt: float 
     """
     if t_ref is None:
         t_ref, p_ref = buchner_p1_pressure()
-    o = np.argsort(t_ref)
-    t_ref, p_ref = np.asarray(t_ref, float)[o], np.asarray(p_ref, float)[o]
-    half = int(round(0.5 * smooth / dt))
-    g = np.arange(1.5, 6.5 + dt / 2, dt)
-    box = np.ones(2 * half + 1) / (2 * half + 1)
-    s = np.convolve(np.interp(g, np.asarray(t, float), np.asarray(p, float)), box, "same")
-    sr = np.convolve(np.interp(g, t_ref, p_ref), box, "same")
-    ok = (g >= 1.5 + smooth) & (g <= 6.5 - smooth)       # away from the grid's padded ends
-    g, s, sr = g[ok], s[ok], sr[ok]
+    g, s = running_mean(t, p, smooth, 1.5, 6.5, dt)
+    _, sr = running_mean(t_ref, p_ref, smooth, 1.5, 6.5, dt)
     up = np.flatnonzero((s >= 0.3) & (g >= 2.0))
     t03 = float(g[up[0]]) if len(up) else float("nan")
     m = (g >= 2.6) & (g <= 3.0)

@@ -70,3 +70,15 @@ def test_impact_metrics_of_a_step():
     # the default reference is Buchner's experiment: it crosses 0.3 between 2.5 and 2.7
     te, pe = analysis.buchner_p1_pressure()
     assert 2.5 < analysis.impact_metrics(te, pe)[0] < 2.7
+
+
+def test_running_mean_is_exact_on_a_line_and_averages_a_box():
+    """analysis.running_mean: a centred mean leaves a linear signal unchanged, and a box of
+    height 1 and width 0.2 seen through a window of 0.1 peaks at 1 and holds an area 0.2."""
+    t = np.linspace(0.0, 5.0, 501)[::-1]            # unsorted input is sorted first
+    g, s = analysis.running_mean(t, 2.0 * t + 1.0, 0.1, 1.0, 4.0)
+    assert g.min() >= 1.1 - 1e-9 and g.max() <= 3.9 + 1e-9
+    assert np.allclose(s, 2.0 * g + 1.0, atol=1e-9)
+    tb = np.linspace(0.0, 5.0, 50001)
+    g, s = analysis.running_mean(tb, ((tb >= 2.0) & (tb < 2.2)).astype(float), 0.1, 1.0, 4.0)
+    assert abs(s.max() - 1.0) < 1e-9 and abs(s.sum() * 0.01 - 0.2) < 0.011
