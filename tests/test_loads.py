@@ -134,17 +134,28 @@ def test_momentum_balance_at_every_stage_of_a_dam_break(backend):
     assert np.all(err[:, 0] <= err[:, 1]), err[err[:, 0] > err[:, 1]][:3]
 
 
+_FLOWING = {}
+
+
+def _flowing(suction: bool):
+    """A dam-break state with the flow under way (H/dx = 8, t sqrt(g/H) = 0.5), its physics,
+    its mirrored boundary and the per-boundary-particle pair scales (computed once per
+    suction setting)."""
+    if suction not in _FLOWING:
+        sc = scene.load("dam-break", H_dx=8, overrides={"physics.wall_suction": suction})
+        st = run.simulate(sc, backend="fast", t_end=0.5 * sc.t_ref, threads=1).state
+        ph = sc.physics()
+        bm = mirror(sc.particles().boundary, st.x, st.u, st.rho, st.m, ph)
+        _FLOWING[suction] = (st, ph, bm, pair_scale(st.x, st.u, st.rho, st.m, ph, bm)[0])
+    return _FLOWING[suction]
+
+
 @pytest.mark.parametrize("suction", [True, False])
 def test_fast_equals_ref(suction):
     """boundary_forces and wall_power: sph_fast against sph_ref within 1e-10 of the sum of
     absolute pair terms, on a dam-break state with the flow under way (speeds, wall pairs
     at negative pressure where the surge thins)."""
-    sc = scene.load("dam-break", H_dx=8, overrides={"physics.wall_suction": suction})
-    res = run.simulate(sc, backend="fast", t_end=0.5 * sc.t_ref, threads=1)
-    ph = sc.physics()
-    st, b = res.state, sc.particles().boundary
-    bm = mirror(b, st.x, st.u, st.rho, st.m, ph)
-    S, _ = pair_scale(st.x, st.u, st.rho, st.m, ph, bm)
+    st, ph, bm, S = _flowing(suction)
     Fr = rs.boundary_forces(st.x, st.u, st.rho, st.m, ph, bm)
     Ff = fs.boundary_forces(st.x, st.u, st.rho, st.m, ph, bm)
     assert np.abs(Fr).sum() > 0
@@ -165,12 +176,7 @@ def test_rhs_wall_power_equals_wall_power(suction):
     """rhs(..., wall_power=True) on both backends gives sph_ref.scheme.wall_power from its own
     pair loop, to 1e-10 of the same scales as above (the reference's from the same pairs in
     the same order: to the last bit), and leaves drho, du, dx as they are without it."""
-    sc = scene.load("dam-break", H_dx=8, overrides={"physics.wall_suction": suction})
-    res = run.simulate(sc, backend="fast", t_end=0.5 * sc.t_ref, threads=1)
-    ph = sc.physics()
-    st, b = res.state, sc.particles().boundary
-    bm = mirror(b, st.x, st.u, st.rho, st.m, ph)
-    S, _ = pair_scale(st.x, st.u, st.rho, st.m, ph, bm)
+    st, ph, bm, S = _flowing(suction)
     umax = np.abs(st.u).max()
     want = rs.wall_power(st.x, st.u, st.rho, st.m, ph, bm)
     assert abs(want[0]) > 0 and abs(want[1]) > 0
