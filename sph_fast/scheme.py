@@ -18,7 +18,9 @@ stays finite); a zero coefficient zeroes its term;
 error_model="numpy" drops the zero-divisor check of the guarded 1/|r|^2, which would
 block vectorisation. ``prange``
 over targets with private accumulators (a gather, no atomics): bitwise the same result
-for any number of threads.
+for any number of threads. Each pair is evaluated from both sides: evaluating it once and
+adding it to both particles (deterministically, by coloured stripes) is no faster at the
+scenes' sizes, benchmarks/pair_once.py.
 """
 from __future__ import annotations
 
