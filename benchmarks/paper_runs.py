@@ -1,7 +1,8 @@
 """Full-resolution runs behind book chapter 08: the paper's case at three
 resolutions and two sound speeds, the standard dam break at three resolutions, and Martin &
-Moyce. Results go to results/paper/<name>/ (not committed); the chapter loads them when
-present. Usage:
+Moyce. Results go to results/paper/<name>/ (not committed), or to $SPH_PAPER_RUNS/<name>/
+when that variable names a folder (e.g. under the home directory, for runs of hours that
+outlive a work tree); the chapter loads them from the same place when present. Usage:
 
     .venv/bin/python benchmarks/paper_runs.py [--only NAME ...] [--list] [--status] [--threads N]
 
@@ -12,13 +13,15 @@ from __future__ import annotations
 
 import argparse
 import json
-import signal
+import os
 import sys
 import time
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
-OUT = ROOT / "results" / "paper"
+#: where the runs go: results/paper/, or the folder SPH_PAPER_RUNS names (a long run kept
+#: outside the work tree; book chapters 06 and 08 read the same variable)
+OUT = Path(os.environ.get("SPH_PAPER_RUNS") or ROOT / "results" / "paper")
 
 C1 = 88.63            # m/s = 10 sqrt(8 g H), H = 1 m: the paper's first sound speed
 RUNS = {
@@ -91,8 +94,6 @@ def status(names) -> list[str]:
 
 
 def main(argv=None) -> int:
-    from sph2d.cli import _terminate
-    signal.signal(signal.SIGTERM, _terminate)   # killed: run.json says "interrupted", resumable
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--only", nargs="*", default=None, choices=sorted(RUNS))
     p.add_argument("--list", action="store_true")
@@ -106,13 +107,20 @@ def main(argv=None) -> int:
     if a.status:
         print("\n".join(status(a.only or RUNS)))
         return 0
-    from sph2d import run
-    for name in a.only or RUNS:
-        try:
-            run_one(name, a.threads)
-        except run.Interrupted as e:
-            print(f"{name}: {e}; run the same command again to go on", file=sys.stderr)
-            return 130
+    from sph2d import interrupt, run
+    # Ctrl-C or SIGTERM: the run in progress stops at its next step with a checkpoint
+    # (run.json says "interrupted"), between runs nothing is started
+    with interrupt.deferred():
+        for name in a.only or RUNS:
+            if interrupt.requested() is not None:
+                print(f"{interrupt.name()}: stopped before {name}; run the same command again "
+                      f"to go on", file=sys.stderr)
+                return 130
+            try:
+                run_one(name, a.threads)
+            except run.Interrupted as e:
+                print(f"{name}: {e}; run the same command again to go on", file=sys.stderr)
+                return 130
     return 0
 
 

@@ -39,7 +39,7 @@ import time
 import numpy as np
 import matplotlib.pyplot as plt
 
-from _common import FAST, ROOT, pick, savefig, table
+from _common import FAST, PAPER, pick, savefig, table
 from sph2d import analysis, run as sph_run, scene as S
 from sph_ref import boundary as bd, geometry as geo, scheme
 from sph_ref.operators import sum_W
@@ -488,12 +488,12 @@ if rows:
 # %% [markdown]
 # The scene itself to $t\sqrt{g/H} = 10$ (`benchmarks/paper_runs.py --only
 # hydrostatic-Hdx15 hydrostatic-Hdx30 hydrostatic-Hdx60`, fast backend, snapshots every
-# 0.1) is read from `results/paper/` when those runs are there:
+# 0.1) is read from `results/paper/` (or `$SPH_PAPER_RUNS`) when those runs are there:
 
 # %%
 rows = []
 for Hd in (15, 30, 60):
-    d = analysis.finished_run(f"hydrostatic-Hdx{Hd}", [ROOT / "results" / "paper"])
+    d = analysis.finished_run(f"hydrostatic-Hdx{Hd}", [PAPER])
     if d is None:
         continue
     sc_k, info, pr, files = analysis.load_run(d)
@@ -506,7 +506,7 @@ for Hd in (15, 30, 60):
                  f"{um.max():.3f} ({ts[np.argmax(um)]:.1f})", f"{um[ts > 2].max():.4f}"])
 print(table(rows, ["H/dx", "fluid + boundary", "steps", "P1/rho0gH, mean 8-10",
                    "P2/(rho0gH/2)", "max|u|/sqrt(gH) (at t*)", "max after 2"])
-      if rows else "no results/paper/hydrostatic-Hdx* runs here")
+      if rows else "no hydrostatic-Hdx* runs in results/paper/ or $SPH_PAPER_RUNS")
 
 # %% [markdown]
 # Where those runs have been made, the project's targets (2 % on the means, 0.02 on the

@@ -35,10 +35,9 @@
 import matplotlib.pyplot as plt
 import numpy as np
 
-from _common import FAST, FIGURES, ROOT, pick, savefig, table
+from _common import FAST, FIGURES, PAPER, ROOT, pick, savefig, table
 from sph2d import analysis, figures, scene
 
-PAPER = ROOT / "results" / "paper"
 WORK = ROOT / "book" / "_build" / "runs"
 
 
@@ -565,7 +564,8 @@ savefig(fig, "08_fig8_probes")
 #   doubling. In fast mode the resolutions are far too coarse to judge.
 # * $H/dx = 134$ (about 130 000 fluid particles) needs about 34 000 steps, several hours on
 #   two cores: `benchmarks/paper_runs.py` makes it, resumable, and this chapter shows it
-#   when `results/paper/obstacle-Hdx134-c1` is present (its run.json gives how far it got).
+#   when `obstacle-Hdx134-c1` is among its runs (`results/paper/` or `$SPH_PAPER_RUNS`; its
+#   run.json gives how far it got).
 # * Cost: the run table above gives the steps and wall times of every run shown (the step
 #   falls with the jet's speed, $dt = h/(c_0 + |u|_{max})$).
 

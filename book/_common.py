@@ -23,6 +23,9 @@ import numpy as np
 BOOK = Path(__file__).resolve().parent
 ROOT = BOOK.parent
 FAST = os.environ.get("SPH_BOOK_FAST") == "1"
+#: the long runs of benchmarks/paper_runs.py (chapters 06 and 08 read them when present):
+#: results/paper/, or the folder SPH_PAPER_RUNS names (runs kept outside the work tree)
+PAPER = Path(os.environ.get("SPH_PAPER_RUNS") or ROOT / "results" / "paper")
 # fast-mode runs (the tests) do not overwrite the full build's figures
 FIGURES = BOOK / "_build" / ("figures-fast" if FAST else "figures")
 
