@@ -165,7 +165,8 @@ print(f"largest stable CFL measured: {cfl_stable_max}; smallest unstable: "
 # surface, the disorder and the $\delta$, viscous and anti-clumping terms make up the rest. The
 # project's scenes use CFL = 1.0, a safety factor of three, which also covers the flows
 # with violent free-surface motion where $|\mathbf u|_{max}$ and the particle disorder
-# change quickly.
+# change quickly; the paper's case runs at CFL = 2, where chapter 09 measured that its
+# probes do not change.
 #
 # Is a large CFL also *accurate*? The elliptic drop below has an exact answer; run at
 # several CFL numbers (snapshots only at the end, so that no output time shortens a step),

@@ -411,12 +411,7 @@ print(table(rows, ["H/dx", "sound speed", "fluid", "boundary", "steps", "t sqrt(
 # %%
 for (hdx, c), d in runs.items():
     sc_k, _, _, files = load(d)
-    profs = sc_k.profiles()
-    worst = -np.inf
-    for f in files:
-        with np.load(f) as z:
-            depth = np.max([p.signed_distance(z["x"]) for p in profs], axis=0)
-        worst = max(worst, depth.max() / sc_k.dx)
+    worst = analysis.deepest_behind_walls(sc_k, files)
     print(f"H/dx = {hdx:g}, {c} c0: deepest particle {worst:+.2f} dx on the solid side "
           f"({'inside the fluid' if worst <= 0 else 'within the first boundary layer'})")
     assert worst <= 0.5

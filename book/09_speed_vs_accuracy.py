@@ -358,3 +358,83 @@ for s in stages[7:]:   # driver stages that are not in the paper, where a scene 
 # appear in the table only for the scenes that turn them on, with their share printed
 # under it: they are the price of robustness in the paper's case, and off (the paper's
 # scheme, the default) in every scene that does not turn them on in its `[physics]` table.
+
+# %% [markdown]
+# ## The paper's case: how large a time step?
+#
+# The drop and still water say CFL is free up to about 3. The paper's case has what they
+# lack: a surge, jets, impacts on the probes, splashes hitting walls (and the scene's two
+# stages that deal with them). `benchmarks/cfl_paper_case.py` runs it at $H/dx = 33.5$ to
+# $t\sqrt{g/H} = 8$ for several CFL numbers (fast backend, two threads) and compares
+# $P_1$-$P_3$, the probes of the paper's Fig. 6, with the CFL = 1 run: their means over two
+# windows and the rms of the difference of the two signals averaged over bins of 0.1. The
+# yardstick is CFL = 0.99: a 1 % change of $\Delta t$ already decorrelates the acoustic
+# noise of an impact flow, so the difference it makes is the floor under any change of the
+# time step. Full mode reads the runs from `results/paper/` (or `$SPH_PAPER_RUNS`) when the
+# script has made them, and computes them otherwise (about 12 min on 2 cores); fast mode
+# runs $H/dx = 6$ to $t\sqrt{g/H} = 3$, too coarse for the numbers to mean anything.
+
+# %%
+from _common import PAPER   # noqa: E402
+from sph2d import analysis  # noqa: E402
+
+cfl_hdx, cfl_tnd = pick(6, 33.5), pick(3.0, 8.0)
+cfl_values = pick([0.99, 1.0, 2.0], [0.99, 1.0, 1.5, 2.0, 2.5, 3.0])
+cfl_windows = pick(((2.0, 3.0),), ((2.0, 4.0), (4.0, 8.0)))
+
+
+def cfl_run(c):
+    """The paper's case at CFL c: benchmarks/cfl_paper_case.py's run when it is there."""
+    sc = scene.load("dam-break-obstacle", H_dx=cfl_hdx,
+                    overrides={"time.cfl": c, "output.vtu": False, "output.figures": False,
+                               "time.t_end": cfl_tnd * scene.load("dam-break-obstacle").t_ref})
+    name = f"cfl-Hdx{cfl_hdx:g}-{c:g}" + ("" if cfl_tnd == 8.0 else f"-t{cfl_tnd:g}")
+    return analysis.run_folder(name, sc, dirs=[PAPER], work=BOOK / "_build" / "runs",
+                               threads=pick(1, 2))
+
+
+cfl_dirs = {c: cfl_run(c) for c in cfl_values}
+cfl_rows = [analysis.probe_summary(cfl_dirs[c], None if c == 1.0 else cfl_dirs[1.0],
+                                   windows=cfl_windows, t_end_nd=cfl_tnd) for c in cfl_values]
+print(table([[r["cfl"], r["status"], round(r["t_nd"], 2), r["steps"], round(r["wall_s"]),
+              f"{r['deepest_dx']:+.2f}"]
+             + [" / ".join(f"{r[f'{n}_mean_{a:g}_{b:g}']:.2f}" for a, b in cfl_windows)
+                for n in ("P1", "P2", "P3")]
+             + ["-" if c == 1.0 else f"{r[f'{n}_rms']:.2f}" for n in ("P1", "P2", "P3")]
+             for c, r in zip(cfl_values, cfl_rows)],
+            ["CFL", "status", "t sqrt(g/H)", "steps", "wall s", "deepest (dx)"]
+            + [f"{n} mean " + " / ".join(f"[{a:g},{b:g}]" for a, b in cfl_windows)
+               for n in ("P1", "P2", "P3")]
+            + [f"{n} rms vs CFL 1" for n in ("P1", "P2", "P3")]))
+
+fig, axes = plt.subplots(3, 1, figsize=(8, 7), sharex=True)
+for ax, n in zip(axes, ("P1", "P2", "P3")):
+    for c in cfl_values:
+        pr = analysis.load_run(cfl_dirs[c])[2]
+        b = study.binned(pr["t_nd"], pr[n + "_nd"], cfl_tnd)
+        ax.step(np.arange(len(b)) * 0.1, b, where="post", lw=0.8, label=f"CFL {c:g}")
+    ax.set_ylabel(f"{n} / (rho0 g H)"), ax.grid(alpha=0.3)
+axes[0].legend(ncol=len(cfl_values), fontsize=7)
+axes[0].set_title(f"paper's case, H/dx = {cfl_hdx:g}: P1-P3 in bins of 0.1 at several CFL")
+axes[-1].set_xlabel("t sqrt(g/H)")
+savefig(fig, "09_paper_case_cfl")
+
+cfl_by = dict(zip(cfl_values, cfl_rows))
+for c, r in cfl_by.items():   # every run to the end with every particle in the fluid
+    assert r["status"] == "ok" and r["deepest_dx"] <= 0.0, (c, r["status"], r["deepest_dx"])
+if not FAST:   # the claim of the scene file: CFL 2 changes P1-P3 less than CFL 0.99 does
+    for n in ("P1", "P2", "P3"):
+        assert cfl_by[2.0][f"{n}_rms"] <= cfl_by[0.99][f"{n}_rms"] * 1.25, n
+    assert cfl_by[2.0]["steps"] < 0.55 * cfl_by[1.0]["steps"]
+
+# %% [markdown]
+# Measured (full mode, the runs of `benchmarks/cfl_paper_case.py`, AMD EPYC, 2 threads,
+# 2026-12-18): every CFL from 0.99 to 3 runs to $t\sqrt{g/H} = 8$ with every particle on the
+# fluid side in every snapshot. Against CFL = 1 the binned $P_1$ / $P_2$ / $P_3$ differ by
+# 0.21 / 0.29 / 0.38 $\rho_0 gH$ (rms) at CFL 0.99, the floor, and by 0.22 / 0.29 / 0.42 at
+# 1.5, 0.16 / 0.22 / 0.30 at 2, 0.21 / 0.35 / 0.43 at 2.5 and 0.19 / 0.40 / 0.40 at 3; the
+# means over $[2, 4]$ stay within 3 % of CFL 1's except $P_2$ at CFL 3 ($-6$ %). Steps:
+# 7 061 at CFL 1, 3 500 at 2, 2 333 at 3 (wall 205 / 121 / 76 s). So up to CFL 2.5 the time
+# step changes nothing the probes can tell from a 1 % change of $\Delta t$; at 3, next to the
+# stability limit of chapter 04, $P_2$ starts to move. The scene runs at CFL 2: half the
+# steps of CFL 1, and a margin of 1.5 to the limit for the violent phases of finer runs.

@@ -202,3 +202,45 @@ def snapshot_max_speed(files) -> tuple[np.ndarray, np.ndarray]:
             t.append(float(z["t"]))
             u.append(float(np.sqrt((z["u"] ** 2).sum(axis=1)).max()) if len(z["u"]) else 0.0)
     return np.array(t), np.array(u)
+
+
+def deepest_behind_walls(sc, files) -> float:
+    """The largest signed distance (sph_ref.geometry: > 0 on the solid side) of any fluid
+    particle of the snapshot ``files`` from the bodies of scene ``sc``, in units of dx:
+    <= 0 when every particle of every snapshot is in the fluid region; -inf without files."""
+    profs = sc.profiles()
+    worst = -np.inf
+    for f in files:
+        with np.load(f) as z:
+            x = z["x"]
+        if len(x):
+            worst = max(worst, float(np.max([p.signed_distance(x) for p in profs], axis=0).max()))
+    return worst / sc.dx
+
+
+def probe_summary(d, ref=None, probes=("P1", "P2", "P3"), windows=((2.0, 4.0), (4.0, 8.0)),
+                  t_end_nd: float = 8.0) -> dict:
+    """What a run folder ``d`` gives at its probes, against the run folder ``ref``: for
+    each probe n, ``n_mean_a_b`` its mean over t sqrt(g/H) in [a, b] (each window), and
+    ``n_rms`` the rms difference to ref's signal, both averaged over bins of 0.1 in
+    t sqrt(g/H) from 0 to t_end_nd (sph2d.study.signal_error; NaN without ref). Also the
+    run's status, t_nd, steps, wall_s (over all segments when known), threads, splash
+    resets, wall reflections and the deepest particle behind a wall (dx,
+    :func:`deepest_behind_walls`). Pressures in rho0 g H."""
+    from . import study
+    sc, info, pr, files = load_run(d)
+    rpr = load_run(ref)[2] if ref is not None else None
+    t = pr["t_nd"]
+    row = {"cfl": sc.data["time"]["cfl"], "status": info["status"], "t_nd": info["t_nd"],
+           "steps": info["steps"], "wall_s": info.get("wall_s_total") or info["wall_s"],
+           "threads": info["threads"], "splash": info.get("splash_resets"),
+           "reflections": info.get("wall_reflections"),
+           "deepest_dx": deepest_behind_walls(sc, files)}
+    for n in probes:
+        p = pr[n + "_nd"]
+        for a, b in windows:
+            sel = (t >= a) & (t <= b)
+            row[f"{n}_mean_{a:g}_{b:g}"] = float(p[sel].mean()) if sel.any() else np.nan
+        row[f"{n}_rms"] = (study.signal_error((t, p), (rpr["t_nd"], rpr[n + "_nd"]), t_end_nd)
+                           if rpr is not None else np.nan)
+    return row

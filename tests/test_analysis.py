@@ -82,3 +82,21 @@ def test_running_mean_is_exact_on_a_line_and_averages_a_box():
     tb = np.linspace(0.0, 5.0, 50001)
     g, s = analysis.running_mean(tb, ((tb >= 2.0) & (tb < 2.2)).astype(float), 0.1, 1.0, 4.0)
     assert abs(s.max() - 1.0) < 1e-9 and abs(s.sum() * 0.01 - 0.2) < 0.011
+
+
+def test_deepest_behind_walls(tmp_path):
+    """Snapshots of points at known distances from the hydrostatic tank's floor (y = 0, the
+    solid below): the deepest is the one furthest below the floor, in dx; all in the fluid
+    gives minus the smallest clearance; no snapshot gives -inf."""
+    from sph2d import scene
+    sc = scene.load("hydrostatic", H_dx=10)
+    dx = sc.dx
+    xm = 0.5 * sc.H   # mid-floor, far from the side walls
+    inside = np.array([[xm, 0.7 * dx], [xm, 2.0 * dx]])
+    behind = np.array([[xm, 0.3 * dx], [xm, -0.4 * dx]])
+    np.savez(tmp_path / "a.npz", x=inside)
+    np.savez(tmp_path / "b.npz", x=behind)
+    assert analysis.deepest_behind_walls(sc, [tmp_path / "a.npz"]) == pytest.approx(-0.7, abs=1e-9)
+    assert analysis.deepest_behind_walls(sc, [tmp_path / "a.npz", tmp_path / "b.npz"]) == \
+        pytest.approx(0.4, abs=1e-9)
+    assert analysis.deepest_behind_walls(sc, []) == -np.inf
