@@ -223,11 +223,10 @@ def probe_summary(d, ref=None, probes=("P1", "P2", "P3"), windows=((2.0, 4.0), (
     """What a run folder ``d`` gives at its probes, against the run folder ``ref``: for
     each probe n, ``n_mean_a_b`` its mean over t sqrt(g/H) in [a, b] (each window), and
     ``n_rms`` the rms difference to ref's signal, both averaged over bins of 0.1 in
-    t sqrt(g/H) from 0 to t_end_nd (sph2d.study.signal_error; NaN without ref). Also the
+    t sqrt(g/H) from 0 to t_end_nd (:func:`signal_error`; NaN without ref). Also the
     run's status, t_nd, steps, wall_s (over all segments when known), threads, splash
     resets, wall reflections and the deepest particle behind a wall (dx,
     :func:`deepest_behind_walls`). Pressures in rho0 g H."""
-    from . import study
     sc, info, pr, files = load_run(d)
     rpr = load_run(ref)[2] if ref is not None else None
     t = pr["t_nd"]
@@ -241,6 +240,24 @@ def probe_summary(d, ref=None, probes=("P1", "P2", "P3"), windows=((2.0, 4.0), (
         for a, b in windows:
             sel = (t >= a) & (t <= b)
             row[f"{n}_mean_{a:g}_{b:g}"] = float(p[sel].mean()) if sel.any() else np.nan
-        row[f"{n}_rms"] = (study.signal_error((t, p), (rpr["t_nd"], rpr[n + "_nd"]), t_end_nd)
+        row[f"{n}_rms"] = (signal_error((t, p), (rpr["t_nd"], rpr[n + "_nd"]), t_end_nd)
                            if rpr is not None else np.nan)
     return row
+
+
+def binned(t_nd, p_nd, t_end_nd, width=0.1):
+    """P averaged over bins of ``width`` in t sqrt(g/H), from 0 to t_end_nd."""
+    t_nd, p_nd = np.asarray(t_nd), np.asarray(p_nd)
+    edges = np.arange(0.0, t_end_nd + 1e-9, width)
+    k = np.clip(np.searchsorted(edges, t_nd, side="right") - 1, 0, len(edges) - 2)
+    s = np.bincount(k, p_nd, minlength=len(edges) - 1)
+    c = np.bincount(k, minlength=len(edges) - 1)
+    return np.where(c > 0, s / np.maximum(c, 1), np.nan)
+
+
+def signal_error(sig, ref, t_end_nd) -> float:
+    """rms over bins of (P1 - P1_ref)/(rho0 g H) (both binned: :func:`binned`)."""
+    a = binned(*sig, t_end_nd)
+    b = binned(*ref, t_end_nd)
+    ok = np.isfinite(a) & np.isfinite(b)
+    return float(np.sqrt(np.mean((a[ok] - b[ok]) ** 2))) if ok.any() else np.nan

@@ -63,6 +63,9 @@ from pathlib import Path
 
 import numpy as np
 
+from .analysis import binned, signal_error  # noqa: F401  (the study's probe metric)
+
+
 class StudyError(RuntimeError):
     """A study that cannot run as asked (the CLI prints it in one line, exit 2)."""
 
@@ -285,24 +288,6 @@ def _measure(spec: Spec, sc, t_ref, x0, res, out: Path) -> dict:
     t, p = res.probes["P1"]
     p_nd = p / (float(sc.data["physics"]["rho0"]) * sc.g * sc.H)
     return {"_signal": (t / t_ref).tolist(), "_signal_p": p_nd.tolist()}
-
-
-def binned(t_nd, p_nd, t_end_nd, width=0.1):
-    """P averaged over bins of ``width`` in t sqrt(g/H), from 0 to t_end_nd."""
-    t_nd, p_nd = np.asarray(t_nd), np.asarray(p_nd)
-    edges = np.arange(0.0, t_end_nd + 1e-9, width)
-    k = np.clip(np.searchsorted(edges, t_nd, side="right") - 1, 0, len(edges) - 2)
-    s = np.bincount(k, p_nd, minlength=len(edges) - 1)
-    c = np.bincount(k, minlength=len(edges) - 1)
-    return np.where(c > 0, s / np.maximum(c, 1), np.nan)
-
-
-def signal_error(sig, ref, t_end_nd) -> float:
-    """rms over bins of (P1 - P1_ref)/(rho0 g H) (both binned: :func:`binned`)."""
-    a = binned(*sig, t_end_nd)
-    b = binned(*ref, t_end_nd)
-    ok = np.isfinite(a) & np.isfinite(b)
-    return float(np.sqrt(np.mean((a[ok] - b[ok]) ** 2))) if ok.any() else math.nan
 
 
 # ---------------------------------------------------------------------------
