@@ -32,6 +32,7 @@ RUNS = {
     "obstacle-Hdx67-c1": ("dam-break-obstacle", 67, {}),
     "obstacle-Hdx67-c2": ("dam-break-obstacle", 67, {"physics.c0": 2 * C1}),
     "obstacle-Hdx134-c1": ("dam-break-obstacle", 134, {}),
+    "obstacle-Hdx134-c2": ("dam-break-obstacle", 134, {"physics.c0": 2 * C1}),   # as far as time allows
     "dam-break-Hdx20": ("dam-break", 20, {}),
     "dam-break-Hdx40": ("dam-break", 40, {}),
     "dam-break-Hdx80": ("dam-break", 80, {}),
