@@ -45,7 +45,7 @@ from sph_ref.kernel import C0
 from sph_ref.scheme import GUARD
 
 sys.path.insert(0, __file__.rsplit("/", 1)[0])
-from profile_fast_rhs import main_pass_args, sorted_block  # noqa: E402
+from profile_fast_rhs import best_cpu, main_pass_args, sorted_block  # noqa: E402
 
 #: stripes of STRIPE cell columns (3h/NSUB each): wider than an x-window's reach 3h(1 + 2e-9)
 STRIPE = NSUB + 1
@@ -182,16 +182,6 @@ def once(X0, X1, U0, U1, RH, P, VV, G0, G1, order, WIN, n, h, c0, rho0, alpha, x
     return drho, du, dx
 
 
-def best_wall(fn, k):
-    fn()
-    t = []
-    for _ in range(k):
-        c = time.perf_counter()
-        fn()
-        t.append(time.perf_counter() - c)
-    return min(t)
-
-
 def main(N=80000, K=5):
     b = sorted_block(N)
     ph = b["phys"]
@@ -224,7 +214,7 @@ def main(N=80000, K=5):
         a1, ah = oargs(nthr), oargs(nthr, True)
         for name, fn in (("gather", lambda: scheme._main_pass(*gargs)),
                          ("once", lambda: once(*a1)), ("half", lambda: once(*ah))):
-            t = best_wall(fn, K)
+            t = best_cpu(fn, K, clock=time.perf_counter)   # wall time: two threads
             out[(nthr, name)] = t
             print(f"{nthr:7d}  {name:7s} {t * 1e3:8.2f} {t / npairs * 1e9:8.2f}")
     return rel, same, out

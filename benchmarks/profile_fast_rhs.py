@@ -30,13 +30,15 @@ from sph2d import bench
 from sph_fast.operators import NSUB
 
 
-def best_cpu(fn, repeats=3):
+def best_cpu(fn, repeats=3, clock=time.process_time):
+    """The shortest of ``repeats`` calls of fn after one warm-up call, by ``clock`` (CPU
+    time by default: robust on the shared machine; time.perf_counter for wall time)."""
     fn()
     t = []
     for _ in range(repeats):
-        c = time.process_time()
+        c = clock()
         fn()
-        t.append(time.process_time() - c)
+        t.append(clock() - c)
     return min(t)
 
 
