@@ -557,10 +557,10 @@ savefig(fig, "08_fig8_probes")
 #   acoustic noise of about $\pm 1\rho_0gH$ at every resolution, so their mean difference
 #   levels off at that noise, while their running means over 0.2 converge with each
 #   doubling. In fast mode the resolutions are far too coarse to judge.
-# * $H/dx = 134$ (about 130 000 fluid particles) needs about 34 000 steps, several hours on
-#   two cores: `benchmarks/paper_runs.py` makes it, resumable, and this chapter shows it
-#   when `obstacle-Hdx134-c1` is among its runs (`results/paper/` or `$SPH_PAPER_RUNS`; its
-#   run.json gives how far it got).
+# * $H/dx = 134$ (129 444 fluid particles) took 21 216 steps (CFL 1 to $t\sqrt{g/H} = 3$, then
+#   the scene's CFL 2, chapter 09), hours on two cores: `benchmarks/paper_runs.py` makes it,
+#   resumable, and this chapter shows it when `obstacle-Hdx134-c1` is among its runs
+#   (`results/paper/` or `$SPH_PAPER_RUNS`; its run.json gives how far it got).
 # * Cost: the run table above gives the steps and wall times of every run shown (the step
 #   falls with the jet's speed, $dt = h/(c_0 + |u|_{max})$).
 
