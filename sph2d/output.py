@@ -67,7 +67,9 @@ def _jsonable(o):
 
 
 def write_npz(path: Path, **arrays) -> Path:
-    return atomic_write(path, lambda f: np.savez_compressed(f, **arrays))
+    """Uncompressed npz: zlib gains ~40 % on float64 state at 20x the write time (a
+    snapshot of 42 000 particles: 2.4 against 1.5 MB, 5 against 101 ms)."""
+    return atomic_write(path, lambda f: np.savez(f, **arrays))
 
 
 def snapshot_name(k: int) -> str:

@@ -36,11 +36,11 @@ from .operators import NCHUNK, NSUB, _f1, _f2, _mls_serial, block_size, sym3_adj
 MIRROR_NSUB = 1
 
 
-@njit(cache=True)
+@njit(cache=True, parallel=True)
 def _fluid_in_cells(x, u, rho, m, h, c0, rho0, nsub):
     """The fluid sources of the mirroring gather in cell order (cells of 3h/nsub, rows
     sorted by x, sph_fast.cells): (cell list, X0, X1, V, p, rho, ux, uy), one array per
-    field, p from eq. 4. Serial: a few loads per particle, not worth a parallel region."""
+    field, p from eq. 4; the copy is a parallel gather (each entry written once)."""
     order, cell_start, origin, ncx, ncy, inv_cell = cells.build_sub(x, h, nsub)
     cells.sort_cells_by_x(order, cell_start, x)
     nf = x.shape[0]
@@ -51,7 +51,7 @@ def _fluid_in_cells(x, u, rho, m, h, c0, rho0, nsub):
     RR = np.empty(nf)
     UX = np.empty(nf)
     UY = np.empty(nf)
-    for k in range(nf):
+    for k in prange(nf):
         j = order[k]
         X0[k] = x[j, 0]
         X1[k] = x[j, 1]

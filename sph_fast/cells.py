@@ -23,7 +23,7 @@ belong to no cell (nobody's neighbour); a particle thrown far away enlarges the 
 from __future__ import annotations
 
 import numpy as np
-from numba import njit
+from numba import njit, prange
 
 from sph_ref.kernel import SUPPORT
 
@@ -248,27 +248,35 @@ def pair_list(x_tgt, x_src, h, same=False):
     return _pair_fill(x_tgt, x_src, h, same, *cl, start)
 
 
-@njit(cache=True)
+@njit(cache=True, parallel=True)
 def sort_cells_by_x(order, cell_start, x_src):
     """Sort each cell's slice of ``order`` by x (stable: ties keep increasing index).
 
     Cells of a row are in x order, so after this a whole row range
     ``order[cell_start[row+cx0]:cell_start[row+cx1+1]]`` is sorted by x and the
     sources of a row within |dx| <= w of a point form one contiguous sub-range
-    (:func:`x_window`). Insertion sort: cells hold a handful of particles.
+    (:func:`x_window`). Insertion sort (cells hold a handful of particles) on a copy of
+    the keys in cell order, so that the sort reads contiguous memory; the cells are
+    independent, sorted in parallel: the result does not depend on the thread count.
     """
     nc = cell_start.shape[0] - 2
-    for c in range(nc):
+    n = cell_start[nc]            # the finite sources; the non-finite bucket stays as built
+    key = np.empty(n)
+    for k in prange(n):
+        key[k] = x_src[order[k], 0]
+    for c in prange(nc):
         a = cell_start[c]
         b = cell_start[c + 1]
         for k in range(a + 1, b):
             j = order[k]
-            v = x_src[j, 0]
+            v = key[k]
             q = k - 1
-            while q >= a and x_src[order[q], 0] > v:
+            while q >= a and key[q] > v:
                 order[q + 1] = order[q]
+                key[q + 1] = key[q]
                 q -= 1
             order[q + 1] = j
+            key[q + 1] = v
 
 
 #: the hot loops run each x-window up to a multiple of VEC candidates (the vector width

@@ -143,6 +143,30 @@ def test_x_windows_keep_every_neighbour(cfg, nsub):
         assert want.get(i, set()) <= got
 
 
+def test_sort_cells_by_x_is_the_stable_sort_within_each_cell():
+    """Each cell's slice ends sorted by (x, source index) -- the stable sort of the
+    counting sort's increasing indices -- on any thread count (the cells are sorted in
+    parallel); ties in x (a lattice) and the non-finite bucket included."""
+    rng = np.random.default_rng(3)
+    h = 0.0133
+    lat = np.stack(np.meshgrid(np.arange(30), np.arange(20)), -1).reshape(-1, 2) * 0.01
+    x = np.concatenate([lat, rng.uniform(0, 0.3, (400, 2)), [[np.nan, 0.1], [np.inf, 0.0]]])
+    order0, cs, *_ = fc.build_sub(x, h, 2)
+    got, before = [], numba.get_num_threads()
+    for threads in (1, 2):
+        numba.set_num_threads(threads)
+        order = order0.copy()
+        fc.sort_cells_by_x(order, cs, x)
+        got.append(order)
+    numba.set_num_threads(before)
+    assert np.array_equal(got[0], got[1])
+    for c in range(len(cs) - 2):
+        cell = order0[cs[c]:cs[c + 1]]
+        want = cell[np.lexsort((cell, x[cell, 0]))]
+        assert np.array_equal(got[0][cs[c]:cs[c + 1]], want)
+    assert np.array_equal(got[0][cs[-2]:], order0[cs[-2]:])   # non-finite: left as built
+
+
 def test_cells_extreme_points():
     """A particle thrown far away or gone NaN neither breaks the grid nor becomes a neighbour."""
     x = np.array([[0.0, 0.0], [0.01, 0.0], [1e6, -1e6], [np.nan, 0.0], [np.inf, 1.0]])
