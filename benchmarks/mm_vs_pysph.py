@@ -13,8 +13,9 @@ speed (`physics.c0` set to 20 sqrt(g a), which moves the front by at most 0.003 
 
 What is timed is each code's stepping loop: PySPH's `Application.solve()` (after `setup()`,
 which compiles its Cython on a first run: a warm-up run does that before any timing), and
-this project's run.json `wall_s` (figures and VTU files off: PySPH writes no output either;
-the scene's snapshots every 0.1 in T are kept). Each run is repeated `--repeats` times, alternating the two codes; the table
+this project's run.json `wall_s` less `wall_s_setup` (the set-up before the first step, as
+PySPH's setup() is left out; numba's cache loads in the first step and is counted; figures and
+VTU files off: PySPH writes no output either; the scene's snapshots every 0.1 in T are kept). Each run is repeated `--repeats` times, alternating the two codes; the table
 gives every run and the ratio of the medians, with the steps, the fluid particles and the
 surge front x_max/a at T = 3.
 
@@ -102,7 +103,9 @@ def run_ours(a_dx: int, threads: int, c0=None, t_end_nd: float = T_END_ND) -> di
         with np.load(Path(d) / "checkpoint.npz") as ck:   # the state at t_end
             front = float(np.max(ck["x"][:, 0]) / a)
     stages = rj.get("stages", {})
-    return {"wall_s": float(rj["wall_s"]) - float(stages.get("figures", 0.0)),   # 0: figures off
+    return {"wall_s": float(rj["wall_s"]) - float(rj.get("wall_s_setup") or 0.0)
+            - float(stages.get("figures", 0.0)),                                     # 0: figures off
+            "setup_s": float(rj.get("wall_s_setup") or 0.0),
             "steps": int(rj["steps"]), "fluid": int(rj.get("particles", {}).get("fluid", 0)),
             "front_a": front}
 

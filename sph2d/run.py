@@ -258,6 +258,7 @@ class Run:
     def __init__(self, scene, backend="fast", t_end=None, max_steps=None, out=None, resume=None,
                  progress=False, threads=None, storage="float64", options=None):
         self.wall0 = time.perf_counter()
+        self.wall_loop0 = None   # when the stepping loop began (after set-up and initial output)
         if storage not in STORAGE:
             raise ValueError(f"storage must be one of {', '.join(STORAGE)}, got {storage!r}")
         self.scene, self.cfg, self.B = scene, scene.settings(), get_backend(backend)
@@ -742,6 +743,8 @@ class Run:
             "scene": cfg.name, "backend": self.B.name, "status": status, "reason": reason,
             "steps": self.step, "t": self.t, "t_nd": self.t / cfg.t_ref, "t_end": self.t_end,
             "wall_s": now,
+            # of wall_s, the set-up before the first step: particles, stages, initial output
+            "wall_s_setup": None if self.wall_loop0 is None else self.wall_loop0 - self.wall0,
             # over every segment of a resumed run (null: an older checkpoint did not carry it)
             "wall_s_total": None if math.isnan(self.wall_prev) else self.wall_prev + now,
             "segments": self.segments if self.segments else None,
@@ -815,6 +818,7 @@ class Run:
             self.poll()     # after set-up: particles built
             self.start()
             self._open_bar()
+            self.wall_loop0 = time.perf_counter()
             while self.t < self.t_end * (1 - 1e-12) and self.step < self.max_steps:
                 self.advance()
                 self.poll()

@@ -67,6 +67,8 @@ def test_run_writes_outputs(tmp_path):
     for k in ("backend", "steps", "t", "wall_s", "particles", "stages"):
         assert k in info
     assert info["steps"] == 3 and info["backend"] == "ref"
+    # the set-up is part of the run's wall time, and the stepping loop the rest of it
+    assert 0.0 < info["wall_s_setup"] < info["wall_s"]
     assert "boundary" not in info["stages"] and "free_surface" not in info["stages"]
     snaps = sorted(out.glob("snap_*.npz"))
     assert len(snaps) >= 2
