@@ -10,8 +10,9 @@ writes only its own outputs; the formulas are sph_ref.boundary.mirror's
 The fit of rho is that of p through eq. 4, rho~ = rho0 + p~/c0^2 and grad rho~ =
 grad p~/c0^2: the same in exact arithmetic (the fluid's p_j = c0^2 (rho_j - rho0), and
 the linear MLS and Shepard reproduce constants), three sums fewer per candidate.
-The fluid is put in cells of 3h/MIRROR_NSUB with x-sorted rows once per call and each node
-visits its x-windows with a branch-free vector loop, as the rhs does (sph_fast.scheme);
+The fluid within reach of the nodes (a band along the walls, sph_fast.cells.near) is put
+in cells of 3h/MIRROR_NSUB with x-sorted rows once per call and each node visits its
+x-windows with a branch-free vector loop, as the rhs does (sph_fast.scheme);
 the outputs are allocated outside the parallel region (one region per call). A node
 whose block of cells holds no fluid at all (most of a tank's upper walls) is dry without
 visiting its windows.
@@ -37,13 +38,20 @@ MIRROR_NSUB = 1
 
 
 @njit(cache=True, parallel=True)
-def _fluid_in_cells(x, u, rho, m, h, c0, rho0, nsub):
-    """The fluid sources of the mirroring gather in cell order (cells of 3h/nsub, rows
-    sorted by x, sph_fast.cells): (cell list, X0, X1, V, p, rho, ux, uy), one array per
-    field, p from eq. 4; the copy is a parallel gather (each entry written once)."""
-    order, cell_start, origin, ncx, ncy, inv_cell = cells.build_sub(x, h, nsub)
-    cells.sort_cells_by_x(order, cell_start, x)
-    nf = x.shape[0]
+def _fluid_in_cells(x, u, rho, m, h, c0, rho0, nsub, pts):
+    """The fluid sources of a gather at the points pts (the mirroring's nodes, the walls'
+    sums' boundary particles) in cell order (cells of 3h/nsub, rows sorted by x,
+    sph_fast.cells): (cell list, X0, X1, V, p, rho, ux, uy), one array per field, p from
+    eq. 4. Only the fluid near pts (sph_fast.cells.near: a tank's walls see a band of
+    its fluid) is put in cells; the copy is a parallel gather (each entry written once)."""
+    sel = cells.near(x, pts, h)
+    nf = sel.shape[0]
+    xs = np.empty((nf, 2))
+    for k in prange(nf):
+        xs[k, 0] = x[sel[k], 0]
+        xs[k, 1] = x[sel[k], 1]
+    order, cell_start, origin, ncx, ncy, inv_cell = cells.build_sub(xs, h, nsub)
+    cells.sort_cells_by_x(order, cell_start, xs)
     X0 = np.empty(nf)
     X1 = np.empty(nf)
     VV = np.empty(nf)
@@ -52,7 +60,7 @@ def _fluid_in_cells(x, u, rho, m, h, c0, rho0, nsub):
     UX = np.empty(nf)
     UY = np.empty(nf)
     for k in prange(nf):
-        j = order[k]
+        j = sel[order[k]]
         X0[k] = x[j, 0]
         X1[k] = x[j, 1]
         VV[k] = m[j] / rho[j]
@@ -95,7 +103,7 @@ def _mirror(xb, node, normal, slip, u_wall, x, u, rho, m, h, c0, rho0, gx, gy, n
     exp(-r^2/h^2) is sph_fast.kernel.exp_m32 (about 1e-12 relative).
     """
     (cell_start, origin, ncx, ncy, inv_cell, X0, X1, VV, PP, RR, UX, UY) = _fluid_in_cells(
-        x, u, rho, m, h, c0, rho0, MIRROR_NSUB)
+        x, u, rho, m, h, c0, rho0, MIRROR_NSUB, node)
     lim = np.uint64(cell_start[cell_start.shape[0] - 2])   # number of finite sources
     R = SUPPORT * h
     T = cells.r2_cut(h)

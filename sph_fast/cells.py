@@ -14,6 +14,8 @@ range. All functions are ``@njit(cache=True)`` and take arrays and scalars only.
 * :func:`build_strips` + :func:`row_span` / :func:`row_window`: thin cells with padded
   rows for the vector loops of sph_fast.free_surface.
 * :func:`pair_list`: an explicit pair list, same content as sph_ref.neighbors.pairs.
+* :func:`near`: the sources that can lie within 3h of a set of points (a gather over a
+  few points needs only these in cells).
 
 Sources are visited by cell, then by index, not in sph_ref's order: sums agree to
 round-off, not bitwise; they do not depend on the number of threads. Non-finite sources
@@ -29,6 +31,46 @@ from sph_ref.kernel import SUPPORT
 
 #: relative margin added to the cell side 3h (see module docstring)
 CELL_MARGIN = 1e-9
+
+
+@njit(cache=True)
+def near(x, pts, h):
+    """Indices (increasing) of the points of x that can lie within 3h (eq. 1's support) of
+    a point of pts: those in the 3 x 3 block of cells of side >= 3h around a cell holding
+    a point of pts, on a grid over pts' bounding box with one cell of margin. Non-finite
+    points of x or pts are left out; all finite points of x when that grid would exceed
+    4 N + 4096 cells (pts thrown far apart)."""
+    n = x.shape[0]
+    xmin, xmax, ymin, ymax = finite_bbox(pts)
+    side = SUPPORT * h * (1.0 + CELL_MARGIN)
+    inv = 1.0 / side
+    ox = xmin - side
+    oy = ymin - side
+    nx = np.int64((xmax - xmin) * inv) + 3
+    ny = np.int64((ymax - ymin) * inv) + 3
+    every = nx * ny > 4 * n + 4096
+    mark = np.zeros(1 if every else nx * ny, dtype=np.bool_)
+    if not every:
+        for b in range(pts.shape[0]):
+            if not (np.isfinite(pts[b, 0]) and np.isfinite(pts[b, 1])):
+                continue
+            cx = np.int64((pts[b, 0] - ox) * inv)
+            cy = np.int64((pts[b, 1] - oy) * inv)
+            for a in range(cy - 1, cy + 2):
+                for c in range(cx - 1, cx + 2):
+                    mark[a * nx + c] = True
+    keep = np.empty(n, dtype=np.int64)
+    m = 0
+    for j in range(n):
+        if not (np.isfinite(x[j, 0]) and np.isfinite(x[j, 1])):
+            continue
+        fx = (x[j, 0] - ox) * inv
+        fy = (x[j, 1] - oy) * inv
+        if every or (fx >= 0.0 and fy >= 0.0 and fx < nx and fy < ny
+                     and mark[np.int64(fy) * nx + np.int64(fx)]):
+            keep[m] = j
+            m += 1
+    return keep[:m]
 
 
 @njit(cache=True)

@@ -290,47 +290,19 @@ def _detect(xs, Vs, n, h, nx, ny):
 @njit(cache=True)
 def _near_candidates(xs, flags, h):
     """Indices of the sources xs that can lie within 3h of a candidate (flags bit 3):
-    those in the candidates' cells or the 8 around them, on a grid of cells slightly
-    wider than 3h over the candidates' bounding box (so every source within 3h of a
-    candidate is kept). All sources when that grid would exceed 4 Ns + 4096 cells."""
-    ns = xs.shape[0]
-    n = flags.shape[0]
-    cmin0 = np.inf
-    cmin1 = np.inf
-    cmax0 = -np.inf
-    cmax1 = -np.inf
-    for i in range(n):
+    sph_fast.cells.near of the candidates."""
+    nc = 0
+    for i in range(flags.shape[0]):
         if flags[i] & 8:
-            cmin0 = min(cmin0, xs[i, 0])
-            cmin1 = min(cmin1, xs[i, 1])
-            cmax0 = max(cmax0, xs[i, 0])
-            cmax1 = max(cmax1, xs[i, 1])
-    side = SUPPORT * h * (1.0 + 1e-6)
-    inv = 1.0 / side
-    ox = cmin0 - side
-    oy = cmin1 - side
-    nx = np.int64((cmax0 - cmin0) / side) + 3
-    ny = np.int64((cmax1 - cmin1) / side) + 3
-    if nx * ny > 4 * ns + 4096:
-        return np.arange(ns)
-    mark = np.zeros(nx * ny, dtype=np.bool_)
-    for i in range(n):
+            nc += 1
+    pts = np.empty((nc, 2))
+    k = 0
+    for i in range(flags.shape[0]):
         if flags[i] & 8:
-            cx = np.int64((xs[i, 0] - ox) * inv)
-            cy = np.int64((xs[i, 1] - oy) * inv)
-            for a in range(cy - 1, cy + 2):
-                for b in range(cx - 1, cx + 2):
-                    mark[a * nx + b] = True
-    keep = np.empty(ns, dtype=np.int64)
-    m = 0
-    for j in range(ns):
-        fx = (xs[j, 0] - ox) * inv
-        fy = (xs[j, 1] - oy) * inv
-        if fx >= 0.0 and fy >= 0.0 and fx < nx and fy < ny:   # False for NaN
-            if mark[np.int64(fy) * nx + np.int64(fx)]:
-                keep[m] = j
-                m += 1
-    return keep[:m]
+            pts[k, 0] = xs[i, 0]
+            pts[k, 1] = xs[i, 1]
+            k += 1
+    return cells.near(xs, pts, h)
 
 
 @njit(cache=True)

@@ -461,7 +461,7 @@ def _wall_sums(x, u, rho, m, xb, ub, Vb, pb, h, c0, rho0, alpha, chi, L, nopull)
     window gets V_i = 0; exp(-r^2/h^2) is sph_fast.kernel.exp_m32); each row summed by
     one thread, so the result does not depend on the thread count."""
     (cell_start, origin, ncx, ncy, inv_cell, X0, X1, VV, PP, RH, U0, U1) = _fluid_in_cells(
-        x, u, rho, m, h, c0, rho0, NSUB)
+        x, u, rho, m, h, c0, rho0, NSUB, xb)
     lim = np.uint64(cell_start[cell_start.shape[0] - 2])   # number of finite sources
     R = SUPPORT * h
     T = cells.r2_cut(h)

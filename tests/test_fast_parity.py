@@ -143,6 +143,33 @@ def test_x_windows_keep_every_neighbour(cfg, nsub):
         assert want.get(i, set()) <= got
 
 
+@settings(deadline=None)
+@given(configs, st.integers(0, 40), st.booleans())
+@example((0, 9, 9, 0.0, "lattice", 1.0, 0, 0), 5, False)  # exact lattice: sources at exactly 3h
+@example((2, 6, 5, 0.3, "clumps", 1.5, 3, 2), 0, True)     # no points: nobody is near
+def test_near_keeps_every_source_within_3h(cfg, npts, far):
+    """cells.near (the fluid a wall gather puts in cells) returns increasing indices of
+    finite sources, a superset of every source within 3h of a point, none for no point;
+    with a point thrown far away (grid too large) every finite source."""
+    x, dx, h = cloud(*cfg)
+    rng = np.random.default_rng(cfg[0] + 1)
+    lo, hi = x.min(0), x.min(0) + 0.3 * (x.max(0) - x.min(0))
+    pts = rng.uniform(lo - 2 * h, hi + 2 * h, (npts, 2))
+    if far:
+        pts = np.vstack([pts, [[np.nan, 0.0]], [[1e6, -1e6]], [[-1e6, 1e6]]])
+    x = np.vstack([x, [[np.nan, 0.0], [np.inf, 1.0]]])
+    sel = fc.near(x, pts, h)
+    assert np.all(np.diff(sel) > 0) and np.all(np.isfinite(x[sel]))
+    fin = np.isfinite(pts).all(1)
+    if fin.any():
+        P = pairs(pts[fin], h, y=x[:-2])
+        assert set(np.unique(P.j).tolist()) <= set(sel.tolist())
+    if far:
+        assert len(sel) == len(x) - 2
+    elif npts == 0:
+        assert len(sel) == 0
+
+
 def test_sort_cells_by_x_is_the_stable_sort_within_each_cell():
     """Each cell's slice ends sorted by (x, source index) -- the stable sort of the
     counting sort's increasing indices -- on any thread count (the cells are sorted in
