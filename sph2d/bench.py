@@ -20,7 +20,7 @@ Writes bench.md and bench.json into --out (default results/bench).
 
 ``sph bench --scene NAME`` (:func:`scene_bench`) instead times K steps of a real scene
 through the driver (walls, optional stages, checks, outputs), and says which criterion of
-sph_ref.integrate.time_step_limit set each step's dt.
+sph_ref.integrate.step_bounds set each step's dt.
 """
 from __future__ import annotations
 

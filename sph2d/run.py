@@ -55,7 +55,7 @@ from pathlib import Path
 import numpy as np
 
 from sph_ref.backend import Backend
-from sph_ref.integrate import rk4_step, time_step_limit
+from sph_ref.integrate import rk4_step, step_bounds
 from sph_ref.scheme import eos, loads_of
 from sph_ref.state import Fluid
 
@@ -163,7 +163,7 @@ def face_points(center, size: float, dx: float, profiles) -> np.ndarray:
 
 
 class _DtStats:
-    """What set each step's dt (sph_ref.integrate.time_step_limit, or "output": shortened to
+    """What set each step's dt (sph_ref.integrate.step_bounds, or "output": shortened to
     land on an output time), and, when the force bound 0.25 sqrt(h/|a|max) set it, the
     limiting particle: its fluid neighbours within 3h (isolated: fewer than a quarter of a
     full support, pi (3h/dx)^2, i.e. a splash particle or a lone droplet), whether it is
@@ -181,43 +181,36 @@ class _DtStats:
         self.dts, self.umax = array("d"), array("d")   # one entry a step: compact
         self.nbrs, self.accel = [], []
 
-    def _neighbours(self, i: int, x) -> int:
-        """Fluid neighbours within 3h of particle i."""
-        d = x - x[i]
-        return int(np.count_nonzero(np.einsum("nk,nk->n", d, d) <= (3.0 * self.h) ** 2)) - 1
+    def _near_wall(self, i: int, x) -> bool:
+        """Whether particle i lies within 2 dx of a boundary particle."""
+        if self.xb is None:
+            return False
+        db = self.xb - x[i]
+        return bool(np.einsum("nk,nk->n", db, db).min() < (2.0 * self.dx) ** 2)
 
-    def _particle(self, i: int, x, a) -> tuple[int, bool, float]:
-        """(fluid neighbours within 3h, within 2 dx of a boundary particle, |a|) of particle i."""
-        nb = self._neighbours(i, x)
-        near = False
-        if self.xb is not None:
-            db = self.xb - x[i]
-            near = bool(np.einsum("nk,nk->n", db, db).min() < (2.0 * self.dx) ** 2)
-        return nb, near, float(np.hypot(*a[i]))
-
-    def add(self, dt: float, which: str, i: int, x, u, a):
-        """Count one step (a few O(N) NumPy passes, for the one limiting particle)."""
+    def add(self, dt: float, which: str, i: int, x, u, a, bounds=None):
+        """Count one step. ``bounds``: what sph_ref.integrate.step_bounds returned for
+        (u, a, x) (the driver's call, through the backend), or None to compute it here."""
+        if bounds is None:
+            bounds = step_bounds(self.h, self.c0, u, a, x, 1.0)
+        _, _, _, iu, umax, ia, amax, nb_u, nb_a = bounds
         self.n[which] += 1
         self.dts.append(dt)
-        if len(u):
-            a2 = np.einsum("nk,nk->n", a, a)
-            ia = int(np.argmax(a2))
-            if a2[ia] > 0.0:
-                umax = float(np.sqrt(np.einsum("nk,nk->n", u, u).max()))
-                ratio = 0.25 * math.sqrt(self.h / math.sqrt(a2[ia])) * (self.c0 + umax) / self.h
-                if ratio < self.ratio_min:
-                    self.ratio_min = ratio
-                    nb, near, am = self._particle(ia, x, a)
-                    self.closest = {"ratio": ratio, "neighbours": nb, "near_wall": near, "accel": am}
+        if len(u) and amax > 0.0:
+            ratio = 0.25 * math.sqrt(self.h / amax) * (self.c0 + umax) / self.h
+            if ratio < self.ratio_min:
+                self.ratio_min = ratio
+                self.closest = {"ratio": ratio, "neighbours": nb_a,
+                                "near_wall": self._near_wall(ia, x), "accel": float(np.hypot(*a[ia]))}
         if which == "acoustic" and i >= 0:   # is the fastest particle a splash particle?
             self.umax.append(float(np.hypot(*u[i])))
-            self.n["acoustic_by_isolated"] += self._neighbours(i, x) < self.isolated_below
+            self.n["acoustic_by_isolated"] += nb_u < self.isolated_below
         if which != "force":
             return
-        nb, near, am = self._particle(i, x, a)
-        self.nbrs.append(nb)
-        self.accel.append(am)
-        self.n["force_by_isolated"] += nb < self.isolated_below
+        near = self._near_wall(i, x)
+        self.nbrs.append(nb_a)
+        self.accel.append(float(np.hypot(*a[i])))
+        self.n["force_by_isolated"] += nb_a < self.isolated_below
         self.n["force_near_wall"] += near
 
     @staticmethod
@@ -461,12 +454,13 @@ class Run:
         self._stage_P = []
         k1 = self._k1()
         t0 = time.perf_counter()
-        dt, which, i = time_step_limit(self.phys.h, self.phys.c0, self.fluid.u, k1[1],
-                                       self.cfg.time.cfl)
+        bounds = self.B.step_bounds(self.phys.h, self.phys.c0, self.fluid.u, k1[1], self.fluid.x,
+                                    self.cfg.time.cfl)
+        dt, which, i = bounds[:3]
         target = self.times[self.next_k] if self.next_k < len(self.times) else self.t_end
         if self.t + dt > target:
             dt, which = target - self.t, "output"
-        self.dt_stats.add(dt, which, i, self.fluid.x, self.fluid.u, k1[1])
+        self.dt_stats.add(dt, which, i, self.fluid.x, self.fluid.u, k1[1], bounds)
         self.timer.add("integrate", t0)
         new = self._rk4(self.fluid, dt, k1)
         if len(self._stage_P) == 4:   # the walls' work, RK4 weights (module docstring)

@@ -15,7 +15,7 @@ import numba
 
 from sph_ref.backend import Backend
 
-from . import boundary, free_surface, operators, scheme, walls
+from . import boundary, free_surface, integrate, operators, scheme, walls
 
 BACKEND = Backend(
     name="fast",
@@ -31,4 +31,5 @@ BACKEND = Backend(
     wall_power=scheme.wall_power,
     band_candidates=walls.band_candidates,
     reflect_through_walls=walls.reflect_through_walls,
+    step_bounds=integrate.step_bounds,
 )

@@ -7,7 +7,8 @@ for what sph_fast does not accelerate.
 
 Per RK4 stage the driver calls ``mirror`` (section 4: fluid fields onto the boundary
 particles, only with bodies) and ``rhs`` (eq. 4-5); at output times ``detect`` (eq. 6-7);
-with probes ``probe``; the splash stage ``matrix_M`` (eq. 6); at probe instants
+with probes ``probe``; once per step ``step_bounds`` (the dt rule); the splash stage
+``matrix_M`` (eq. 6); at probe instants
 ``boundary_forces`` (loads on bodies); per RK4 stage with bodies, the walls' power of the
 energy budget comes from ``rhs(..., wall_power=True)`` (what ``wall_power`` gives, from the
 rhs's own pairs); the noise figure at output times ``shepard`` (eq. 1, normalised).
@@ -17,7 +18,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Callable
 
-from . import boundary, free_surface, operators, scheme
+from . import boundary, free_surface, integrate, operators, scheme
 
 
 @dataclass(frozen=True)
@@ -52,7 +53,10 @@ class Backend:
         body check after each step; default: that method);
     reflect_through_walls(x, u, profiles, candidates=None, max_depth=inf, passes=4) ->
         (x, u, reflected, depth): :func:`sph_ref.boundary.reflect_through_walls` (the
-        wall-contact stage; default: that function).
+        wall-contact stage; default: that function);
+    step_bounds(h, c0, u, a, x, cfl) -> (dt, criterion, index, iu, umax, ia, amax, nb_u,
+        nb_a): :func:`sph_ref.integrate.step_bounds`, each step's dt and its statistics
+        (default: that function).
     """
 
     name: str
@@ -68,12 +72,15 @@ class Backend:
     wall_power: Callable
     band_candidates: Callable = None
     reflect_through_walls: Callable = None
+    step_bounds: Callable = None
 
     def __post_init__(self):
         if self.band_candidates is None:
             object.__setattr__(self, "band_candidates", band_candidates)
         if self.reflect_through_walls is None:
             object.__setattr__(self, "reflect_through_walls", boundary.reflect_through_walls)
+        if self.step_bounds is None:
+            object.__setattr__(self, "step_bounds", integrate.step_bounds)
 
 
 def band_candidates(band, x, depth_min=None):

@@ -63,15 +63,42 @@ def time_step_limit(h: float, c0: float, u, a, cfl: float) -> tuple[float, str, 
     criterion "acoustic" (the first bound, index = argmax |u|) or "force" (the second,
     index = argmax |a|); index -1 when there are no particles. A tie goes to "acoustic".
     """
+    return _rule(h, c0, cfl, *_extremes(u, a))
+
+
+def _extremes(u, a):
+    """(iu, umax, ia, amax): argmax and max of |u| and |a| (-1 and 0 for no particle)."""
     u2 = np.einsum("nk,nk->n", u, u) if len(u) else None
     a2 = np.einsum("nk,nk->n", a, a) if len(a) else None
     iu = int(np.argmax(u2)) if u2 is not None else -1
     ia = int(np.argmax(a2)) if a2 is not None else -1
     umax = float(np.sqrt(u2[iu])) if u2 is not None else 0.0
     amax = float(np.sqrt(a2[ia])) if a2 is not None else 0.0
+    return iu, umax, ia, amax
+
+
+def _rule(h, c0, cfl, iu, umax, ia, amax):
+    """(dt, criterion, index) of :func:`time_step_limit` from the extremes."""
     dt, which, idx = h / (c0 + umax), "acoustic", iu
     if amax > 0.0:
         df = 0.25 * np.sqrt(h / amax)
         if df < dt:
             dt, which, idx = df, "force", ia
     return cfl * dt, which, idx
+
+
+def neighbour_count(x, i: int, h: float) -> int:
+    """Fluid neighbours of particle i within 3h (eq. 1's support), itself left out."""
+    d = x - x[i]
+    return int(np.count_nonzero(np.einsum("nk,nk->n", d, d) <= (3.0 * h) ** 2)) - 1
+
+
+def step_bounds(h: float, c0: float, u, a, x, cfl: float) -> tuple:
+    """:func:`time_step_limit` with what the driver's dt statistics read from the same
+    pass: (dt, criterion, index, iu, umax, ia, amax, nb_u, nb_a), iu and ia the argmax of
+    |u| and |a|, nb_u and nb_a their fluid neighbours within 3h (:func:`neighbour_count`;
+    -1 with no particle)."""
+    iu, umax, ia, amax = _extremes(u, a)
+    nb_u = neighbour_count(x, iu, h) if iu >= 0 else -1
+    nb_a = neighbour_count(x, ia, h) if ia >= 0 else -1
+    return (*_rule(h, c0, cfl, iu, umax, ia, amax), iu, umax, ia, amax, nb_u, nb_a)

@@ -1,10 +1,13 @@
-"""sph bench --scene and the time-step criterion (sph_ref.integrate.time_step_limit)."""
+"""sph bench --scene and the time-step criterion (sph_ref.integrate.time_step_limit,
+step_bounds and its sph_fast twin)."""
 import json
 
 import numpy as np
 import pytest
+from hypothesis import example, given, settings, strategies as st
 
-from sph_ref.integrate import time_step, time_step_limit
+import sph_fast.integrate as fi
+from sph_ref.integrate import neighbour_count, step_bounds, time_step, time_step_limit
 from sph2d import bench, scene
 
 
@@ -38,6 +41,37 @@ def test_time_step_limit_same_dt_as_time_step_bitwise():
         assert time_step_limit(h, c0, u, a, cfl)[0] == time_step(h, c0, u, a, cfl)
     # no acceleration at all: the acoustic bound
     assert time_step_limit(0.01, 10.0, np.zeros((2, 2)), np.zeros((2, 2)), 1.0)[1] == "acoustic"
+
+
+@settings(deadline=None)
+@given(st.integers(0, 2**31 - 1), st.integers(0, 60), st.sampled_from(["plain", "ties", "nan"]))
+@example(0, 0, "plain")      # no particle: index -1, the acoustic bound h/c0
+@example(1, 1, "nan")        # a lone NaN particle
+def test_step_bounds_twin_bitwise(seed, n, kind):
+    """sph_fast's step_bounds returns sph_ref's tuple exactly (dt, criterion, indices,
+    extremes, neighbour counts): ties go to the first index, a NaN wins as in np.argmax;
+    its dt is time_step_limit's and its counts are neighbour_count's."""
+    rng = np.random.default_rng(seed)
+    h, c0, cfl = rng.uniform(1e-3, 0.05), rng.uniform(5, 50), rng.uniform(0.1, 2.0)
+    x = rng.uniform(0, 20 * h, (n, 2))
+    u = rng.normal(0, rng.uniform(0.01, 5), (n, 2))
+    a = rng.normal(0, 10 ** rng.uniform(0, 5), (n, 2))
+    if kind == "ties" and n > 2:
+        u[-1], a[-1] = u[np.argmax((u * u).sum(1))], a[np.argmax((a * a).sum(1))]
+        x[1] = x[0]
+    if kind == "nan" and n:
+        k = int(rng.integers(n))
+        u[k, 0], a[-1, 1], x[k // 2, 0] = np.nan, np.nan, np.nan
+    ref = step_bounds(h, c0, u, a, x, cfl)
+    fast = fi.step_bounds(h, c0, u, a, x, cfl)
+    assert len(ref) == len(fast) == 9
+    assert all(r == f or (r != r and f != f) for r, f in zip(ref, fast)), (ref, fast)
+    assert ref[:3] == time_step_limit(h, c0, u, a, cfl) or kind == "nan"
+    if n and kind != "nan":
+        assert ref[7] == neighbour_count(x, ref[3], h) and ref[8] == neighbour_count(x, ref[5], h)
+        d = np.linalg.norm(x - x[ref[3]], axis=1)
+        assert ref[7] == np.count_nonzero(d <= 3 * h * (1 + 1e-12)) - 1 or \
+            np.any(np.abs(d - 3 * h) < 1e-12 * h)
 
 
 def test_dt_stats_force_limiter_lone_droplet_at_a_wall():
