@@ -11,7 +11,7 @@ from __future__ import annotations
 import numpy as np
 
 from sph_ref import boundary
-from sph_ref.free_surface import LAM_SURFACE, min_eigenvalue
+from sph_ref.free_surface import LAM_SURFACE
 from sph_ref.scheme import splash_reset
 from sph_ref.state import Fluid
 
@@ -22,19 +22,15 @@ class SplashReset:
     Why: a droplet torn off in tension keeps its negative pressure (no neighbours, no
     delta-diffusion), and at a wall the mirrored p_b ~ p_i < 0 pulls it in
     (:func:`sph_ref.scheme.splash_reset`). Only particles at rho < rho0 can be reset, so
-    eq. 6 is evaluated at those alone, over the fluid sources (the backend's matrix_M).
+    eq. 6 is evaluated at those alone, over the fluid sources (the backend's
+    splash_lambda).
     """
 
     def __init__(self, backend, phys, resets: int = 0):
         self.backend, self.phys, self.resets = backend, phys, resets
 
     def __call__(self, f: Fluid) -> Fluid:
-        tense = f.rho < self.phys.rho0
-        lam = np.ones(f.n)
-        if tense.any():
-            V = f.V
-            M = self.backend.matrix_M(f.x[tense], V[tense], self.phys.h, (f.x[~tense], V[~tense]))
-            lam[tense] = min_eigenvalue(np.asarray(M))
+        lam = self.backend.splash_lambda(f.x, f.rho, f.m, self.phys.h, self.phys.rho0)
         rho, k = splash_reset(f.rho, lam, self.phys.rho0, LAM_SURFACE)
         self.resets += k
         return Fluid(f.x, f.u, rho, f.m) if k else f

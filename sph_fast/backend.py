@@ -32,4 +32,5 @@ BACKEND = Backend(
     band_candidates=walls.band_candidates,
     reflect_through_walls=walls.reflect_through_walls,
     step_bounds=integrate.step_bounds,
+    splash_lambda=free_surface.splash_lambda,
 )

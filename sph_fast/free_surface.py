@@ -407,6 +407,66 @@ def _matrix_M(xs, Vs, n, h, nx, ny):
     return M
 
 
+@njit(cache=True)
+def _splash_lambda(x, rho, m, h, rho0, nx, ny):
+    """:func:`splash_lambda` in one compiled pass: the tense particles first, then the
+    other fluid that can lie within 3h of one (sph_fast.cells.near), eq. 6 through
+    :func:`_matrix_M`, lambda with sph_ref.free_surface.min_eigenvalue's arithmetic."""
+    n = x.shape[0]
+    lam = np.ones(n)
+    nt = 0
+    for i in range(n):
+        nt += rho[i] < rho0
+    if nt == 0:
+        return lam
+    it = np.empty(nt, dtype=np.int64)
+    k = 0
+    for i in range(n):
+        if rho[i] < rho0:
+            it[k] = i
+            k += 1
+    xt = np.empty((nt, 2))
+    for k in range(nt):
+        xt[k, 0] = x[it[k], 0]
+        xt[k, 1] = x[it[k], 1]
+    sel = cells.near(x, xt, h)
+    ns = nt
+    for q in range(sel.shape[0]):
+        ns += not (rho[sel[q]] < rho0)
+    xs = np.empty((ns, 2))
+    Vs = np.empty(ns)
+    for k in range(nt):
+        xs[k, 0] = xt[k, 0]
+        xs[k, 1] = xt[k, 1]
+        Vs[k] = m[it[k]] / rho[it[k]]
+    k = nt
+    for q in range(sel.shape[0]):
+        j = sel[q]
+        if not (rho[j] < rho0):
+            xs[k, 0] = x[j, 0]
+            xs[k, 1] = x[j, 1]
+            Vs[k] = m[j] / rho[j]
+            k += 1
+    M = _matrix_M(xs, Vs, nt, h, nx, ny)
+    for k in range(nt):
+        a = M[k, 0, 0]
+        d = M[k, 1, 1]
+        b = 0.5 * (M[k, 0, 1] + M[k, 1, 0])
+        half = 0.5 * (a - d)
+        v = 0.5 * (a + d) - np.sqrt(half * half + b * b)
+        lam[it[k]] = 0.0 if v < 0.0 else v
+    return lam
+
+
+def splash_lambda(x, rho, m, h: float, rho0: float):
+    """Twin of sph_ref.free_surface.splash_lambda (eq. 6's lambda over the fluid at the
+    particles in tension, 1 elsewhere)."""
+    x = np.ascontiguousarray(x, dtype=np.float64).reshape(-1, 2)
+    return _splash_lambda(x, np.ascontiguousarray(rho, dtype=np.float64),
+                          np.ascontiguousarray(m, dtype=np.float64), float(h), float(rho0),
+                          NX, NY)
+
+
 def _sources(x, V, boundary):
     """(x, V, xs, Vs): the fluid arrays, contiguous, and the sources [fluid; boundary]."""
     x = np.ascontiguousarray(x, dtype=np.float64).reshape(-1, 2)

@@ -8,7 +8,7 @@ for what sph_fast does not accelerate.
 Per RK4 stage the driver calls ``mirror`` (section 4: fluid fields onto the boundary
 particles, only with bodies) and ``rhs`` (eq. 4-5); at output times ``detect`` (eq. 6-7);
 with probes ``probe``; once per step ``step_bounds`` (the dt rule); the splash stage
-``matrix_M`` (eq. 6); at probe instants
+``splash_lambda`` (eq. 6); at probe instants
 ``boundary_forces`` (loads on bodies); per RK4 stage with bodies, the walls' power of the
 energy budget comes from ``rhs(..., wall_power=True)`` (what ``wall_power`` gives, from the
 rhs's own pairs); the noise figure at output times ``shepard`` (eq. 1, normalised).
@@ -39,7 +39,7 @@ class Backend:
         p_wet the wet reading (boundary.wet_weight);
     detect(x, V, h, boundary=None, moments=None) -> Detection: eq. 6-7 and the scan region;
         ``moments``: what rhs(..., moments=True) returned, or None;
-    matrix_M(x, V, h, boundary=None) -> M (N,2,2): eq. 6 (the splash stage);
+    matrix_M(x, V, h, boundary=None) -> M (N,2,2): eq. 6;
     set_threads(n), threads() -> int: the thread count of its parallel loops;
     boundary_forces(x, u, rho, m, phys, boundary) -> (M,2): the fluid's force on each
         boundary particle from the fluid-boundary pair terms of eq. 5 (loads on bodies);
@@ -56,7 +56,10 @@ class Backend:
         wall-contact stage; default: that function);
     step_bounds(h, c0, u, a, x, cfl) -> (dt, criterion, index, iu, umax, ia, amax, nb_u,
         nb_a): :func:`sph_ref.integrate.step_bounds`, each step's dt and its statistics
-        (default: that function).
+        (default: that function);
+    splash_lambda(x, rho, m, h, rho0) -> (N,): :func:`sph_ref.free_surface.splash_lambda`,
+        eq. 6's lambda over the fluid at the particles in tension (the splash stage;
+        default: that function).
     """
 
     name: str
@@ -73,6 +76,7 @@ class Backend:
     band_candidates: Callable = None
     reflect_through_walls: Callable = None
     step_bounds: Callable = None
+    splash_lambda: Callable = None
 
     def __post_init__(self):
         if self.band_candidates is None:
@@ -81,6 +85,8 @@ class Backend:
             object.__setattr__(self, "reflect_through_walls", boundary.reflect_through_walls)
         if self.step_bounds is None:
             object.__setattr__(self, "step_bounds", integrate.step_bounds)
+        if self.splash_lambda is None:
+            object.__setattr__(self, "splash_lambda", free_surface.splash_lambda)
 
 
 def band_candidates(band, x, depth_min=None):

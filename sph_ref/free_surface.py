@@ -29,7 +29,7 @@ import numpy as np
 
 from .kernel import grad_W
 from .neighbors import pairs
-from .operators import gather, guarded_inverse, renorm_matrix, sum_W
+from .operators import gather, guarded_inverse, matrix_M, renorm_matrix, sum_W
 from .state import sources
 
 #: lambda <= this: free surface without step 2 (paper section 3)
@@ -85,6 +85,20 @@ def min_eigenvalue(M):
     half = 0.5 * (a - d)
     lam = 0.5 * (a + d) - np.sqrt(half * half + b * b)
     return np.maximum(lam, 0.0)
+
+
+def splash_lambda(x, rho, m, h: float, rho0: float):
+    """Eq. 6's lambda over the fluid sources at the particles in tension (rho < rho0), 1
+    elsewhere: what the splash stage reads (sph_ref.scheme.splash_reset; boundary
+    particles left out so that a droplet or a one-particle film on a wall counts)."""
+    rho = np.asarray(rho, float)
+    x = np.asarray(x, float)
+    lam = np.ones(len(rho))
+    tense = rho < rho0
+    if tense.any():
+        V = np.asarray(m, float) / rho
+        lam[tense] = min_eigenvalue(matrix_M(x[tense], V[tense], h, (x[~tense], V[~tense])))
+    return lam
 
 
 def eq7_normal(B, gsum, h: float):

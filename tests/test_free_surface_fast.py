@@ -66,6 +66,30 @@ def test_fast_equals_ref_random_clouds(n, size, seed):
     assert_same(fs.detect(x, V, H), b)
 
 
+@given(st.integers(0, 2**16), st.sampled_from([0.0, 0.1, 0.4]), st.floats(0.0, 1.0),
+       st.integers(0, 12))
+@example(0, 0.0, 0.0, 0)      # nobody in tension: all ones, no eq. 6 at all
+@example(1, 0.1, 1.0, 5)      # everybody in tension, a few droplets
+def test_splash_lambda_twin(seed, jitter, tense_share, droplets):
+    """The splash stage's lambda: sph_fast's one pass (tense particles against the fluid
+    near them only) equals sph_ref's matrix_M + min_eigenvalue to 1e-10 (module
+    docstring: a lost source shifts M by ~4e-4 V/h^2), exactly 1 where rho >= rho0."""
+    rng = np.random.default_rng(seed)
+    x, V, _, _ = tank(width=10, jitter=jitter, seed=seed)
+    if droplets:   # lone and paired droplets above the water, where lambda <= 0.2
+        d = rng.uniform([0, 14 * DX], [10 * DX, 30 * DX], (droplets, 2))
+        x = np.vstack([x, d, d[: droplets // 2] + [0.5 * DX, 0.0]])
+    n = len(x)
+    rho0 = 1000.0
+    tense = rng.uniform(size=n) < tense_share
+    rho = np.where(tense, rho0 * (1 - rng.uniform(1e-6, 0.02, n)), rho0 * (1 + rng.uniform(0, 0.02, n)))
+    m = rho * DX * DX * rng.uniform(0.9, 1.1, n)
+    a = fs.splash_lambda(x, rho, m, H, rho0)
+    b = ffs.splash_lambda(x, rho, m, H, rho0)
+    assert np.array_equal(a[~tense], np.ones((~tense).sum())) and np.array_equal(b[~tense], a[~tense])
+    np.testing.assert_allclose(b, a, rtol=0, atol=1e-10)
+
+
 def test_fast_degenerate():
     for x in (np.zeros((0, 2)), np.zeros((1, 2)), np.zeros((3, 2)),
               np.column_stack([np.arange(10.0), np.zeros(10)])):
