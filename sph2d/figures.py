@@ -339,8 +339,11 @@ def animate(out: Path, scene, path: Path | None = None, max_frames: int = 200, f
     snapshots: a fixed frame on the water, fixed colour range (:func:`pressure_scale`),
     colour bar, time stamp, free surface in red. Written atomically; returns the GIF's path.
 
-    The axes, colour bar and walls are drawn once; each frame redraws only the particles and
-    the time stamp on that background (blitting), so a frame costs milliseconds."""
+    The axes, colour bar and walls are drawn once; each frame puts the particles into an
+    image of the axes' pixels (:func:`splat`: a square one particle spacing wide each, later
+    ones on top, as a scatter draws them; no gaps on a lattice) and redraws only that image and the time stamp
+    on the background (blitting): a few ms a frame, where Agg draws 32 000 scatter
+    markers in about 60 ms."""
     out = Path(out)
     files = animation_sources(out)
     if len(files) > max_frames:
@@ -358,13 +361,10 @@ def animate(out: Path, scene, path: Path | None = None, max_frames: int = 200, f
     if bnd is not None:
         b = bnd[_inside(bnd / H, win, 2 / scene.H_dx)] / H
         ax.scatter(b[:, 0], b[:, 1], s=1, c=BOUNDARY_COLOR, lw=0)
-    x = frames[0]["x"] / H
-    sc = ax.scatter(x[:, 0], x[:, 1], c=frames[0]["p"] / pref, s=1, lw=0, cmap=CMAP, vmin=0, vmax=vmax,
-                    animated=True)
-    fs = ax.scatter([], [], s=1, c=SURFACE_COLOR, lw=0, animated=True)
+    mappable = matplotlib.cm.ScalarMappable(matplotlib.colors.Normalize(0, vmax), CMAP)
     ax.set_xlim(x0, x1), ax.set_ylim(y0, y1), ax.set_aspect("equal")
     ax.set_xlabel("x / H"), ax.set_ylabel("y / H")
-    fig.colorbar(sc, ax=ax, shrink=0.9, extend="max", label=_p_label(scene))
+    fig.colorbar(mappable, ax=ax, shrink=0.9, extend="max", label=_p_label(scene))
     stamp = ax.text(0.01, 0.98, "", transform=ax.transAxes, va="top", ha="left", fontsize=11,
                     bbox=dict(boxstyle="round", fc="white", ec="0.7", alpha=0.85), animated=True)
     ax.set_title(scene.name + (" (free surface in red)" if any("is_surface" in f for f in frames) else ""),
@@ -373,19 +373,28 @@ def animate(out: Path, scene, path: Path | None = None, max_frames: int = 200, f
     for coll in ax.collections:
         coll.set_sizes([s])
     fig.set_layout_engine("none")     # laid out once, by _marker_size's draw
+    bb = ax.get_window_extent()
+    shape = (max(1, int(round(bb.height))), max(1, int(round(bb.width))))
+    side = min(shape[1] / (x1 - x0), shape[0] / (y1 - y0)) / scene.H_dx   # dx in pixels
+    img = ax.imshow(np.zeros(shape + (4,), np.uint8), extent=(x0, x1, y0, y1), origin="lower",
+                    interpolation="none", animated=True, zorder=2)
+    ax.set_xlim(x0, x1), ax.set_ylim(y0, y1)
     canvas = fig.canvas
     canvas.draw()                     # the background: everything but the animated artists
     background = canvas.copy_from_bbox(fig.bbox)
+    red = np.array(matplotlib.colors.to_rgba(SURFACE_COLOR, 1.0)) * 255
 
     def render(fr) -> np.ndarray:
         xx = np.asarray(fr["x"], float) / H
-        sc.set_offsets(xx)
-        sc.set_array(np.asarray(fr["p"], float) / pref)
-        surf = np.asarray(fr["is_surface"]).astype(bool) if "is_surface" in fr else np.zeros(len(xx), bool)
-        fs.set_offsets(xx[surf] if surf.any() else np.zeros((0, 2)))
+        rgba = mappable.to_rgba(np.asarray(fr["p"], float) / pref, bytes=True)
+        if "is_surface" in fr:        # the free surface on top, in red
+            surf = np.asarray(fr["is_surface"]).astype(bool)
+            xx = np.concatenate([xx[~surf], xx[surf]])
+            rgba = np.concatenate([rgba[~surf], np.broadcast_to(red.astype(np.uint8), (surf.sum(), 4))])
+        img.set_data(splat(xx, rgba, win, shape, side))
         stamp.set_text(_t_text(scene, float(fr["t"])))
         canvas.restore_region(background)
-        for art in (sc, fs, stamp):
+        for art in (img, stamp):
             ax.draw_artist(art)
         return np.array(canvas.buffer_rgba())[:, :, :3]
 
@@ -398,6 +407,27 @@ def animate(out: Path, scene, path: Path | None = None, max_frames: int = 200, f
         except (OSError, RuntimeError):   # an ffmpeg that fails (no libx264...): the GIF remains
             pass
     return path
+
+
+def splat(x, rgba, window, shape, side: float) -> np.ndarray:
+    """An RGBA image (shape = (rows, columns), row 0 at the window's bottom) of points x
+    (N,2) in window (x0, x1, y0, y1), each a square of ceil(side) pixels in its colour
+    rgba (N,4) uint8, later points over earlier ones; transparent elsewhere."""
+    rows, cols = shape
+    x0, x1, y0, y1 = window
+    k = max(1, int(np.ceil(side - 1e-9)))
+    cx = np.floor((x[:, 0] - x0) / (x1 - x0) * cols - 0.5 * k + 0.5).astype(np.int64)
+    cy = np.floor((x[:, 1] - y0) / (y1 - y0) * rows - 0.5 * k + 0.5).astype(np.int64)
+    ix = (cx[:, None] + np.arange(k)[None, :]).repeat(k, axis=1).ravel()
+    iy = np.tile(cy[:, None] + np.arange(k)[None, :], (1, k)).ravel()
+    who = np.arange(len(x)).repeat(k * k)
+    ok = (ix >= 0) & (ix < cols) & (iy >= 0) & (iy < rows)
+    top = np.full(rows * cols, -1)
+    np.maximum.at(top, iy[ok] * cols + ix[ok], who[ok])     # the last point on each pixel
+    img = np.zeros((rows * cols, 4), np.uint8)
+    hit = top >= 0
+    img[hit] = rgba[top[hit]]
+    return img.reshape(rows, cols, 4)
 
 
 def _write_gif(path: Path, images: list[np.ndarray], fps: int) -> Path:

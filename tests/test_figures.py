@@ -309,3 +309,26 @@ def test_scene_figure_keys_rejected(key, value, words):
         scene_mod.load("dam-break-obstacle", H_dx=H_DX, overrides={key: value})
     msg = str(e.value)
     assert "\n" not in msg and all(w in msg for w in words), msg
+
+
+def test_splat_covers_a_lattice_and_keeps_the_last_point_on_top():
+    """The animation's particles: a lattice at a spacing of 1.54 pixels (H/dx = 67 in the
+    default frame) leaves no transparent pixel inside it, each point covers ceil(side)^2
+    pixels, and where two points share pixels the later one shows."""
+    from sph2d.figures import splat
+    n, side = 40, 1.54
+    g = (np.stack(np.meshgrid(np.arange(n), np.arange(n)), -1).reshape(-1, 2) + 0.5) * side
+    shape = (int(n * side) + 4, int(n * side) + 4)
+    win = (0.0, shape[1], 0.0, shape[0])            # one unit per pixel
+    rgba = np.zeros((len(g), 4), np.uint8)
+    rgba[:, 3] = 255
+    rgba[:, 0] = np.arange(len(g)) % 251
+    img = splat(g, rgba, win, shape, side)
+    inner = img[2:int(n * side) - 2, 2:int(n * side) - 2, 3]
+    assert (inner == 255).all()
+    one = splat(np.array([[10.5, 7.5]]), rgba[:1], win, shape, side)
+    assert (one[..., 3] > 0).sum() == 4             # ceil(1.54)^2
+    two = np.array([[10.5, 7.5], [10.9, 7.5]])
+    c = np.array([[255, 0, 0, 255], [0, 0, 255, 255]], np.uint8)
+    img2 = splat(two, c, win, shape, side)
+    assert (img2[7, 10] == c[1]).all() and (img2[..., 3] > 0).sum() >= 4
