@@ -256,17 +256,20 @@ def _pressure(rho, c0, rho0):
 def probe(points, x, rho, m, phys: Physics, wet: bool = False):
     """Twin of :func:`sph_ref.boundary.probe` (docs/physics.md, probes): MLS of the
     fluid pressure at wall points, Shepard fallback, 0 when dry, never NaN; ``wet=True``
-    also the wet reading (the fluid's kernel sum from the same pass: a column of ones)."""
+    also the wet reading (the fluid's kernel sum from the same pass: a column of ones).
+    Only the fluid within reach of the points (sph_fast.cells.near) enters the fits."""
     pts = _f2(points)
     n = len(pts)
     if n == 0:
         return (np.zeros(0), np.zeros(0)) if wet else np.zeros(0)
-    rho = _f1(rho)
     m = _f1(m)
-    F = _pressure(rho, float(phys.c0), float(phys.rho0))
+    x = _f2(x)
+    near = cells.near(x, pts, float(phys.h))
+    rho_n = _f1(rho)[near]
+    F = _pressure(rho_n, float(phys.c0), float(phys.rho0))
     if wet:
-        F = np.ascontiguousarray(np.column_stack([F[:, 0], np.ones(len(rho))]))
-    value, _, _, rhs = _mls_serial(pts, _f2(x), F, m / rho, float(phys.h))   # a few points
+        F = np.ascontiguousarray(np.column_stack([F[:, 0], np.ones(len(rho_n))]))
+    value, _, _, rhs = _mls_serial(pts, x[near], F, m[near] / rho_n, float(phys.h))
     p = np.nan_to_num(value[:, 0], nan=0.0, posinf=0.0, neginf=0.0)
     if not wet:
         return p
