@@ -428,12 +428,14 @@ class Run:
         return self._rhs(f, False)[0]
 
     def _rk4(self, f: Fluid, dt: float, k1) -> Fluid:
-        """sph_ref.integrate.rk4_step; with float32 storage the state is rounded to float32
-        at every stage's input and after the step (the arithmetic stays float64)."""
+        """sph_ref.integrate.rk4_step with the backend's state updates; with float32 storage
+        the state is rounded to float32 at every stage's input and after the step (the
+        arithmetic stays float64; sph_ref's updates, which keep float32 arrays)."""
         if self.storage == "float32":
             d32 = lambda g, tt: self.deriv(_round32(g), tt)
             return _round32(rk4_step(_round32(f), self.t, dt, d32, k1))
-        return rk4_step(f, self.t, dt, self.deriv, k1)
+        return rk4_step(f, self.t, dt, self.deriv, k1, advance=self.B.rk4_advance,
+                        combine=self.B.rk4_combine)
 
     def _k1(self):
         """The first rhs of a step; a pending output is written with its moments. A safe

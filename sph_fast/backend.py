@@ -33,4 +33,6 @@ BACKEND = Backend(
     reflect_through_walls=walls.reflect_through_walls,
     step_bounds=integrate.step_bounds,
     splash_lambda=free_surface.splash_lambda,
+    rk4_advance=integrate.advance,
+    rk4_combine=integrate.combine,
 )

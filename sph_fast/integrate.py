@@ -1,8 +1,11 @@
-"""Numba twin of :func:`sph_ref.integrate.step_bounds`: the time-step rule (docs/physics.md,
-time stepping) and the driver's dt statistics in two serial passes over the fluid (the
-extremes of |u| and |a|, then the neighbours of their two particles), the same numbers
-bitwise: |v|^2 = v0 v0 + v1 v1 as NumPy's einsum, the first index of a maximum (or of a
-NaN) as np.argmax, no fastmath.
+"""Numba twins of sph_ref.integrate's per-step work, the same numbers bitwise (no fastmath):
+
+* :func:`step_bounds`: the time-step rule (docs/physics.md, time stepping) and the driver's
+  dt statistics in two serial passes over the fluid (the extremes of |u| and |a|, then the
+  neighbours of their two particles): |v|^2 = v0 v0 + v1 v1 as NumPy's einsum, the first
+  index of a maximum (or of a NaN) as np.argmax;
+* :func:`advance` and :func:`combine`: RK4's state updates, one pass over the particles
+  each instead of NumPy's temporaries, the same operations in the same order.
 """
 from __future__ import annotations
 
@@ -10,6 +13,7 @@ import numpy as np
 from numba import njit
 
 from sph_ref.integrate import _rule
+from sph_ref.state import Fluid
 
 
 @njit(cache=True)
@@ -65,3 +69,52 @@ def step_bounds(h: float, c0: float, u, a, x, cfl: float) -> tuple:
     iu, ia = int(iu), int(ia)
     umax, amax = float(umax), float(amax)
     return (*_rule(h, c0, cfl, iu, umax, ia, amax), iu, umax, ia, amax, int(nb_u), int(nb_a))
+
+
+@njit(cache=True)
+def _advance(x, u, rho, drho, du, dx, c):
+    n = rho.shape[0]
+    x2 = np.empty((n, 2))
+    u2 = np.empty((n, 2))
+    r2 = np.empty(n)
+    for i in range(n):
+        x2[i, 0] = x[i, 0] + c * dx[i, 0]
+        x2[i, 1] = x[i, 1] + c * dx[i, 1]
+        u2[i, 0] = u[i, 0] + c * du[i, 0]
+        u2[i, 1] = u[i, 1] + c * du[i, 1]
+        r2[i] = rho[i] + c * drho[i]
+    return x2, u2, r2
+
+
+def advance(f: Fluid, k, c: float) -> Fluid:
+    """Twin of sph_ref.integrate.advance: f + c k, one pass."""
+    x, u, rho = _f64(f.x), _f64(f.u), _f64(f.rho)
+    drho, du, dx = (_f64(a) for a in k)
+    return Fluid(*_advance(x, u, rho, drho, du, dx, float(c)), f.m)
+
+
+@njit(cache=True)
+def _combine(x, u, rho, r1, u1, x1, r2, u2, x2, r3, u3, x3, r4, u4, x4, w):
+    """y + w k1 + 2w k2 + 2w k3 + w k4 for y = (x, u, rho), added in that order
+    (sph_ref.integrate.combine); k_s = (r_s, u_s, x_s)."""
+    n = rho.shape[0]
+    xo = np.empty((n, 2))
+    uo = np.empty((n, 2))
+    ro = np.empty(n)
+    w2 = 2 * w
+    for i in range(n):
+        ro[i] = rho[i] + w * r1[i] + w2 * r2[i] + w2 * r3[i] + w * r4[i]
+        for d in range(2):
+            uo[i, d] = u[i, d] + w * u1[i, d] + w2 * u2[i, d] + w2 * u3[i, d] + w * u4[i, d]
+            xo[i, d] = x[i, d] + w * x1[i, d] + w2 * x2[i, d] + w2 * x3[i, d] + w * x4[i, d]
+    return xo, uo, ro
+
+
+def combine(f: Fluid, k1, k2, k3, k4, dt: float) -> Fluid:
+    """Twin of sph_ref.integrate.combine: y_n + dt/6 (k1 + 2 k2 + 2 k3 + k4), one pass."""
+    ks = [_f64(a) for k in (k1, k2, k3, k4) for a in k]
+    return Fluid(*_combine(_f64(f.x), _f64(f.u), _f64(f.rho), *ks, float(dt / 6.0)), f.m.copy())
+
+
+def _f64(a):
+    return np.ascontiguousarray(a, dtype=np.float64)

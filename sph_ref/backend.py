@@ -7,7 +7,8 @@ for what sph_fast does not accelerate.
 
 Per RK4 stage the driver calls ``mirror`` (section 4: fluid fields onto the boundary
 particles, only with bodies) and ``rhs`` (eq. 4-5); at output times ``detect`` (eq. 6-7);
-with probes ``probe``; once per step ``step_bounds`` (the dt rule); the splash stage
+with probes ``probe``; once per step ``step_bounds`` (the dt rule) and ``rk4_advance``,
+``rk4_combine`` (RK4's state updates); the splash stage
 ``splash_lambda`` (eq. 6); at probe instants
 ``boundary_forces`` (loads on bodies); per RK4 stage with bodies, the walls' power of the
 energy budget comes from ``rhs(..., wall_power=True)`` (what ``wall_power`` gives, from the
@@ -59,7 +60,10 @@ class Backend:
         (default: that function);
     splash_lambda(x, rho, m, h, rho0) -> (N,): :func:`sph_ref.free_surface.splash_lambda`,
         eq. 6's lambda over the fluid at the particles in tension (the splash stage;
-        default: that function).
+        default: that function);
+    rk4_advance(f, k, c) -> Fluid, rk4_combine(f, k1, k2, k3, k4, dt) -> Fluid: RK4's state
+        updates, :func:`sph_ref.integrate.advance` and :func:`sph_ref.integrate.combine`
+        (default: those functions).
     """
 
     name: str
@@ -77,6 +81,8 @@ class Backend:
     reflect_through_walls: Callable = None
     step_bounds: Callable = None
     splash_lambda: Callable = None
+    rk4_advance: Callable = None
+    rk4_combine: Callable = None
 
     def __post_init__(self):
         if self.band_candidates is None:
@@ -87,6 +93,10 @@ class Backend:
             object.__setattr__(self, "step_bounds", integrate.step_bounds)
         if self.splash_lambda is None:
             object.__setattr__(self, "splash_lambda", free_surface.splash_lambda)
+        if self.rk4_advance is None:
+            object.__setattr__(self, "rk4_advance", integrate.advance)
+        if self.rk4_combine is None:
+            object.__setattr__(self, "rk4_combine", integrate.combine)
 
 
 def band_candidates(band, x, depth_min=None):

@@ -30,23 +30,15 @@ def time_step(h: float, c0: float, u, a, cfl: float) -> float:
     return cfl * dt
 
 
-def _advance(f: Fluid, k, c: float) -> Fluid:
-    """f + c * k for the state (x, u, rho); k = (drho, du, dx)."""
+def advance(f: Fluid, k, c: float) -> Fluid:
+    """f + c k for the state (x, u, rho), the input of an RK4 sub-stage; k = (drho, du, dx)."""
     drho, du, dx = k
     return Fluid(f.x + c * dx, f.u + c * du, f.rho + c * drho, f.m)
 
 
-def rk4_step(f: Fluid, t: float, dt: float, deriv: Derivative, k1=None) -> Fluid:
-    """One classical RK4 step for dy/dt = deriv(y, t), y = (x, u, rho) (docs/physics.md,
-    time stepping: the paper does not say; its group uses RK4).
-
-    y_{n+1} = y_n + dt/6 (k1 + 2 k2 + 2 k3 + k4). ``k1`` may be passed in when
-    the caller already evaluated it (it is needed for the time-step rule).
-    """
-    k1 = deriv(f, t) if k1 is None else k1
-    k2 = deriv(_advance(f, k1, 0.5 * dt), t + 0.5 * dt)
-    k3 = deriv(_advance(f, k2, 0.5 * dt), t + 0.5 * dt)
-    k4 = deriv(_advance(f, k3, dt), t + dt)
+def combine(f: Fluid, k1, k2, k3, k4, dt: float) -> Fluid:
+    """RK4's update y_n + dt/6 (k1 + 2 k2 + 2 k3 + k4), the four terms added to y_n in
+    that order (each k = (drho, du, dx))."""
     w = dt / 6.0
     out = f.copy()
     for k, c in ((k1, w), (k2, 2 * w), (k3, 2 * w), (k4, w)):
@@ -54,6 +46,23 @@ def rk4_step(f: Fluid, t: float, dt: float, deriv: Derivative, k1=None) -> Fluid
         out.u += c * k[1]
         out.x += c * k[2]
     return out
+
+
+def rk4_step(f: Fluid, t: float, dt: float, deriv: Derivative, k1=None, advance=advance,
+             combine=combine) -> Fluid:
+    """One classical RK4 step for dy/dt = deriv(y, t), y = (x, u, rho) (docs/physics.md,
+    time stepping: the paper does not say; its group uses RK4).
+
+    y_{n+1} = y_n + dt/6 (k1 + 2 k2 + 2 k3 + k4). ``k1`` may be passed in when
+    the caller already evaluated it (it is needed for the time-step rule); ``advance``
+    and ``combine``: the state updates (:func:`advance`, :func:`combine`, or a backend's
+    twins).
+    """
+    k1 = deriv(f, t) if k1 is None else k1
+    k2 = deriv(advance(f, k1, 0.5 * dt), t + 0.5 * dt)
+    k3 = deriv(advance(f, k2, 0.5 * dt), t + 0.5 * dt)
+    k4 = deriv(advance(f, k3, dt), t + dt)
+    return combine(f, k1, k2, k3, k4, dt)
 
 
 def time_step_limit(h: float, c0: float, u, a, cfl: float) -> tuple[float, str, int]:

@@ -7,7 +7,9 @@ import pytest
 from hypothesis import example, given, settings, strategies as st
 
 import sph_fast.integrate as fi
-from sph_ref.integrate import neighbour_count, step_bounds, time_step, time_step_limit
+from sph_ref.integrate import (advance, combine, neighbour_count, rk4_step, step_bounds, time_step,
+                               time_step_limit)
+from sph_ref.state import Fluid
 from sph2d import bench, scene
 
 
@@ -72,6 +74,28 @@ def test_step_bounds_twin_bitwise(seed, n, kind):
         d = np.linalg.norm(x - x[ref[3]], axis=1)
         assert ref[7] == np.count_nonzero(d <= 3 * h * (1 + 1e-12)) - 1 or \
             np.any(np.abs(d - 3 * h) < 1e-12 * h)
+
+
+@settings(deadline=None)
+@given(st.integers(0, 2**31 - 1), st.integers(0, 50), st.floats(1e-7, 1e-2))
+@example(0, 0, 1e-4)          # no particle
+def test_rk4_updates_twin_bitwise(seed, n, dt):
+    """sph_fast's advance and combine (one pass each) give sph_ref's numbers bitwise, and a
+    whole rk4_step with them equals the reference step bitwise."""
+    rng = np.random.default_rng(seed)
+    f = Fluid(rng.normal(0, 1, (n, 2)), rng.normal(0, 3, (n, 2)),
+              1000 + rng.normal(0, 5, n), rng.uniform(0.1, 1, n))
+    ks = [(rng.normal(0, 1e3, n), rng.normal(0, 1e2, (n, 2)), rng.normal(0, 3, (n, 2)))
+          for _ in range(4)]
+    for c in (0.5 * dt, dt):
+        a, b = advance(f, ks[0], c), fi.advance(f, ks[0], c)
+        assert all(np.array_equal(getattr(a, q), getattr(b, q)) for q in ("x", "u", "rho", "m"))
+    a, b = combine(f, *ks, dt), fi.combine(f, *ks, dt)
+    assert all(np.array_equal(getattr(a, q), getattr(b, q)) for q in ("x", "u", "rho", "m"))
+    deriv = lambda g, t: (np.sin(g.rho), np.cos(g.u) * g.x, g.u)   # any smooth field
+    a = rk4_step(f, 0.0, dt, deriv)
+    b = rk4_step(f, 0.0, dt, deriv, advance=fi.advance, combine=fi.combine)
+    assert all(np.array_equal(getattr(a, q), getattr(b, q)) for q in ("x", "u", "rho"))
 
 
 def test_dt_stats_force_limiter_lone_droplet_at_a_wall():
