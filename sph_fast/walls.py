@@ -214,23 +214,9 @@ def deepest(x, profiles):
 
 def reflect_through_walls(x, u, profiles, candidates=None, max_depth=np.inf, passes=4):
     """Twin of :func:`sph_ref.boundary.reflect_through_walls` (same arguments, results to
-    round-off): the candidates' signed distances by :func:`deepest`; those clearly in
-    front of every wall (depth below -1e-9 of max_depth, or of the profiles' scale when
-    max_depth is infinite) are neither moved nor measured again, the others go through the
-    reference (its reflections and final distances, exactly). Profiles with other pieces
-    than lines and circle arcs: the reference for all."""
-    cand = np.arange(len(x)) if candidates is None else np.asarray(candidates, np.int64)
-    got = deepest(np.asarray(x, float)[cand], profiles) if len(cand) and profiles else None
-    if got is None:
-        return _ref.reflect_through_walls(x, u, profiles, candidates, max_depth, passes)
-    depth = got[0]
-    tol = 1e-9 * (max_depth if np.isfinite(max_depth) else
-                  max(_profile_table(p)[7] for p in profiles))
-    near = depth > -tol
-    if not near.any():
-        return (np.array(x, float, copy=True), np.array(u, float, copy=True),
-                np.zeros(0, np.int64), depth)
-    x2, u2, moved, dn = _ref.reflect_through_walls(x, u, profiles, cand[near], max_depth, passes)
-    depth = depth.copy()
-    depth[near] = dn
-    return x2, u2, moved, depth
+    round-off): the reference's reflection passes with the signed distances of
+    :func:`deepest`. Profiles with other pieces than lines and circle arcs: the reference's
+    distances too."""
+    lines_and_arcs = bool(profiles) and all(_profile_table(p) is not None for p in profiles)
+    return _ref.reflect_through_walls(x, u, profiles, candidates, max_depth, passes,
+                                      deepest=deepest if lines_and_arcs else None)

@@ -547,7 +547,8 @@ def _deepest(x, profiles):
     return depth, r_s, n_s
 
 
-def reflect_through_walls(x, u, profiles, candidates=None, max_depth=np.inf, passes=4):
+def reflect_through_walls(x, u, profiles, candidates=None, max_depth=np.inf, passes=4,
+                          deepest=None):
     """Specular reflection of fluid particles that crossed a body surface (not in the paper).
 
     A particle that reached a boundary particle feels no force from it (every pair force
@@ -558,15 +559,18 @@ def reflect_through_walls(x, u, profiles, candidates=None, max_depth=np.inf, pas
     lie behind the other face: repeated at most ``passes`` times. A particle deeper than
     ``max_depth`` is left alone (the driver reports it as an instability).
 
-    ``candidates``: indices to test (default all). Returns (x, u, indices reflected,
-    signed distances of the candidates afterwards).
+    ``candidates``: indices to test (default all). ``deepest``: the signed distance rule
+    (x, profiles) -> (depth, nearest point, normal), default :func:`_deepest` (a backend
+    passes its twin). Returns (x, u, indices reflected, signed distances of the
+    candidates afterwards).
     """
+    deepest = _deepest if deepest is None else deepest
     x = np.array(x, float, copy=True)
     u = np.array(u, float, copy=True)
     cand = np.arange(len(x)) if candidates is None else np.asarray(candidates, np.int64)
     if not len(cand) or not profiles:
         return x, u, np.zeros(0, np.int64), np.full(len(cand), -np.inf)
-    depth, r_s, n_s = _deepest(x[cand], profiles)
+    depth, r_s, n_s = deepest(x[cand], profiles)
     hit = (depth > 0) & (depth <= max_depth)
     moved = np.zeros(len(cand), bool)
     for _ in range(passes):
@@ -578,7 +582,7 @@ def reflect_through_walls(x, u, profiles, candidates=None, max_depth=np.inf, pas
         u[k] -= 2.0 * np.maximum(un, 0.0)[:, None] * n_s[hit]
         moved |= hit
         idx = np.flatnonzero(hit)
-        depth[idx], r_s[idx], n_s[idx] = _deepest(x[k], profiles)
+        depth[idx], r_s[idx], n_s[idx] = deepest(x[k], profiles)
         hit = np.zeros(len(cand), bool)
         hit[idx] = depth[idx] > 0
     return x, u, cand[moved], depth

@@ -219,20 +219,26 @@ def test_fast_deepest_is_the_reference():
 
 
 def test_fast_reflect_through_walls_is_the_reference():
-    """The fast backend's reflect_through_walls: the same particles reflected to the same
-    positions and velocities (they go through the reference), the others untouched, the
-    candidates' distances to round-off; a profile with a spline goes to the reference."""
+    """The fast backend's reflect_through_walls: the same particles reflected, to the same
+    positions and velocities and distances to round-off (its signed distances are the
+    twin's, the reflection passes the reference's), the others untouched; a profile with a
+    spline goes to the reference exactly."""
     from sph_fast.walls import reflect_through_walls as fast
     x = _near_walls(PROFILES, 5000, 2)
     u = np.random.default_rng(3).normal(0.0, 1.0, x.shape)
     cand = BAND.candidates(x, 0.0)
     a = boundary.reflect_through_walls(x, u, PROFILES, cand, DX)
     b = fast(x, u, PROFILES, cand, DX)
-    assert len(a[2]) > 10
-    assert np.array_equal(a[2], b[2]) and np.array_equal(a[0], b[0]) and np.array_equal(a[1], b[1])
+    assert len(a[2]) > 10 and np.array_equal(a[2], b[2])
+    # round-off: coordinates up to ~10 m (2e-15 per ulp), doubled in x <- 2 r_s - x; the
+    # normals' round-off times |u| ~ 1 m/s; measured 1.8e-15 and 0 on 20 000 points
+    np.testing.assert_allclose(b[0], a[0], rtol=0, atol=1e-13)
+    np.testing.assert_allclose(b[1], a[1], rtol=0, atol=1e-13)
+    still = np.setdiff1d(np.arange(len(x)), a[2])
+    assert np.array_equal(b[0][still], x[still]) and np.array_equal(b[1][still], u[still])
     fin = np.isfinite(a[3])
     assert np.array_equal(fin, np.isfinite(b[3]))
-    np.testing.assert_allclose(b[3][fin], a[3][fin], rtol=0, atol=1e-12 * 10.0)
+    np.testing.assert_allclose(b[3][fin], a[3][fin], rtol=0, atol=1e-13)
     from sph_ref.geometry import profile_from_spec
     bump = profile_from_spec({"start": [0, 1], "path": [
         {"line": [0, 0]}, {"spline": [[0.5, 0.1], [1, 0]], "start_tangent": [1, 0], "end_tangent": [1, 0]},
