@@ -493,7 +493,6 @@ class WallBand:
 
     def __init__(self, profiles, xb, dx: float, reach_wall: float = 1.25, reach_b: float = 1.0,
                  cell: float = 0.25):
-        from scipy.spatial import cKDTree
         samples = np.vstack([p.sample(0.25 * dx)[0] for p in profiles])
         xb = np.asarray(xb, float).reshape(-1, 2)
         self.cell = cell * dx
@@ -503,16 +502,9 @@ class WallBand:
         self.origin = pts.min(0) - max(rw, rb) - self.cell
         self.shape = (np.ceil((pts.max(0) + max(rw, rb) + self.cell - self.origin)
                               / self.cell).astype(int) + 1)
-        ix, iy = (np.arange(n) for n in self.shape)
         near = np.zeros(self.shape, bool)
-        tw, tb = cKDTree(samples), cKDTree(xb) if len(xb) else None
-        for i0 in range(0, self.shape[0], 256):       # column blocks: bounded memory
-            X, Y = np.meshgrid(ix[i0:i0 + 256], iy, indexing="ij")
-            c = self.origin + (np.column_stack([X.ravel(), Y.ravel()]) + 0.5) * self.cell
-            nb = np.isfinite(tw.query(c, distance_upper_bound=rw)[0])
-            if tb is not None:
-                nb |= np.isfinite(tb.query(c, distance_upper_bound=rb)[0])
-            near[i0:i0 + 256] = nb.reshape(X.shape)
+        self._stamp(near, samples, rw)
+        self._stamp(near, xb, rb)
         self.near = near
         # centre depths, float32 rounded up by 1e-4 dx (the bound stays an upper bound)
         ki = np.argwhere(near)
@@ -520,6 +512,21 @@ class WallBand:
         if len(ki):
             d = _deepest(self.origin + (ki + 0.5) * self.cell, profiles)[0]
             self.depth[ki[:, 0], ki[:, 1]] = (d + 1e-4 * dx).astype(np.float32)
+
+    def _stamp(self, near, pts, reach: float):
+        """Mark the cells whose centre lies within ``reach`` of a point of pts (N,2): each
+        point tests the block of cells around its own, blocks of points at a time."""
+        w = int(np.ceil(reach / self.cell)) + 1
+        o = np.arange(-w, w + 1)
+        ox, oy = (a.ravel() for a in np.meshgrid(o, o, indexing="ij"))
+        for p in np.array_split(pts, max(1, len(pts) // 2048)):
+            k = np.floor((p - self.origin) / self.cell).astype(np.int64)
+            kx, ky = k[:, :1] + ox, k[:, 1:] + oy                      # (points, block)
+            cx = self.origin[0] + (kx + 0.5) * self.cell - p[:, :1]
+            cy = self.origin[1] + (ky + 0.5) * self.cell - p[:, 1:]
+            hit = ((cx * cx + cy * cy <= reach * reach) & (kx >= 0) & (kx < self.shape[0])
+                   & (ky >= 0) & (ky < self.shape[1]))
+            near[kx[hit], ky[hit]] = True
 
     def candidates(self, x, depth_min: float | None = None):
         """Indices of the points of x (N,2) in near cells; with ``depth_min`` only those
