@@ -41,9 +41,11 @@ from sph2d import analysis, figures, scene
 WORK = ROOT / "book" / "_build" / "runs"
 
 
-def have_run(name):
-    """The folder of a finished (or stopped) run NAME, or None."""
-    return analysis.finished_run(name, [PAPER, WORK])
+def have_run(name, partial_from=None):
+    """The folder of a finished (or stopped) run NAME, or None; with ``partial_from``, also
+    one of benchmarks/paper_runs.py's runs interrupted at t sqrt(g/H) >= partial_from
+    (a run of hours, shown as far as it got)."""
+    return analysis.finished_run(name, [PAPER, WORK], partial_from)
 
 
 def get_run(name, scene_name, H_dx, overrides=None):
@@ -323,11 +325,14 @@ for hdx in resolutions:
 coarse = pick([], [16.75])
 for hdx in coarse:
     runs[(hdx, 1)] = get_run(f"obstacle-Hdx{hdx:g}-c1", "dam-break-obstacle", hdx)
-# the sound-speed check at the finest resolution that has both runs (the paper: 134)
+# the sound-speed check at the finest resolution that has both runs (the paper: 134); a
+# 2 c0 run still in progress counts once it is past the window of the means, t sqrt(g/H) = 4
 hdx_c = resolutions[0] if FAST else max(
-    [r for r in resolutions if have_run(f"obstacle-Hdx{r:g}-c2")], default=33.5)
-runs[(hdx_c, 2)] = get_run(f"obstacle-Hdx{hdx_c:g}-c2", "dam-break-obstacle", hdx_c,
-                           {"physics.c0": 2 * C1})
+    [r for r in resolutions if have_run(f"obstacle-Hdx{r:g}-c2", partial_from=4.0)],
+    default=33.5)
+runs[(hdx_c, 2)] = (have_run(f"obstacle-Hdx{hdx_c:g}-c2", partial_from=4.0) or
+                    get_run(f"obstacle-Hdx{hdx_c:g}-c2", "dam-break-obstacle", hdx_c,
+                            {"physics.c0": 2 * C1}))
 rows = []
 for (hdx, c), d in runs.items():
     _, info, _, _ = load(d)
@@ -493,9 +498,11 @@ finest = runs[res1[-1]]
 sc_f, _, _, _ = load(finest)
 vel = figures.velocity_figure(finest, sc_f, 2.02, [4.0, 6.5, 0.0, 2.5],
                               path=FIGURES / "08_fig5_velocity.png")
-if not FAST:
+try:        # shown in the rendered page; run as a plain script there is no display
     from IPython.display import Image, display  # noqa: E402
     display(Image(filename=str(vel)))
+except ImportError:
+    pass
 print("velocity figure:", vel.name)
 
 # %% [markdown]
@@ -508,9 +515,10 @@ print("velocity figure:", vel.name)
 # %%
 fig, axes = plt.subplots(1, 3, figsize=(13, 3.6), sharey=True)
 for c in (1, 2):
-    _, _, pr, _ = load(runs[(hdx_c, c)])
+    _, info_c, pr, _ = load(runs[(hdx_c, c)])
+    upto = "" if info_c["status"] == "ok" else f", to t* = {info_c['t_nd']:.2f} ({info_c['status']})"
     for ax, n in zip(axes, ("P1", "P2", "P3")):
-        ax.plot(pr["t_nd"], pr[f"{n}_nd"], lw=0.9, label=f"c0 = {c} x 28.3 sqrt(gH)")
+        ax.plot(pr["t_nd"], pr[f"{n}_nd"], lw=0.9, label=f"c0 = {c} x 28.3 sqrt(gH){upto}")
 for ax, n in zip(axes, ("P1", "P2", "P3")):
     ax.set_title(f"{n}, H/dx = {hdx_c:g}"), ax.set_xlabel("t sqrt(g/H)"), ax.grid(alpha=0.3)
     ax.set_xlim(0, 8)
@@ -557,10 +565,11 @@ savefig(fig, "08_fig8_probes")
 #   acoustic noise of about $\pm 1\rho_0gH$ at every resolution, so their mean difference
 #   levels off at that noise, while their running means over 0.2 converge with each
 #   doubling. In fast mode the resolutions are far too coarse to judge.
-# * $H/dx = 134$ (129 444 fluid particles) took 21 216 steps (CFL 1 to $t\sqrt{g/H} = 3$, then
-#   the scene's CFL 2, chapter 09), hours on two cores: `benchmarks/paper_runs.py` makes it,
-#   resumable, and this chapter shows it when `obstacle-Hdx134-c1` is among its runs
-#   (`results/paper/` or `$SPH_PAPER_RUNS`; its run.json gives how far it got).
+# * $H/dx = 134$ takes hours on two cores (its steps, wall time and particles are in the run
+#   table above when it is shown): `benchmarks/paper_runs.py` makes it, resumable, and this
+#   chapter shows it when `obstacle-Hdx134-c1` is among its runs (`results/paper/` or
+#   `$SPH_PAPER_RUNS`; its run.json gives how far it got). The run at $2c_0$ takes twice
+#   the steps; it is shown once it has passed $t\sqrt{g/H} = 4$, as far as it got.
 # * Cost: the run table above gives the steps and wall times of every run shown (the step
 #   falls with the jet's speed, $dt = h/(c_0 + |u|_{max})$).
 

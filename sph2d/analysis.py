@@ -149,13 +149,19 @@ def impact_metrics(t, p, t_ref=None, p_ref=None, smooth: float = 0.1, dt: float 
 # run folders: what the book chapters read back (added for book chapters 06 and 08)
 # ---------------------------------------------------------------------------
 
-def finished_run(name: str, dirs) -> Path | None:
+def finished_run(name: str, dirs, partial_from: float | None = None) -> Path | None:
     """The first folder ``d / name`` (d in ``dirs``) whose run.json says the run finished
-    ("ok") or stopped ("unstable"), or None."""
+    ("ok") or stopped ("unstable"), or None. With ``partial_from``, also a run interrupted
+    (to be resumed) at t sqrt(g/H) >= partial_from: a long run shown as far as it got."""
     import json
     for d in dirs:
         rj = Path(d) / name / "run.json"
-        if rj.exists() and json.loads(rj.read_text()).get("status") in ("ok", "unstable"):
+        if not rj.exists():
+            continue
+        info = json.loads(rj.read_text())
+        if info.get("status") in ("ok", "unstable") or (
+                partial_from is not None and info.get("status") == "interrupted"
+                and info.get("t_nd", 0.0) >= partial_from):
             return Path(d) / name
     return None
 

@@ -100,3 +100,21 @@ def test_deepest_behind_walls(tmp_path):
     assert analysis.deepest_behind_walls(sc, [tmp_path / "a.npz", tmp_path / "b.npz"]) == \
         pytest.approx(0.4, abs=1e-9)
     assert analysis.deepest_behind_walls(sc, []) == -np.inf
+
+
+def test_finished_run_takes_an_interrupted_run_only_past_partial_from(tmp_path):
+    """A run folder counts when it finished or stopped; one interrupted (to be resumed)
+    only with partial_from and only once past it; the first directory that has one wins."""
+    import json
+    a, b = tmp_path / "a", tmp_path / "b"
+    for d, name, status, t_nd in [(a, "r1", "interrupted", 3.0), (b, "r1", "ok", 8.0),
+                                  (a, "r2", "interrupted", 5.0), (a, "r3", "unstable", 2.0)]:
+        (d / name).mkdir(parents=True)
+        (d / name / "run.json").write_text(json.dumps({"status": status, "t_nd": t_nd}))
+    assert analysis.finished_run("r1", [a, b]) == b / "r1"
+    assert analysis.finished_run("r1", [a, b], partial_from=4.0) == b / "r1"
+    assert analysis.finished_run("r1", [a, b], partial_from=2.0) == a / "r1"
+    assert analysis.finished_run("r2", [a, b]) is None
+    assert analysis.finished_run("r2", [a, b], partial_from=4.0) == a / "r2"
+    assert analysis.finished_run("r3", [a, b]) == a / "r3"
+    assert analysis.finished_run("nothing", [a, b], partial_from=0.0) is None
