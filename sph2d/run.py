@@ -530,11 +530,8 @@ class Run:
         anti-clumping; that term is a repulsive pair force whose stored energy E_mech does
         not count, so with chi > 0 it may dip slightly below 0).
         """
-        from sph_ref.scheme import elastic_energy
         ph = self.phys
-        ke = 0.5 * float(np.sum(f.m * np.einsum("nk,nk->n", f.u, f.u)))
-        pe = float(np.sum(f.m * (self.pe_ref - f.x @ np.asarray(ph.g, float))))
-        el = elastic_energy(f.rho, f.m, ph.c0, ph.rho0)
+        ke, pe, el = self.B.energies(f.x, f.u, f.rho, f.m, ph.g, self.pe_ref, ph.c0, ph.rho0)
         em = ke + pe + el
         if self.e_mech0 is None:
             self.e_mech0 = em

@@ -5,8 +5,8 @@ request), mirror and probe (section 4), detect (eq. 6-7; from the rhs's moments,
 2 runs), matrix_M (eq. 6, through detect's cells and vector loop: sph_fast.free_surface),
 shepard (eq. 1, normalised), boundary_forces and wall_power (the fluid-boundary pairs of
 eq. 5: loads, energy budget), band_candidates (the wall band's table) and
-reflect_through_walls (the wall-contact stage's distances to lines and circle arcs) are
-sph_fast's;
+reflect_through_walls (the wall-contact stage's distances to lines and circle arcs),
+step_bounds, splash_lambda, rk4_advance / rk4_combine and energies are sph_fast's;
 sph_fast accelerates nothing else the driver calls.
 """
 from __future__ import annotations
@@ -35,4 +35,5 @@ BACKEND = Backend(
     splash_lambda=free_surface.splash_lambda,
     rk4_advance=integrate.advance,
     rk4_combine=integrate.combine,
+    energies=scheme.energies,
 )

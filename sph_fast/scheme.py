@@ -34,7 +34,8 @@ from sph_ref.state import sources
 from . import cells
 from .kernel import FASTMATH, SUPPORT, exp_m32, norm
 from .boundary import _fluid_in_cells
-from .operators import NCHUNK, NSUB, block_size, _grad_pass, _moments_pass, _windows, grad_kind_code
+from .operators import (NCHUNK, NSUB, _f1, _f2, block_size, _grad_pass, _moments_pass, _windows,
+                        grad_kind_code)
 
 
 @njit(cache=True, inline="always", fastmath=FASTMATH, error_model="numpy")
@@ -543,3 +544,40 @@ def wall_power(x, u, rho, m, phys: Physics, boundary):
         return 0.0, 0.0
     S = _wall_sums(*_wall_args(x, u, rho, m, phys, boundary))
     return float(np.sum(S[:, 2])), float(np.sum(S[:, 3]))
+
+
+@njit(cache=True, parallel=True)
+def _energies(x, u, rho, m, gx, gy, level, c0, rho0):
+    """Per-chunk sums of :func:`energies` (NCHUNK chunks of consecutive particles, each
+    summed serially, then added in chunk order: independent of the thread count)."""
+    n = rho.shape[0]
+    S = np.zeros((NCHUNK, 3))
+    size = (n + NCHUNK - 1) // NCHUNK
+    for c in prange(NCHUNK):
+        ke = 0.0
+        pe = 0.0
+        el = 0.0
+        for i in range(c * size, min(n, (c + 1) * size)):
+            ke += m[i] * (u[i, 0] * u[i, 0] + u[i, 1] * u[i, 1])
+            pe += m[i] * (level - (x[i, 0] * gx + x[i, 1] * gy))
+            q = rho0 / rho[i]
+            el += m[i] * (-np.log(q) + q - 1.0)
+        S[c, 0] = ke
+        S[c, 1] = pe
+        S[c, 2] = el
+    ke = 0.0
+    pe = 0.0
+    el = 0.0
+    for c in range(NCHUNK):
+        ke += S[c, 0]
+        pe += S[c, 1]
+        el += S[c, 2]
+    return 0.5 * ke, pe, c0 * c0 * el
+
+
+def energies(x, u, rho, m, g, level: float, c0: float, rho0: float):
+    """Twin of :func:`sph_ref.scheme.energies` (kinetic, potential, elastic; one pass)."""
+    g = np.asarray(g, float)
+    ke, pe, el = _energies(_f2(x), _f2(u), _f1(rho), _f1(m), float(g[0]), float(g[1]),
+                           float(level), float(c0), float(rho0))
+    return float(ke), float(pe), float(el)

@@ -64,6 +64,9 @@ class Backend:
     rk4_advance(f, k, c) -> Fluid, rk4_combine(f, k1, k2, k3, k4, dt) -> Fluid: RK4's state
         updates, :func:`sph_ref.integrate.advance` and :func:`sph_ref.integrate.combine`
         (default: those functions).
+    energies(x, u, rho, m, g, level, c0, rho0) -> (kinetic, potential, elastic):
+        :func:`sph_ref.scheme.energies`, the energy budget's three sums (default: that
+        function).
     """
 
     name: str
@@ -83,6 +86,7 @@ class Backend:
     splash_lambda: Callable = None
     rk4_advance: Callable = None
     rk4_combine: Callable = None
+    energies: Callable = None
 
     def __post_init__(self):
         if self.band_candidates is None:
@@ -97,6 +101,8 @@ class Backend:
             object.__setattr__(self, "rk4_advance", integrate.advance)
         if self.rk4_combine is None:
             object.__setattr__(self, "rk4_combine", integrate.combine)
+        if self.energies is None:
+            object.__setattr__(self, "energies", scheme.energies)
 
 
 def band_candidates(band, x, depth_min=None):

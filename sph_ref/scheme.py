@@ -380,6 +380,17 @@ def elastic_energy(rho, m, c0: float, rho0: float):
     return float(np.sum(np.asarray(m, float) * c0 * c0 * (-np.log(q) + q - 1.0)))
 
 
+def energies(x, u, rho, m, g, level: float, c0: float, rho0: float):
+    """The fluid's kinetic, potential and elastic energy (J/m; sph2d.run's energy budget):
+    sum 1/2 m |u|^2, sum m (level - g.x) (``level``: -g.x of the reference height) and
+    :func:`elastic_energy`. Returns three floats."""
+    m = np.asarray(m, float)
+    u = np.asarray(u, float).reshape(-1, 2)
+    ke = 0.5 * float(np.sum(m * np.einsum("nk,nk->n", u, u)))
+    pe = float(np.sum(m * (level - np.asarray(x, float).reshape(-1, 2) @ np.asarray(g, float))))
+    return ke, pe, elastic_energy(rho, m, c0, rho0)
+
+
 def wall_power(x, u, rho, m, phys: Physics, boundary):
     """The walls' power on the fluid's mechanical energy (sph2d.run, the energy budget):
 

@@ -8,11 +8,14 @@ amplitude error, |R(i w dt)|^2 = 1 - (w dt)^6 / 72 per step): halving dt divides
 to 32, which the tests check. With dissipation on, "dissipated" must not go below minus
 that time-integration error.
 """
+import numba
 import numpy as np
 import pytest
+from hypothesis import example, given, settings, strategies as st
 
+import sph_fast.scheme as fs
 from sph2d import output, run, scene
-from sph_ref.scheme import elastic_energy
+from sph_ref.scheme import elastic_energy, energies
 
 OFF = {"physics.alpha": 0.0, "physics.xi": 0.0, "physics.chi": 0.0, "physics.epsilon": 0.0}
 
@@ -34,6 +37,37 @@ def drop_drift(cfl):
     tot = e["kinetic"] + e["elastic"]
     assert np.all(e["W_walls"] == 0.0) and np.all(e["potential"] == 0.0)   # no walls, g = 0
     return np.abs(tot - tot[0]).max(), tot[0]
+
+
+@settings(deadline=None)
+@given(st.integers(0, 2**31 - 1), st.integers(0, 3000), st.floats(1e-4, 0.05))
+@example(0, 0, 0.01)          # no particle: three zeros
+def test_energies_twin(seed, n, spread):
+    """sph_fast's energies (one pass, NCHUNK chunks) give sph_ref's three sums to the
+    round-off of summing n terms in another order, (n + 4) eps sum |term|, plus an ulp of
+    each log (the elastic term -ln q + q - 1 cancels to ~(q-1)^2/2, so its scale is
+    |ln q| + q + 1, not the term); and the same numbers on 1 and 2 threads, bitwise."""
+    rng = np.random.default_rng(seed)
+    x, u = rng.uniform(-2, 5, (n, 2)), rng.normal(0, 3, (n, 2))
+    rho, m = 1000 * (1 + rng.uniform(-spread, spread, n)), rng.uniform(0.1, 1, n)
+    g, level, c0 = np.array([0.3, -9.81]), 4.0, 40.0
+    ref = energies(x, u, rho, m, g, level, c0, 1000.0)
+    nt = numba.get_num_threads()
+    try:
+        got = []
+        for t in (1, min(2, numba.config.NUMBA_NUM_THREADS)):
+            numba.set_num_threads(t)
+            got.append(fs.energies(x, u, rho, m, g, level, c0, 1000.0))
+    finally:
+        numba.set_num_threads(nt)
+    assert got[0] == got[1]
+    q = 1000.0 / rho
+    scale = [0.5 * np.sum(m * (u * u).sum(1)), np.sum(m * np.abs(level - x @ g)),
+             c0 * c0 * np.sum(m * (np.abs(np.log(q)) + q + 1.0))]
+    for r, f, s in zip(ref, got[0], scale):
+        assert abs(f - r) <= (n + 4) * np.finfo(float).eps * s, (r, f, s)
+    if n == 0:
+        assert ref == got[0] == (0.0, 0.0, 0.0)
 
 
 def test_drop_conserves_energy_to_rk4_order():
