@@ -618,7 +618,8 @@ def dam_break_energy_run(hdx, t_nd):
     """The standard dam break at H/dx to t sqrt(g/H) = t_nd with an energy.csv: the run of
     the section above when it has one and got that far, else one made now."""
     d = have_run(f"dam-break-Hdx{hdx}")
-    if d is not None and (Path(d) / "energy.csv").exists() and load(d)[1]["t_nd"] >= t_nd - 1e-6:
+    # the scene's t_end is t sqrt(g/H) = 7 to five digits (6.99973): "that far" within 1e-3
+    if d is not None and (Path(d) / "energy.csv").exists() and load(d)[1]["t_nd"] >= t_nd - 1e-3:
         return d
     sc_ = scene.load("dam-break", H_dx=hdx)
     return get_run(f"dam-break-energy-Hdx{hdx}-t{t_nd:g}", "dam-break", hdx,
