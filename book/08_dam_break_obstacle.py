@@ -514,14 +514,19 @@ print("velocity figure:", vel.name)
 
 # %%
 fig, axes = plt.subplots(1, 3, figsize=(13, 3.6), sharey=True)
+top = 1.0
 for c in (1, 2):
     _, info_c, pr, _ = load(runs[(hdx_c, c)])
     upto = "" if info_c["status"] == "ok" else f", to t* = {info_c['t_nd']:.2f} ({info_c['status']})"
+    t = np.asarray(pr["t_nd"])
     for ax, n in zip(axes, ("P1", "P2", "P3")):
-        ax.plot(pr["t_nd"], pr[f"{n}_nd"], lw=0.9, label=f"c0 = {c} x 28.3 sqrt(gH){upto}")
+        ax.plot(t, pr[f"{n}_nd"], lw=0.9, label=f"c0 = {c} x 28.3 sqrt(gH){upto}")
+        top = max(top, float(np.mean(np.asarray(pr[f"{n}_nd"])[(t >= 2) & (t <= 4)])))
 for ax, n in zip(axes, ("P1", "P2", "P3")):
     ax.set_title(f"{n}, H/dx = {hdx_c:g}"), ax.set_xlabel("t sqrt(g/H)"), ax.grid(alpha=0.3)
-    ax.set_xlim(0, 8)
+    # the pressure field's scale, as the paper's figure: the acoustic impact peaks (the max
+    # columns of the table below) go off it
+    ax.set_xlim(0, 8), ax.set_ylim(-0.5 * top, 2.5 * top)
 axes[0].set_ylabel("p / (rho0 g H)"), axes[0].legend(fontsize=8)
 savefig(fig, "08_fig6_sound_speed")
 rows = []
